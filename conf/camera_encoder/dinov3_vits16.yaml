@@ -1,0 +1,1 @@
+name: dinov3_vits16

@@ -1,0 +1,16 @@
+# Evaluation: `python -m wild_drive.eval ckpt=PATH [split=test] [corruption=NAME severity=3]`.
+defaults:
+  - paths: default
+  - data: orc2p
+  - trainer: default
+  - hydra: default
+  - optional local: default
+  - _self_
+
+task_name: eval
+seed: 0
+ckpt: ???
+split: testing
+corruption: null
+severity: 3
+output_file: ${hydra:runtime.output_dir}/metrics.json

@@ -1,0 +1,1 @@
+name: qwen2_5_3b

@@ -1,0 +1,4 @@
+defaults:
+  - two_phase
+  - _self_
+phases: [1]

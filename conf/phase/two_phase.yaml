@@ -1,0 +1,11 @@
+# Phase 1 (all experts, stacked; L_text + L_waypoint) then phase 2 (router only, sensor drop; L_route).
+phases: [1, 2]
+settings:
+  1:
+    max_epochs: ${trainer.max_epochs}
+    optimizer: {lr: 3.0e-4, weight_decay: 0.01, warmup_steps: 20}
+    loss_weights: {text: 1.0, waypoint: 1.0}
+  2:
+    max_epochs: 3
+    optimizer: {lr: 1.0e-3, weight_decay: 0.0, warmup_steps: 5}
+    loss_weights: {}

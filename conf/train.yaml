@@ -1,0 +1,29 @@
+# Training: `python -m wild_drive.train +experiment=wild_drive_tiny` (see conf/experiment/).
+# Component groups name a registry entry (`name:`) plus its keyword arguments.
+defaults:
+  - paths: default
+  - data: orc2p
+  - camera_encoder: tiny
+  - lidar_encoder: voxelnet_small
+  - bridge: moroformer_tiny
+  - llm: qwen2_tiny
+  - planner: gru
+  - phase: two_phase
+  - trainer: default
+  - logger: wandb
+  - callbacks: default
+  - hydra: default
+  - optional local: default
+  - debug: null
+  - _self_
+
+task_name: train
+seed: 0
+# Width shared by the encoders' outputs and the bridge's input (D in the paper).
+model_dim: 128
+# Run the test split with the best checkpoint after fitting.
+test: true
+# Resume: a checkpoint path, or `last` for the newest checkpoint of this run directory.
+ckpt_path: null
+# Start weights (for example phase 2 from phase 1's checkpoint).
+init_from: null

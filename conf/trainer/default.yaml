@@ -1,0 +1,9 @@
+_target_: lightning.pytorch.Trainer
+default_root_dir: ${paths.output_dir}
+accelerator: auto
+devices: 1
+max_epochs: 10
+precision: 32-true
+log_every_n_steps: 10
+gradient_clip_val: 1.0
+deterministic: false

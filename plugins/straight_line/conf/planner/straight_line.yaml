@@ -1,0 +1,2 @@
+name: straight_line
+hidden_dim: 64

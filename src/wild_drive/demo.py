@@ -1,0 +1,64 @@
+"""``python -m wild_drive.demo`` (``make demo``): the embedded default, end to end, on the CPU.
+
+1. the ``mini`` synthetic off-road world in the ORAD-3D layout  (``python -m wild_drive.synth``)
+2. the OR-C2P benchmark built from it                            (``python -m wild_drive.build``)
+3. ``wild_drive_tiny`` trained, phase 1 then phase 2             (``python -m wild_drive.train``)
+4. the test split evaluated, next to the in-run baselines        (``python -m wild_drive.eval``)
+
+Each step is the real command line, printed before it runs; steps whose output is already complete
+are skipped, so an interrupted demo continues where it stopped (training resumes from ``last.ckpt``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def _run(args: list[str]) -> None:
+    print(f"\n$ {shlex.join(['python', *args[1:]])}", flush=True)
+    start = time.perf_counter()
+    subprocess.run(args, check=True)
+    print(f"[demo] done in {time.perf_counter() - start:.0f} s", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m wild_drive.demo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data-dir", default="data", help="where the world and the benchmark are written (default: data)")
+    parser.add_argument("--run-dir", default="logs/demo", help="training / evaluation output (default: logs/demo)")
+    parser.add_argument("--preset", default="mini")
+    parser.add_argument("--experiment", default="wild_drive_tiny")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for the training run")
+    args = parser.parse_args(argv)
+    py = sys.executable
+    data, run = Path(args.data_dir).resolve(), Path(args.run_dir).resolve()
+    world, benchmark = data / f"synth-{args.preset}", data / "orc2p"
+    total = time.perf_counter()
+
+    if not (world / ".complete").is_file():
+        _run([py, "-m", "wild_drive.synth", f"preset={args.preset}", f"out_dir={world}", f"seed={args.seed}"])
+        (world / ".complete").touch()
+    if not (benchmark / "metadata.json").is_file():
+        _run([py, "-m", "wild_drive.build", f"root={world}", f"out_dir={benchmark}"])
+    train_dir = run / "train"
+    if not (train_dir / "metrics.json").is_file():
+        _run([
+            py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
+            f"seed={args.seed}", "test=false", "ckpt_path=last", f"hydra.run.dir={train_dir}", *args.overrides,
+        ])
+    import json
+
+    best = json.loads((train_dir / "phase2" / "done.json").read_text())["best"]
+    _run([py, "-m", "wild_drive.eval", f"ckpt={best}", f"paths.data_dir={data}", "split=testing",
+          f"output_file={run / 'test_metrics.json'}", f"hydra.run.dir={run / 'eval'}"])
+    print(f"\n[demo] finished in {(time.perf_counter() - total) / 60:.1f} min; metrics: {run / 'test_metrics.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Pure metric functions: captions (slot accuracy, BLEU) and trajectories (FDE, minADE)."""

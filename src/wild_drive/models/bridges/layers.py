@@ -1,0 +1,129 @@
+"""Attention blocks shared by every bridge (one definition, pre-LayerNorm, boolean masks).
+
+Masks are boolean with True = attend. A query row whose keys are all masked (an absent modality, a
+window that falls off both grids, an empty routing branch) gets a zero attention output instead of the
+NaN softmax would give; this is done explicitly in :class:`Attention`, never by zero-filled keys.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+
+class Attention(nn.Module):
+    """Multi-head attention ``query (B, Q, C)`` over ``context (B, K, C_kv)`` with a guarded boolean mask."""
+
+    def __init__(self, *, dim: int, heads: int, context_dim: int | None = None, dropout: float = 0.0) -> None:
+        super().__init__()
+        if dim % heads:
+            raise ValueError(f"Attention: dim {dim} is not divisible by heads {heads}")
+        context_dim = dim if context_dim is None else context_dim
+        self.heads = heads
+        self.to_q = nn.Linear(dim, dim)
+        self.to_kv = nn.Linear(context_dim, 2 * dim)
+        self.out = nn.Linear(dim, dim)
+        self.dropout = dropout
+
+    def forward(self, query: torch.Tensor, context: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """``mask``: None, ``(B, K)`` (key padding) or ``(B, Q, K)``; True = attend. Returns ``(B, Q, C)``."""
+        batch, num_q, dim = query.shape
+        num_k = context.shape[1]
+        if num_k == 0:
+            return query.new_zeros(batch, num_q, dim)
+        q = self.to_q(query).view(batch, num_q, self.heads, -1).transpose(1, 2)  # (B, h, Q, C/h)
+        k, v = self.to_kv(context).view(batch, num_k, 2, self.heads, -1).permute(2, 0, 3, 1, 4)  # (B, h, K, C/h) each
+        has_key = None
+        if mask is not None:
+            mask = mask.bool()
+            if mask.dim() == 2:
+                mask = mask[:, None, :].expand(batch, num_q, num_k)
+            has_key = mask.any(-1)  # (B, Q)
+            mask = mask | ~has_key[..., None]  # rows without keys attend everywhere, then are zeroed below
+            mask = mask[:, None]  # (B, 1, Q, K)
+        p = self.dropout if self.training else 0.0
+        out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=p)  # (B, h, Q, C/h)
+        out = out.transpose(1, 2).reshape(batch, num_q, dim)
+        if has_key is not None:
+            out = out * has_key[..., None].to(out.dtype)
+        return self.out(out)
+
+
+class FeedForward(nn.Sequential):
+    def __init__(self, *, dim: int, ratio: float = 4.0, dropout: float = 0.0) -> None:
+        hidden = int(dim * ratio)
+        super().__init__(nn.LayerNorm(dim), nn.Linear(dim, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, dim))
+
+
+class CrossAttentionBlock(nn.Module):
+    """``q + CrossAttn(LN(q), LN(context))`` then ``+ FFN``."""
+
+    def __init__(self, *, dim: int, heads: int, ffn_ratio: float = 4.0, dropout: float = 0.0) -> None:
+        super().__init__()
+        self.norm_q = nn.LayerNorm(dim)
+        self.norm_kv = nn.LayerNorm(dim)
+        self.attn = Attention(dim=dim, heads=heads, dropout=dropout)
+        self.ffn = FeedForward(dim=dim, ratio=ffn_ratio, dropout=dropout)
+
+    def forward(self, query, context, mask=None):
+        query = query + self.attn(self.norm_q(query), self.norm_kv(context), mask)
+        return query + self.ffn(query)
+
+
+class DecoderLayer(nn.Module):
+    """Query self-attention (optional ``(Q, Q)`` mask), cross-attention to the context, FFN (Q-Former layer)."""
+
+    def __init__(self, *, dim: int, heads: int, ffn_ratio: float = 4.0, dropout: float = 0.0, cross: bool = True) -> None:
+        super().__init__()
+        self.norm_self = nn.LayerNorm(dim)
+        self.self_attn = Attention(dim=dim, heads=heads, dropout=dropout)
+        self.cross = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) if cross else None
+        self.ffn = None if cross else FeedForward(dim=dim, ratio=ffn_ratio, dropout=dropout)
+
+    def forward(self, query, context=None, mask=None, self_mask=None):
+        normed = self.norm_self(query)
+        sm = None if self_mask is None else self_mask[None].expand(query.shape[0], -1, -1)
+        query = query + self.self_attn(normed, normed, sm)
+        if self.cross is not None:
+            return self.cross(query, context, mask)
+        return query + self.ffn(query)
+
+
+class TokenInput(nn.Module):
+    """Scene tokens ``(B, N, in_dim)`` -> bridge width, plus a modality embedding and a grid-position embedding.
+
+    Positions are each token's grid (row, col) normalised by its grid size, through Fourier features,
+    so the same module works for any grid size.
+    """
+
+    def __init__(self, *, in_dim: int, dim: int, frequencies: int = 8) -> None:
+        super().__init__()
+        self.proj = nn.Linear(in_dim, dim)
+        self.modality = nn.Embedding(2, dim)
+        self.register_buffer("freqs", math.pi * 2.0 ** torch.arange(frequencies, dtype=torch.float32), persistent=False)
+        self.position = nn.Linear(4 * frequencies, dim)
+        self.norm = nn.LayerNorm(dim)
+
+    def encode_positions(self, coords: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+        """``coords (N, 2)`` [row, col] -> ``(N, dim)``."""
+        scale = coords.new_tensor([max(grid[0], 1), max(grid[1], 1)])
+        unit = (coords + 0.5) / scale  # (N, 2) in [0, 1]
+        angles = unit[..., None] * self.freqs  # (N, 2, F)
+        return self.position(torch.cat((angles.sin(), angles.cos()), dim=-1).flatten(1))
+
+    def forward(self, scene) -> tuple[torch.Tensor, torch.Tensor]:
+        """Returns ``(lidar (B, N_l, dim), camera (B, N_c, dim))``."""
+        lidar = self.proj(scene.lidar_tokens) + self.modality.weight[0]
+        lidar = lidar + self.encode_positions(scene.lidar_coords.to(lidar.dtype), scene.lidar_grid)
+        camera = self.proj(scene.camera_tokens) + self.modality.weight[1]
+        camera = camera + self.encode_positions(scene.camera_coords.to(camera.dtype), scene.camera_grid)
+        return self.norm(lidar), self.norm(camera)
+
+
+def projector(*, in_dim: int, out_dim: int, hidden: int | None = None) -> nn.Sequential:
+    """LLaVA's ``mlp2x_gelu``: Linear -> GELU -> Linear."""
+    hidden = out_dim if hidden is None else hidden
+    return nn.Sequential(nn.Linear(in_dim, hidden), nn.GELU(), nn.Linear(hidden, out_dim))

@@ -1,0 +1,53 @@
+"""The OR-C2P chat prompt: system text, instruction, a span for the bridge tokens, the five questions."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+DEFAULT_SYSTEM_PROMPT = (
+    "You are the driving assistant of an off-road vehicle. You read camera and LiDAR scene tokens "
+    "and answer in the fixed structured format."
+)
+DEFAULT_INSTRUCTION = "Scene tokens from the camera and the LiDAR:"
+# One question per OR-C2P task, in TASKS order (weather, drivable, terrain, obstacle, suggestion).
+DEFAULT_QUESTIONS: tuple[str, ...] = (
+    "What are the weather and the illumination?",
+    "Is the drivable area clear, and where is the free space?",
+    "What is the terrain, and how hard is it to traverse?",
+    "Is there an obstacle? If so, what is it, in which direction and how far?",
+    "What should the vehicle do next?",
+)
+# The span that the bridge tokens replace; Qwen2.5's vision markers frame it, as in Qwen2-VL.
+SCENE_OPEN, SCENE_SLOT, SCENE_CLOSE = "<|vision_start|>", "<|image_pad|>", "<|vision_end|>"
+PLAN_TOKEN = "<|plan|>"
+END_OF_TURN = "<|im_end|>"
+
+
+def user_message(instruction: str, questions: Sequence[str]) -> str:
+    numbered = "\n".join(f"{i + 1}. {q}" for i, q in enumerate(questions))
+    return f"{instruction}\n{SCENE_OPEN}{SCENE_SLOT}{SCENE_CLOSE}\n{numbered}"
+
+
+def prompt_token_ids(
+    tokenizer: Any, *, system_prompt: str, instruction: str, questions: Sequence[str]
+) -> tuple[list[int], list[int]]:
+    """Token ids of the chat prompt before and after the bridge-token span (the span's slot excluded).
+
+    ``after`` ends with the assistant turn's header, so the answer follows it directly.
+    """
+    if not questions:
+        raise ValueError("the LLM prompt needs at least one question")
+    messages = [
+        {"role": "system", "content": system_prompt},
+        {"role": "user", "content": user_message(instruction, questions)},
+    ]
+    text = tokenizer.apply_chat_template(messages, tokenize=False, add_generation_prompt=True)
+    head, slot, tail = text.partition(SCENE_SLOT)
+    if not slot or SCENE_SLOT in tail:
+        raise ValueError(f"the prompt must hold {SCENE_SLOT} exactly once (found in the instruction or questions?)")
+    # The slot sits between two special tokens, so encoding the halves apart equals encoding the whole.
+    return (
+        tokenizer.encode(head, add_special_tokens=False),
+        tokenizer.encode(tail, add_special_tokens=False),
+    )

@@ -1,0 +1,195 @@
+"""A Qwen2 causal LM behind the ``llm`` contract: prompt layout, planning token, loss, greedy decoding.
+
+The registered backbones (``qwen_models.py``) only differ in how they obtain the Hugging Face model
+and tokenizer; everything that touches sequences lives here.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from wild_drive.models.llm.base import LLMBackbone, LLMOutput
+from wild_drive.models.llm.lora import apply_lora
+from wild_drive.models.llm.prompt import (
+    DEFAULT_INSTRUCTION,
+    DEFAULT_QUESTIONS,
+    DEFAULT_SYSTEM_PROMPT,
+    END_OF_TURN,
+    PLAN_TOKEN,
+    prompt_token_ids,
+)
+from wild_drive.models.llm.splice import build_layout, label_positions, splice
+
+log = logging.getLogger(__name__)
+
+
+class QwenBackbone(LLMBackbone):
+    """Wraps ``model`` (``Qwen2ForCausalLM``) and its ``tokenizer``; adds ``<|plan|>`` and optional LoRA.
+
+    ``lora``: ``None`` trains every weight; a mapping (``r``, ``alpha``, ``dropout``,
+    ``target_modules``) freezes the model and trains LoRA adapters. The planning token's input
+    embedding is a separate parameter (``plan_embedding``), trainable in both cases, so LoRA runs
+    never need the whole (vocabulary x hidden) embedding matrix to be trainable.
+    """
+
+    def __init__(
+        self,
+        *,
+        model: Any,
+        tokenizer: Any,
+        pretrained: bool,
+        lora: Mapping[str, Any] | None = None,
+        questions: Sequence[str] | None = None,
+        system_prompt: str | None = None,
+        instruction: str | None = None,
+        padding_side: str = "right",
+        gradient_checkpointing: bool = False,
+    ) -> None:
+        super().__init__()
+        self.tokenizer = tokenizer
+        self.pretrained = bool(pretrained)
+        self.padding_side = padding_side
+        tokenizer.add_special_tokens({"additional_special_tokens": [PLAN_TOKEN]})
+        self.plan_token_id = int(tokenizer.convert_tokens_to_ids(PLAN_TOKEN))
+        self.end_token_id = int(tokenizer.convert_tokens_to_ids(END_OF_TURN))
+        self.pad_token_id = int(tokenizer.pad_token_id if tokenizer.pad_token_id is not None else self.end_token_id)
+        if model.get_input_embeddings().num_embeddings <= self.plan_token_id:
+            model.resize_token_embeddings(len(tokenizer), mean_resizing=True)
+        self.hidden_size = int(model.config.hidden_size)
+        embeddings = model.get_input_embeddings().weight.detach()
+        # The mean embedding: a start inside the distribution of real tokens.
+        self.plan_embedding = nn.Parameter(embeddings[: self.plan_token_id].float().mean(dim=0).clone())
+        if gradient_checkpointing:
+            model.gradient_checkpointing_enable()
+        self.model = apply_lora(model, lora) if lora is not None else model
+        self.questions = tuple(questions) if questions is not None else DEFAULT_QUESTIONS
+        self.system_prompt = system_prompt if system_prompt is not None else DEFAULT_SYSTEM_PROMPT
+        self.instruction = instruction if instruction is not None else DEFAULT_INSTRUCTION
+        self.prompt_before, self.prompt_after = prompt_token_ids(
+            tokenizer, system_prompt=self.system_prompt, instruction=self.instruction, questions=self.questions
+        )
+
+    # -- pieces of the Hugging Face model ---------------------------------------------------------
+    @property
+    def causal_lm(self) -> Any:
+        """The ``Qwen2ForCausalLM`` (inside the peft wrapper when LoRA is on)."""
+        return self.model.get_base_model() if hasattr(self.model, "get_base_model") else self.model
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    def embed(self, input_ids: torch.Tensor) -> torch.Tensor:
+        """(B, L) ids -> (B, L, hidden) input embeddings, ``plan_embedding`` at the planning token."""
+        embeds = self.causal_lm.get_input_embeddings()(input_ids)
+        plan = self.plan_embedding.to(embeds.dtype).expand_as(embeds)
+        return torch.where((input_ids == self.plan_token_id)[..., None], plan, embeds)
+
+    def _decode(self, embeds: torch.Tensor, mask: torch.Tensor, positions: torch.Tensor, cache: Any = None) -> Any:
+        return self.causal_lm.model(
+            inputs_embeds=embeds, attention_mask=mask, position_ids=positions, cache=cache,
+            use_cache=cache is not None,
+        )
+
+    def _answer_ids(self, answers: Sequence[str]) -> list[list[int]]:
+        encoded = self.tokenizer(list(answers), add_special_tokens=False)["input_ids"]
+        return [ids + [self.end_token_id] for ids in encoded]
+
+    def _prefix_parts(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor) -> tuple[list, list]:
+        if prefix_embeds.dim() != 3 or prefix_embeds.shape[-1] != self.hidden_size:
+            raise ValueError(f"prefix_embeds must be (B, N, {self.hidden_size}), got {tuple(prefix_embeds.shape)}")
+        if prefix_mask.shape != prefix_embeds.shape[:2]:
+            raise ValueError(f"prefix_mask {tuple(prefix_mask.shape)} does not match prefix_embeds {tuple(prefix_embeds.shape[:2])}")
+        batch = prefix_embeds.shape[0]
+        return [self.prompt_before] * batch, [self.prompt_after] * batch
+
+    # -- the contract -----------------------------------------------------------------------------
+    def forward(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, answers: Sequence[str]) -> LLMOutput:
+        before, after = self._prefix_parts(prefix_embeds, prefix_mask)
+        if len(answers) != prefix_embeds.shape[0]:
+            raise ValueError(f"{len(answers)} answers for a batch of {prefix_embeds.shape[0]}")
+        device = prefix_embeds.device
+        layout = build_layout(
+            before=before, after=after, prefix_mask=prefix_mask, answers=self._answer_ids(answers),
+            plan_id=self.plan_token_id, pad_id=self.pad_token_id, padding_side=self.padding_side,
+        )
+        input_ids = layout.input_ids.to(device)
+        embeds = splice(self.embed(input_ids), prefix_embeds, layout.prefix_positions)  # (B, L, hidden)
+        hidden = self._decode(embeds, layout.attention_mask.to(device), layout.position_ids.to(device)).last_hidden_state
+        # Logits only where a target exists: the (vocabulary x hidden) head is most of the cost.
+        rows, cols, targets = label_positions(layout.labels)
+        logits = self.causal_lm.lm_head(hidden[rows.to(device), cols.to(device)])  # (K, V)
+        loss = F.cross_entropy(logits.float(), targets.to(device))
+        batch_index = torch.arange(hidden.shape[0], device=device)
+        plan_state = hidden[batch_index, layout.plan_index.to(device)]  # (B, hidden)
+        return LLMOutput(loss=loss, plan_state=plan_state)
+
+    @torch.no_grad()
+    def generate(
+        self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, max_new_tokens: int = 64,
+        padding_side: str = "left",
+    ) -> tuple[list[str], torch.Tensor]:
+        """Greedy answers (KV cache) and ``s`` read after feeding ``<|plan|>``: (texts, (B, hidden))."""
+        before, after = self._prefix_parts(prefix_embeds, prefix_mask)
+        device = prefix_embeds.device
+        layout = build_layout(
+            before=before, after=after, prefix_mask=prefix_mask, pad_id=self.pad_token_id, padding_side=padding_side
+        )
+        from transformers import DynamicCache
+
+        cache = DynamicCache()
+        mask = layout.attention_mask.to(device)
+        embeds = splice(self.embed(layout.input_ids.to(device)), prefix_embeds, layout.prefix_positions)
+        out = self._decode(embeds, mask, layout.position_ids.to(device), cache)
+        batch_index = torch.arange(mask.shape[0], device=device)
+        last = out.last_hidden_state[batch_index, layout.last_index.to(device)]  # (B, hidden)
+        next_position = layout.position_ids.to(device)[batch_index, layout.last_index.to(device)] + 1  # (B,)
+        finished = torch.zeros(mask.shape[0], dtype=torch.bool, device=device)
+        generated = []
+
+        def step(tokens: torch.Tensor, visible: torch.Tensor) -> torch.Tensor:
+            nonlocal mask, next_position
+            mask = torch.cat([mask, visible[:, None]], dim=1)
+            out = self._decode(self.embed(tokens[:, None]), mask, next_position[:, None], cache)
+            next_position = next_position + visible.long()
+            return out.last_hidden_state[:, 0]  # (B, hidden)
+
+        for _ in range(max_new_tokens):
+            token = self.causal_lm.lm_head(last).argmax(dim=-1)  # (B,)
+            alive = ~finished
+            token = torch.where(alive, token, torch.full_like(token, self.pad_token_id))
+            generated.append(token)
+            finished = finished | (token == self.end_token_id)
+            last = step(token, alive)  # rows that finished earlier feed an invisible pad
+            if bool(finished.all()):
+                break
+        if not bool(finished.all()):  # close the turn as in training: answer <|im_end|> <|plan|>
+            closing = torch.full_like(finished, self.end_token_id, dtype=torch.long)
+            step(torch.where(finished, self.pad_token_id, closing), ~finished)
+        plan_state = step(torch.full_like(finished, self.plan_token_id, dtype=torch.long), torch.ones_like(finished))
+        texts = self._texts(torch.stack(generated, dim=1) if generated else torch.empty(mask.shape[0], 0, dtype=torch.long))
+        return texts, plan_state
+
+    def _texts(self, tokens: torch.Tensor) -> list[str]:
+        """(B, T) generated ids -> strings, cut at the first ``<|im_end|>``."""
+        texts = []
+        for row in tokens.tolist():
+            if self.end_token_id in row:
+                row = row[: row.index(self.end_token_id)]
+            texts.append(self.tokenizer.decode(row, skip_special_tokens=True))
+        return texts
+
+    def save_pretrained(self, directory: str) -> None:
+        """The Hugging Face model (LoRA merged into a copy if on) and the tokenizer, for ``from_pretrained``."""
+        model = self.model
+        if hasattr(model, "merge_and_unload"):
+            import copy
+
+            model = copy.deepcopy(model).merge_and_unload()
+        model.save_pretrained(directory)
+        self.tokenizer.save_pretrained(directory)

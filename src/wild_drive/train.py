@@ -1,0 +1,24 @@
+"""``python -m wild_drive.train +experiment=NAME [overrides]``: train (both phases by default).
+
+Heavy imports happen inside ``main`` so ``--help`` and ``--cfg job`` answer in a second or two.
+"""
+
+from __future__ import annotations
+
+import hydra
+from omegaconf import DictConfig
+
+from wild_drive.config import config_dir
+
+
+@hydra.main(version_base="1.3", config_path=config_dir(), config_name="train")
+def main(cfg: DictConfig) -> float | None:
+    from wild_drive.training.run import train
+
+    metrics = train(cfg)
+    # A sweeper optimising a metric reads the return value.
+    return metrics.get(cfg.get("optimized_metric")) if cfg.get("optimized_metric") else None
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Training and evaluation: LightningModules for the two phases, the datamodule, ``train(cfg)``."""

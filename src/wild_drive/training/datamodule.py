@@ -1,0 +1,98 @@
+"""LightningDataModule over OR-C2P manifests (``<manifest_dir>/{training,validation,testing}.jsonl``).
+
+Transforms are applied per sample at load time: an optional named corruption (evaluation under
+sensor degradation) and the paper's modality drop (camera-only / LiDAR-only / both, p = 1/3 each),
+which phase 2 turns on for its training and validation sets.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+from torch.utils.data import DataLoader
+
+from wild_drive.training.sampler import EpochSeededSampler
+
+SPLITS = {"fit": "training", "validate": "validation", "test": "testing"}
+
+
+class ORC2PDataModule(L.LightningDataModule):
+    def __init__(
+        self,
+        *,
+        manifest_dir: str,
+        batch_size: int = 8,
+        num_workers: int = 0,
+        seed: int = 0,
+        max_points: int | None = None,
+        modality_drop: bool = False,
+        corruption: dict[str, Any] | None = None,
+        test_split: str = "testing",
+        limit_samples: int | None = None,
+    ) -> None:
+        super().__init__()
+        self.manifest_dir = Path(manifest_dir)
+        self.batch_size, self.num_workers, self.seed = batch_size, num_workers, seed
+        self.max_points, self.modality_drop, self.corruption = max_points, modality_drop, corruption
+        self.test_split, self.limit_samples = test_split, limit_samples
+        self.datasets: dict[str, Any] = {}
+
+    def manifest(self, split: str) -> Path:
+        path = self.manifest_dir / f"{split}.jsonl"
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"OR-C2P manifest {path} does not exist: build it with "
+                f"`python -m wild_drive.build root=<ORAD-3D root> out_dir={self.manifest_dir}`"
+            )
+        return path
+
+    def _transforms(self, split: str) -> list:
+        from wild_drive.training.transforms import make_transforms
+
+        return make_transforms(
+            corruption=self.corruption if split != "training" or self.corruption else None,
+            modality_drop=self.modality_drop and split != "testing",
+        )
+
+    def dataset(self, split: str):
+        if split not in self.datasets:
+            from wild_drive.data.dataset import ORC2PDataset
+
+            self.datasets[split] = ORC2PDataset(
+                self.manifest(split), transforms=self._transforms(split), seed=self.seed, limit=self.limit_samples
+            )
+        return self.datasets[split]
+
+    def setup(self, stage: str | None = None) -> None:
+        if stage in (None, "fit"):
+            self.dataset("training")
+            self.dataset("validation")
+        if stage in (None, "test", "predict"):
+            self.dataset(self.test_split)
+        if stage == "validate":
+            self.dataset("validation")
+
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        from wild_drive.data.collate import collate
+
+        data = self.dataset(split)
+        return DataLoader(
+            data,
+            batch_size=self.batch_size,
+            sampler=EpochSeededSampler(len(data), seed=self.seed, shuffle=shuffle),
+            num_workers=self.num_workers,
+            collate_fn=partial(collate, max_points=self.max_points),
+            persistent_workers=self.num_workers > 0,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("training", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("validation", shuffle=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader(self.test_split, shuffle=False)

@@ -1,0 +1,46 @@
+"""``evaluate(cfg)``: a checkpoint on a split (optionally under a named corruption) -> metrics JSON."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+
+def load_module(ckpt: str):
+    """Rebuild the model from the registry names and arguments stored in the checkpoint."""
+    from wild_drive.training.module import WildDriveModule
+
+    path = Path(ckpt)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {path} does not exist")
+    return WildDriveModule.load_from_checkpoint(str(path), map_location="cpu", weights_only=False)
+
+
+def evaluate(cfg: DictConfig) -> dict[str, Any]:
+    from hydra.utils import instantiate
+
+    from wild_drive.plugins import discover
+    from wild_drive.training.datamodule import ORC2PDataModule
+    from wild_drive.training.report import format_table, summarize
+
+    discover(cfg.paths.get("plugins_dir"))
+    module = load_module(cfg.ckpt)
+    corruption = {"name": cfg.corruption, "severity": int(cfg.severity)} if cfg.get("corruption") else None
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    datamodule = ORC2PDataModule(**data, seed=int(cfg.seed), corruption=corruption, test_split=cfg.split)
+    trainer = instantiate(cfg.trainer, logger=False, callbacks=[], enable_checkpointing=False)
+    trainer.test(module, datamodule=datamodule)
+    report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
+    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption})
+    output = Path(cfg.output_file)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(report, indent=2))
+    print(format_table(report))
+    log.info("metrics written to %s", output)
+    return report

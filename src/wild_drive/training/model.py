@@ -1,0 +1,118 @@
+"""``WildDrive``: the components of one experiment, built from the registry, wired as in Fig. 2.
+
+    camera / LiDAR encoders -> SceneFeatures -> bridge (MoRo-Former, Q-Former, MLP) -> LLM
+    -> planning-token state ``s`` -> planner
+
+Baselines are the same class with components left out by config: ``lidar_encoder: null``
+(camera-only), ``camera_encoder: null`` (LiDAR-only), ``llm: null`` (a classical planner on pooled
+encoder features, no captions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import nn
+
+from wild_drive import registry
+from wild_drive.batch import Batch
+
+
+@dataclass
+class StepOutput:
+    planner: dict[str, torch.Tensor]          # trajs (B, M, T, 2), logits (B, M)
+    losses: dict[str, torch.Tensor]           # text, waypoint (those that apply)
+    route_logits: torch.Tensor | None = None  # (B, Q, 3)
+    route_assignment: torch.Tensor | None = None
+
+
+def pool_scene(scene) -> torch.Tensor:
+    """(B, D) masked mean of the valid fused tokens: the classical planners' context."""
+    tokens, valid = scene.fused_tokens, scene.fused_valid.float()  # (B, N, D), (B, N)
+    return (tokens * valid[..., None]).sum(1) / valid.sum(1, keepdim=True).clamp(min=1.0)
+
+
+def _maybe_build(kind: str, cfg: Any, **extra: Any) -> nn.Module | None:
+    if cfg is None or (hasattr(cfg, "get") and cfg.get("name") is None):
+        return None
+    return registry.build(kind, cfg, **extra)
+
+
+class WildDrive(nn.Module):
+    def __init__(
+        self,
+        *,
+        camera_encoder: Any,
+        lidar_encoder: Any,
+        bridge: Any,
+        llm: Any,
+        planner: Any,
+        model_dim: int,
+    ) -> None:
+        super().__init__()
+        self.camera_encoder = _maybe_build("camera_encoder", camera_encoder)
+        self.lidar_encoder = _maybe_build("lidar_encoder", lidar_encoder)
+        widths = {e.out_dim for e in (self.camera_encoder, self.lidar_encoder) if e is not None}
+        if not widths:
+            raise ValueError("an experiment needs at least one of camera_encoder / lidar_encoder")
+        if widths != {model_dim}:
+            raise ValueError(f"encoder widths {sorted(widths)} must both equal model_dim={model_dim} (D of F'_lc)")
+        self.llm = _maybe_build("llm", llm)
+        if self.llm is not None:
+            self.bridge = _maybe_build("bridge", bridge, in_dim=model_dim, d_llm=self.llm.hidden_size)
+            if self.bridge is None:
+                raise ValueError("an LLM needs a bridge (bridge=moroformer | qformer | mlp)")
+            context_dim = self.llm.hidden_size
+        else:
+            self.bridge = None  # classical planner: pooled encoder features, no captions
+            context_dim = model_dim
+        self.planner = registry.build("planner", planner, context_dim=context_dim)
+
+    # ---------------------------------------------------------------- pieces
+    def encode(self, batch: Batch):
+        from wild_drive.models.scene import encode_scene
+
+        return encode_scene(self.camera_encoder, self.lidar_encoder, batch)
+
+    @property
+    def routed(self) -> bool:
+        """Whether the bridge has a modality router (MoRo-Former): phase 2 applies."""
+        return self.bridge is not None and hasattr(self.bridge, "router_parameters")
+
+    def set_routing(self, mode: str) -> None:
+        if self.routed:
+            self.bridge.routing = mode
+
+    # ---------------------------------------------------------------- steps
+    def forward(self, batch: Batch) -> StepOutput:
+        """Teacher-forced pass: L_text on the caption, L_waypoint on the planner's output."""
+        scene = self.encode(batch)
+        losses: dict[str, torch.Tensor] = {}
+        route_logits = route_assignment = None
+        if self.llm is not None:
+            bridged = self.bridge(scene)
+            out = self.llm(bridged.tokens, bridged.mask, list(batch.caption))
+            losses["text"] = out.loss
+            context = out.plan_state  # (B, d_llm)
+            route_logits, route_assignment = bridged.route_logits, bridged.route_assignment
+        else:
+            context = pool_scene(scene)  # (B, D)
+        pred = self.planner(context)
+        losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
+        return StepOutput(pred, losses, route_logits, route_assignment)
+
+    def route(self, batch: Batch):
+        """Router logits only (phase 2): (B, Q, 3) over [LiDAR, camera, fusion]."""
+        return self.bridge(self.encode(batch))
+
+    @torch.no_grad()
+    def predict(self, batch: Batch, max_new_tokens: int = 96) -> tuple[list[str] | None, dict[str, torch.Tensor], Any]:
+        """Inference: greedy captions, then the planner on the planning-token state."""
+        scene = self.encode(batch)
+        if self.llm is None:
+            return None, self.planner(pool_scene(scene)), None
+        bridged = self.bridge(scene)
+        texts, plan_state = self.llm.generate(bridged.tokens, bridged.mask, max_new_tokens=max_new_tokens)
+        return texts, self.planner(plan_state), bridged

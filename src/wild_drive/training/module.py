@@ -1,0 +1,156 @@
+"""The two training phases of section III-D as one LightningModule on one code path.
+
+Phase 1: every MoRo-Former query goes through every expert, outputs stacked, no sensor drop;
+``L_total = w_text * L_text + w_waypoint * L_waypoint``; trainable: LLM adapters (or the whole tiny
+LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained.
+Phase 2: everything frozen but the router; camera or LiDAR dropped with p = 1/3 each (data side);
+``L_route = CE(p_i, y)`` with y the availability label ([LiDAR-only, camera-only, both] = 0, 1, 2).
+"""
+
+from __future__ import annotations
+
+import random
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from wild_drive.batch import Batch
+from wild_drive.training.model import WildDrive
+
+
+def availability_targets(batch: Batch) -> torch.Tensor:
+    """(B,) long: 0 LiDAR-only, 1 camera-only, 2 both (the router's [l, c, lc] order)."""
+    cam, lidar = batch.camera_present.bool(), batch.lidar_present.bool()
+    if not bool((cam | lidar).all()):
+        raise ValueError("a sample with neither camera nor LiDAR has no routing target")
+    return torch.where(cam & lidar, 2, torch.where(lidar, 0, 1)).long()
+
+
+def route_loss(route_logits: torch.Tensor, targets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean CE over every routed query of every sample, and the routing accuracy."""
+    b, q, e = route_logits.shape  # (B, Q, 3)
+    expanded = targets[:, None].expand(b, q)  # (B, Q)
+    loss = F.cross_entropy(route_logits.reshape(b * q, e), expanded.reshape(-1))
+    accuracy = (route_logits.argmax(-1) == expanded).float().mean()
+    return loss, accuracy
+
+
+class WildDriveModule(L.LightningModule):
+    def __init__(
+        self,
+        *,
+        components: dict[str, Any],
+        phase: int = 1,
+        loss_weights: dict[str, float] | None = None,
+        optimizer: dict[str, Any] | None = None,
+        max_new_tokens: int = 96,
+    ) -> None:
+        super().__init__()
+        if phase not in (1, 2):
+            raise ValueError(f"phase must be 1 or 2, got {phase}")
+        self.save_hyperparameters()  # registry names + resolved arguments travel with every checkpoint
+        self.model = WildDrive(**components)
+        if phase == 2 and not self.model.routed:
+            raise ValueError("phase 2 trains the MoRo-Former router; this bridge has none (run phase 1 only)")
+        self.phase = phase
+        self.loss_weights = {"text": 1.0, "waypoint": 1.0, **(loss_weights or {})}
+        self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, **(optimizer or {})}
+        self.max_new_tokens = max_new_tokens
+        self.model.set_routing("all" if phase == 1 else "hard")
+        self._set_trainable()
+        self.test_records: list[dict[str, Any]] = []
+
+    # ---------------------------------------------------------------- parameters
+    def trainable_modules(self) -> dict[str, list[torch.nn.Parameter]]:
+        m = self.model
+        if self.phase == 2:
+            return {"router": list(m.bridge.router_parameters())}
+        groups: dict[str, list[torch.nn.Parameter]] = {"planner": list(m.planner.parameters())}
+        if m.lidar_encoder is not None:
+            groups["lidar_encoder"] = list(m.lidar_encoder.parameters())
+        if m.camera_encoder is not None and not getattr(m.camera_encoder, "frozen", False):
+            groups["camera_encoder"] = [p for p in m.camera_encoder.parameters()]
+        if m.bridge is not None:
+            groups["bridge"] = list(m.bridge.parameters())
+        if m.llm is not None:
+            groups["llm"] = list(m.llm.trainable_parameters())
+        return groups
+
+    def _set_trainable(self) -> None:
+        self.model.requires_grad_(False)
+        for params in self.trainable_modules().values():
+            for p in params:
+                p.requires_grad_(True)
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        frozen = [self.model.camera_encoder] if getattr(self.model.camera_encoder, "frozen", False) else []
+        if self.phase == 2:  # only the router trains, and deterministically: everything in eval mode
+            frozen = [self.model]
+        for module in frozen:
+            module.eval()
+        return self
+
+    def configure_optimizers(self):
+        params = [p for p in self.parameters() if p.requires_grad]
+        cfg = self.optimizer_cfg
+        optimiser = torch.optim.AdamW(params, lr=cfg["lr"], weight_decay=cfg["weight_decay"])
+        total = max(int(self.trainer.estimated_stepping_batches), 1)
+        warmup = min(int(cfg["warmup_steps"]), max(total // 10, 1))
+
+        def schedule(step: int) -> float:  # linear warm-up, then cosine to 10 %
+            if step < warmup:
+                return (step + 1) / warmup
+            progress = min((step - warmup) / max(total - warmup, 1), 1.0)
+            return 0.1 + 0.45 * (1 + np.cos(np.pi * progress))
+
+        scheduler = torch.optim.lr_scheduler.LambdaLR(optimiser, schedule)
+        return {"optimizer": optimiser, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+
+    # ---------------------------------------------------------------- steps
+    def _losses(self, batch: Batch, stage: str) -> torch.Tensor:
+        size = batch.size
+        if self.phase == 2:
+            bridged = self.model.route(batch)
+            loss, accuracy = route_loss(bridged.route_logits, availability_targets(batch))
+            self.log(f"{stage}/route_acc", accuracy, batch_size=size, prog_bar=True)
+        else:
+            out = self.model(batch)
+            loss = sum(self.loss_weights[k] * v for k, v in out.losses.items())
+            for key, value in out.losses.items():
+                self.log(f"{stage}/loss_{key}", value, batch_size=size)
+        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
+        return loss
+
+    def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
+        return self._losses(batch, "train")
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> None:
+        self._losses(batch, "val")
+
+    def test_step(self, batch: Batch, batch_idx: int) -> None:
+        from wild_drive.training.records import prediction_records
+
+        texts, pred, bridged = self.model.predict(batch, max_new_tokens=self.max_new_tokens)
+        self.test_records.extend(prediction_records(batch, texts, pred, bridged))
+
+    def on_test_epoch_start(self) -> None:
+        self.test_records = []
+
+    # ---------------------------------------------------------------- exact resume
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint["rng_states"] = {
+            "torch": torch.get_rng_state(),
+            "numpy": np.random.get_state(),
+            "python": random.getstate(),
+        }
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        states = checkpoint.get("rng_states")
+        if states:
+            torch.set_rng_state(states["torch"])
+            np.random.set_state(states["numpy"])
+            random.setstate(states["python"])

@@ -1,0 +1,67 @@
+"""Per-sample prediction records (what ``test`` and ``eval`` write) and the metrics computed from them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from wild_drive.batch import Batch
+
+
+def prediction_records(batch: Batch, texts: list[str] | None, pred: dict[str, torch.Tensor], bridged: Any) -> list[dict]:
+    """One JSON-ready dict per sample: captions (predicted / reference), labels, trajectories, routing."""
+    from wild_drive.build.qa import parse_caption
+
+    trajs = pred["trajs"].float().cpu().numpy()  # (B, M, T, 2)
+    logits = pred["logits"].float().cpu().numpy()  # (B, M)
+    assignment = None
+    if bridged is not None and getattr(bridged, "route_assignment", None) is not None:
+        assignment = bridged.route_assignment.cpu().numpy()  # (B, Q)
+    records = []
+    for i in range(batch.size):
+        record = {
+            "sequence": batch.sequence[i],
+            "timestamp": int(batch.timestamp[i]),
+            "weather": batch.weather[i],
+            "illumination": batch.illumination[i],
+            "camera_present": bool(batch.camera_present[i]),
+            "lidar_present": bool(batch.lidar_present[i]),
+            "labels": dict(batch.labels[i]),
+            "caption": batch.caption[i],
+            "trajs": trajs[i].tolist(),
+            "mode_logits": logits[i].tolist(),
+            "waypoints": batch.waypoints[i].cpu().tolist(),
+            "waypoint_mask": batch.waypoint_mask[i].cpu().tolist(),
+            "velocity": batch.velocity[i].cpu().tolist(),
+        }
+        if texts is not None:
+            record["predicted_caption"] = texts[i]
+            record["predicted_labels"] = parse_caption(texts[i], strict=False)  # None where unreadable
+        if assignment is not None:
+            record["route_counts"] = np.bincount(assignment[i], minlength=3).tolist()  # [LiDAR, camera, fusion]
+        records.append(record)
+    return records
+
+
+def trajectory_metrics(records: Sequence[dict], horizons: Sequence[float]) -> dict[str, float]:
+    """FDE at 10 s of mode 0 (highest score), minADE over modes, hit rate @2 m: masked means."""
+    from wild_drive.metrics.trajectory import trajectory_summary
+
+    trajs = torch.tensor([r["trajs"] for r in records])  # (N, M, T, 2)
+    logits = torch.tensor([r["mode_logits"] for r in records])  # (N, M)
+    target = torch.tensor([r["waypoints"] for r in records])  # (N, T, 2)
+    mask = torch.tensor([r["waypoint_mask"] for r in records], dtype=torch.bool)  # (N, T)
+    return trajectory_summary(trajs, logits, target, mask, horizons)
+
+
+def constant_velocity_records(records: Sequence[dict], horizons: Sequence[float]) -> list[dict]:
+    """The constant-velocity baseline: waypoints = v * t with v the ego velocity of the last second."""
+    times = np.asarray(horizons)[:, None]  # (T, 1)
+    out = []
+    for r in records:
+        traj = (np.asarray(r["velocity"])[None, :] * times)[None]  # (1, T, 2)
+        out.append({**r, "trajs": traj.tolist(), "mode_logits": [0.0]})
+    return out

@@ -1,0 +1,145 @@
+"""``train(cfg)``: build datamodule, model, callbacks, loggers and trainer per phase, fit, test, return metrics.
+
+In the manner of lightning-hydra-template, extended to phases: phase ``p`` runs in
+``<output_dir>/phase<p>/`` and starts from the previous phase's best checkpoint (or ``init_from``).
+``ckpt_path=last`` resumes an interrupted run in the same output directory: finished phases
+(``done.json``) are skipped and the interrupted one continues from its ``last.ckpt``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+COMPONENTS = ("camera_encoder", "lidar_encoder", "bridge", "llm", "planner")
+
+
+def component_config(cfg: DictConfig) -> dict[str, Any]:
+    """Registry names + resolved arguments of every component (what checkpoints store)."""
+    components = {k: OmegaConf.to_container(cfg[k], resolve=True) if cfg.get(k) is not None else None for k in COMPONENTS}
+    components["model_dim"] = int(cfg.model_dim)
+    return components
+
+
+def _instantiate_all(group: DictConfig | None, **overrides: Any) -> list[Any]:
+    from hydra.utils import instantiate
+
+    if not group:
+        return []
+    return [instantiate(item, **overrides.get(name, {})) for name, item in group.items() if item is not None]
+
+
+def _resume_checkpoint(ckpt_path: str | None, phase_dir: Path) -> str | None:
+    if ckpt_path in (None, ""):
+        return None
+    if ckpt_path == "last":
+        last = phase_dir / "checkpoints" / "last.ckpt"
+        return str(last) if last.is_file() else None
+    return str(ckpt_path)
+
+
+def load_weights(module, path: str) -> None:
+    """Load a previous phase's model weights (strict: the components must be the same)."""
+    import torch
+
+    state = torch.load(path, map_location="cpu", weights_only=False)["state_dict"]
+    module.load_state_dict(state, strict=True)
+    log.info("initialised from %s", path)
+
+
+def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | None) -> tuple[dict[str, Any], str]:
+    """Fit one phase, test its best checkpoint; returns (metrics, best checkpoint path)."""
+    from hydra.utils import instantiate
+
+    from wild_drive.training.datamodule import ORC2PDataModule
+    from wild_drive.training.module import WildDriveModule
+    from wild_drive.training.report import summarize
+
+    settings = cfg.phase.settings[phase]
+    datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed), modality_drop=phase == 2)
+    module = WildDriveModule(
+        components=component_config(cfg),
+        phase=phase,
+        loss_weights=OmegaConf.to_container(settings.loss_weights, resolve=True),
+        optimizer=OmegaConf.to_container(settings.optimizer, resolve=True),
+        max_new_tokens=int(cfg.get("max_new_tokens", 96)),
+    )
+    resume = _resume_checkpoint(cfg.ckpt_path, phase_dir)
+    if init_from and resume is None:
+        load_weights(module, init_from)
+    callbacks = _instantiate_all(cfg.get("callbacks"), model_checkpoint={"dirpath": str(phase_dir / "checkpoints")})
+    loggers = _instantiate_all(
+        cfg.get("logger"),
+        wandb={"save_dir": str(phase_dir), "name": f"{cfg.task_name}-phase{phase}"},
+        csv={"save_dir": str(phase_dir)},
+        tensorboard={"save_dir": str(phase_dir)},
+    )
+    trainer = instantiate(
+        cfg.trainer, callbacks=callbacks, logger=loggers or False, default_root_dir=str(phase_dir), max_epochs=int(settings.max_epochs)
+    )
+    trainer.fit(module, datamodule=datamodule, ckpt_path=resume)
+    best = _best_checkpoint(trainer, phase_dir)
+    metrics: dict[str, Any] = {f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
+    if cfg.get("test") and not trainer.fast_dev_run:
+        trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
+        report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
+        (phase_dir / "test_records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in module.test_records))
+        (phase_dir / "test_metrics.json").write_text(json.dumps(report, indent=2))
+        metrics.update({f"phase{phase}/test/{k}": v for k, v in _flatten(report).items()})
+    return metrics, best
+
+
+def _best_checkpoint(trainer, phase_dir: Path) -> str:
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    for callback in trainer.callbacks:
+        if isinstance(callback, ModelCheckpoint) and callback.best_model_path:
+            return callback.best_model_path
+    last = phase_dir / "checkpoints" / "last.ckpt"
+    if not last.is_file():
+        trainer.save_checkpoint(last)
+    return str(last)
+
+
+def _flatten(report: dict, prefix: str = "") -> dict[str, float]:
+    flat = {}
+    for key, value in report.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}/"))
+        elif isinstance(value, int | float):
+            flat[f"{prefix}{key}"] = float(value)
+    return flat
+
+
+def train(cfg: DictConfig) -> dict[str, Any]:
+    import lightning as L
+
+    from wild_drive.plugins import discover
+
+    discover(cfg.paths.get("plugins_dir"))
+    L.seed_everything(int(cfg.seed), workers=True)
+    out_dir = Path(cfg.paths.output_dir)
+    metrics: dict[str, Any] = {}
+    init_from = cfg.get("init_from")
+    for phase in cfg.phase.phases:
+        phase_dir = out_dir / f"phase{phase}"
+        done = phase_dir / "done.json"
+        if cfg.ckpt_path == "last" and done.is_file():
+            finished = json.loads(done.read_text())
+            log.info("phase %s already finished in %s: skipped", phase, phase_dir)
+            metrics.update(finished["metrics"])
+            init_from = finished["best"]
+            continue
+        L.seed_everything(int(cfg.seed) + int(phase), workers=True)
+        phase_metrics, best = run_phase(cfg, int(phase), phase_dir, init_from)
+        done.write_text(json.dumps({"best": best, "metrics": phase_metrics}, indent=2))
+        metrics.update(phase_metrics)
+        init_from = best
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    return metrics

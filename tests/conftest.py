@@ -1,0 +1,31 @@
+"""Shared fixtures. ``tiny_world``: a synthetic ORAD-3D root written once per test session."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("WANDB_MODE", "offline")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+
+REPO = Path(__file__).resolve().parents[1]
+ORFD_SAMPLE = REPO.parent / "shared" / "data" / "orfd-sample" / "y0613_1242"
+
+
+@pytest.fixture(scope="session")
+def tiny_world(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Root of a ``tiny`` synthetic world (seed 0). Read-only: copy it before breaking files."""
+    from wild_drive.synth import make_world
+
+    return make_world(tmp_path_factory.mktemp("tiny_world"), preset="tiny", seed=0)
+
+
+@pytest.fixture(scope="session")
+def orfd_sample() -> Path:
+    """The six real ORFD frames shipped in ``../shared`` (camera, calibration, dense depth)."""
+    if not ORFD_SAMPLE.is_dir():
+        pytest.fail(f"the real ORFD sample is missing at {ORFD_SAMPLE} (it ships in ../shared)")
+    return ORFD_SAMPLE
