@@ -24,6 +24,20 @@ def tiny_world(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def tiny_orc2p(tiny_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """OR-C2P built from ``tiny_world`` by the real entry point; returns a data dir holding ``orc2p/``."""
+    import subprocess
+    import sys
+
+    data_dir = tmp_path_factory.mktemp("tiny_data")
+    subprocess.run(
+        [sys.executable, "-m", "wild_drive.build", f"root={tiny_world}", f"out_dir={data_dir / 'orc2p'}", "poses=file"],
+        check=True, capture_output=True, text=True,
+    )
+    return data_dir
+
+
+@pytest.fixture(scope="session")
 def orfd_sample() -> Path:
     """The six real ORFD frames shipped in ``../shared`` (camera, calibration, dense depth)."""
     if not ORFD_SAMPLE.is_dir():

@@ -1,1 +1,18 @@
+# MoRo-Former, paper section III-B: 5 tasks x 64 queries, three experts, routing on three tasks.
 name: moroformer
+dim: 256
+heads: 8
+tasks: [weather, drivable, terrain, obstacle, suggestion]
+queries_per_task: 64
+routed_tasks: [terrain, obstacle, suggestion]
+fixed_expert: fusion            # expert of the tasks that are not routed (or a task -> expert mapping)
+expert_layers: 2
+router_layers: 1
+compressed_tokens: 8            # per task and branch: 5 x 3 x 8 = 120 LLM tokens in both routing modes
+window_lidar: 5                 # l_l, BEV cells (1.28 m each with voxelnet.yaml)
+window_camera: 5                # l_c, camera cells (16 px each)
+reference_x: [-10.0, 10.0]      # fixed 8 x 8 reference grid in front of the vehicle, metres
+reference_y: [4.0, 36.0]
+reference_z: -1.7               # ground under the vehicle origin (the LiDAR)
+routing: all                    # phase 1; phase 2 / inference set bridge.routing = "hard"
+mask_unavailable_experts: true

@@ -1,1 +1,18 @@
+# CPU-size MoRo-Former: 5 tasks x 8 queries, width 64, 2 tokens per task and branch (30 LLM tokens).
 name: moroformer
+dim: 64
+heads: 4
+tasks: [weather, drivable, terrain, obstacle, suggestion]
+queries_per_task: 8
+routed_tasks: [terrain, obstacle, suggestion]
+fixed_expert: fusion
+expert_layers: 1
+router_layers: 1
+compressed_tokens: 2
+window_lidar: 5                 # BEV cells (2 m each with voxelnet_small.yaml)
+window_camera: 5                # camera cells (16 px each)
+reference_x: [-10.0, 10.0]
+reference_y: [4.0, 36.0]
+reference_z: -1.7
+routing: all
+mask_unavailable_experts: true

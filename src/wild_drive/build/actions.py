@@ -94,7 +94,7 @@ class ActionVocabulary:
         """Action indices (N,) and whether each came from a centre (N,) bool (else the rule)."""
         future = np.asarray(future, dtype=float)
         mask = np.asarray(mask, dtype=bool)
-        full = mask.all(axis=1)
+        full = mask.all(axis=1) & (len(self.centres) > 0)
         action = geometric_action(future, mask, self.step_s, self.rule)
         if full.any():
             flat = future[full].reshape(int(full.sum()), -1)
@@ -107,13 +107,19 @@ class ActionVocabulary:
             "centres": self.centres.round(4).tolist(),
             "centre_actions": [ACTIONS[i] for i in self.centre_actions],
             "step_s": self.step_s,
+            "future_steps": int(self.centres.shape[1]),
             "rule": {"stop_speed": self.rule.stop_speed, "turn_angle_deg": self.rule.turn_angle_deg},
         }
 
     @classmethod
+    def rule_only(cls, *, step_s: float, future_steps: int, rule: ActionRule = ActionRule()) -> "ActionVocabulary":
+        """No centres (no training frame had a full future): every frame takes the geometric rule."""
+        return cls(centres=np.zeros((0, future_steps, 2)), centre_actions=np.zeros(0, dtype=int), step_s=step_s, rule=rule)
+
+    @classmethod
     def from_dict(cls, spec: dict) -> "ActionVocabulary":
         return cls(
-            centres=np.asarray(spec["centres"], dtype=float),
+            centres=np.asarray(spec["centres"], dtype=float).reshape(-1, int(spec.get("future_steps", 1)), 2),
             centre_actions=np.asarray([ACTIONS.index(a) for a in spec["centre_actions"]]),
             step_s=float(spec["step_s"]),
             rule=ActionRule(**spec["rule"]),

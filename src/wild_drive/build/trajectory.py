@@ -10,8 +10,10 @@ Conventions (documented in the manifest's metadata too):
   degree ``min(3, N - 1)``), evaluated at ``t_i + h``; the ego frame is the frame's own pose;
 - a horizon ``t_i + h`` past the last pose of the sequence is masked (False) and its waypoint is 0;
 - the velocity is the ego-frame displacement over the last second divided by that second; where
-  less than a second of history exists it uses the history there is, and it is exactly 0 at the
-  sequence's first frame.
+  less than a second of path exists before the frame it uses the history there is, and it is
+  exactly 0 at the path's first pose.
+- the path may hold more poses than the frames (``poses.txt`` at 10 Hz with a tail past the last
+  sensor frame): pass it as ``path``; the ego frames are always the frames' own poses.
 """
 
 from __future__ import annotations
@@ -90,7 +92,7 @@ def past_velocity(
     poses = np.asarray(poses, dtype=float)
     times_s = np.asarray(times_s, dtype=float)
     path = path if path is not None else fit_path(times_s, poses[:, :3, 3])
-    window = np.minimum(window_s, times_s - times_s[0])          # (N,)
+    window = np.clip(np.minimum(window_s, times_s - path.times_s[0]), 0.0, None)  # (N,)
     start = path(times_s - window)                               # (N, 3)
     disp = np.einsum("nji,nj->ni", poses[:, :3, :3], poses[:, :3, 3] - start)[:, :2]  # R^T (p_i - p(t_i - w))
     safe = np.where(window > TIME_TOL_S, window, 1.0)
@@ -98,7 +100,12 @@ def past_velocity(
 
 
 def planning_targets(
-    poses: np.ndarray, times_s: np.ndarray, horizons_s: tuple[float, ...], future_step_s: float, future_s: float
+    poses: np.ndarray,
+    times_s: np.ndarray,
+    horizons_s: tuple[float, ...],
+    future_step_s: float,
+    future_s: float,
+    path: PathSpline | None = None,
 ) -> dict[str, np.ndarray]:
     """Everything the builder needs per frame from one sequence's poses.
 
@@ -106,7 +113,7 @@ def planning_targets(
     future_mask (N, F) at ``future_step_s, 2*future_step_s, ..., future_s`` (the dense future the
     action vocabulary and the trajectory set are built from); velocity (N, 2).
     """
-    path = fit_path(times_s, np.asarray(poses)[:, :3, 3])
+    path = path if path is not None else fit_path(times_s, np.asarray(poses)[:, :3, 3])
     waypoints, waypoint_mask = future_points(poses, times_s, np.asarray(horizons_s), path)
     steps = np.arange(1, int(round(future_s / future_step_s)) + 1) * future_step_s
     future, future_mask = future_points(poses, times_s, steps, path)

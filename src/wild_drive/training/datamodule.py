@@ -52,10 +52,8 @@ class ORC2PDataModule(L.LightningDataModule):
     def _transforms(self, split: str) -> list:
         from wild_drive.training.transforms import make_transforms
 
-        return make_transforms(
-            corruption=self.corruption if split != "training" or self.corruption else None,
-            modality_drop=self.modality_drop and split != "testing",
-        )
+        # The modality drop is a training-time augmentation (phase 2): train and validation only.
+        return make_transforms(corruption=self.corruption, modality_drop=self.modality_drop and split != self.test_split)
 
     def dataset(self, split: str):
         if split not in self.datasets:

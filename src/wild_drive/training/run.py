@@ -143,3 +143,23 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         init_from = best
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     return metrics
+
+
+def train_job(cfg: DictConfig) -> dict[str, Any]:
+    """``train`` for the Hydra app: a failure is written to ``<output_dir>/failed.json`` and re-raised.
+
+    In a multirun, Hydra's launcher runs every job and reports the failed ones at the end, so one
+    failing configuration does not stop the others.
+    """
+    import traceback
+
+    try:
+        return train(cfg)
+    except Exception as error:
+        out_dir = Path(cfg.paths.output_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "failed.json").write_text(
+            json.dumps({"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()}, indent=2)
+        )
+        log.error("job failed: %s: %s (details in %s)", type(error).__name__, error, out_dir / "failed.json")
+        raise

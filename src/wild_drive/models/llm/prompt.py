@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
+
+from wild_drive.batch import TASKS
 
 DEFAULT_SYSTEM_PROMPT = (
     "You are the driving assistant of an off-road vehicle. You read camera and LiDAR scene tokens "
@@ -14,14 +16,28 @@ DEFAULT_INSTRUCTION = "Scene tokens from the camera and the LiDAR:"
 DEFAULT_QUESTIONS: tuple[str, ...] = (
     "What are the weather and the illumination?",
     "Is the drivable area clear, and where is the free space?",
-    "What is the terrain, and how hard is it to traverse?",
-    "Is there an obstacle? If so, what is it, in which direction and how far?",
+    "What is the terrain ahead, and how hard is it to traverse?",
+    "Which obstacle affects the vehicle, in which direction and at what distance?",
     "What should the vehicle do next?",
 )
 # The span that the bridge tokens replace; Qwen2.5's vision markers frame it, as in Qwen2-VL.
 SCENE_OPEN, SCENE_SLOT, SCENE_CLOSE = "<|vision_start|>", "<|image_pad|>", "<|vision_end|>"
 PLAN_TOKEN = "<|plan|>"
 END_OF_TURN = "<|im_end|>"
+
+
+def question_list(questions: Sequence[str] | Mapping[str, str] | None) -> tuple[str, ...]:
+    """The questions in task order: a list as given, or ``conf/benchmark/orc2p.yaml``'s task -> question map."""
+    if questions is None:
+        return DEFAULT_QUESTIONS
+    if isinstance(questions, Mapping):
+        missing = [task for task in TASKS if task not in questions]
+        if missing:
+            raise ValueError(f"llm.questions: the mapping lacks the tasks {missing} (keys: {sorted(questions)})")
+        return tuple(str(questions[task]) for task in TASKS)
+    if isinstance(questions, str):
+        raise ValueError("llm.questions must be a list of strings or a task -> question mapping, not one string")
+    return tuple(str(q) for q in questions)
 
 
 def user_message(instruction: str, questions: Sequence[str]) -> str:

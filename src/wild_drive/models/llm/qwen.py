@@ -18,11 +18,11 @@ from wild_drive.models.llm.base import LLMBackbone, LLMOutput
 from wild_drive.models.llm.lora import apply_lora
 from wild_drive.models.llm.prompt import (
     DEFAULT_INSTRUCTION,
-    DEFAULT_QUESTIONS,
     DEFAULT_SYSTEM_PROMPT,
     END_OF_TURN,
     PLAN_TOKEN,
     prompt_token_ids,
+    question_list,
 )
 from wild_drive.models.llm.splice import build_layout, label_positions, splice
 
@@ -45,7 +45,7 @@ class QwenBackbone(LLMBackbone):
         tokenizer: Any,
         pretrained: bool,
         lora: Mapping[str, Any] | None = None,
-        questions: Sequence[str] | None = None,
+        questions: Sequence[str] | Mapping[str, str] | None = None,
         system_prompt: str | None = None,
         instruction: str | None = None,
         padding_side: str = "right",
@@ -68,7 +68,7 @@ class QwenBackbone(LLMBackbone):
         if gradient_checkpointing:
             model.gradient_checkpointing_enable()
         self.model = apply_lora(model, lora) if lora is not None else model
-        self.questions = tuple(questions) if questions is not None else DEFAULT_QUESTIONS
+        self.questions = question_list(questions)
         self.system_prompt = system_prompt if system_prompt is not None else DEFAULT_SYSTEM_PROMPT
         self.instruction = instruction if instruction is not None else DEFAULT_INSTRUCTION
         self.prompt_before, self.prompt_after = prompt_token_ids(

@@ -69,14 +69,14 @@ def _random_model(config: Any, dtype: str | None, seed: int | None) -> Any:
     return model.to(torch_dtype) if torch_dtype is not None else model
 
 
-def resolve_snapshot(model_id: str, weights_dir: str | Path | None) -> str:
+def resolve_snapshot(model_id: str, weights_dir: str | Path | None, hf_cache_dir: str | None = None) -> str:
     """The folder holding ``model_id``'s snapshot: ``weights_dir`` if it has a config.json, else the HF cache."""
     if weights_dir is not None and (Path(weights_dir) / "config.json").is_file():
         return str(weights_dir)
     try:
         from huggingface_hub import snapshot_download
 
-        return snapshot_download(model_id, local_files_only=True)
+        return snapshot_download(model_id, local_files_only=True, cache_dir=hf_cache_dir)
     except Exception:  # any miss of the offline cache is the same fault for the user
         raise MissingWeightsError(model_id=model_id, path=None if weights_dir is None else str(weights_dir)) from None
 
@@ -109,20 +109,21 @@ class PretrainedQwen(QwenBackbone):
         self,
         *,
         weights_dir: str | None = None,
+        hf_cache_dir: str | None = None,
         init: str = "pretrained",
         dtype: str | None = "auto",
         load_in_4bit: bool = False,
         lora: Mapping[str, Any] | None = None,
         cache_dir: str | None = None,
         seed: int | None = None,
-        questions: Sequence[str] | None = None,
+        questions: Sequence[str] | Mapping[str, str] | None = None,
         system_prompt: str | None = None,
         instruction: str | None = None,
         padding_side: str = "right",
         gradient_checkpointing: bool = False,
     ) -> None:
         if init == "pretrained":
-            model, tokenizer = self._load(weights_dir, dtype, load_in_4bit)
+            model, tokenizer = self._load(weights_dir, hf_cache_dir, dtype, load_in_4bit)
         elif init == "random":
             if load_in_4bit:
                 raise ValueError("llm.load_in_4bit applies to pretrained weights only (init: random was asked)")
@@ -148,8 +149,10 @@ class PretrainedQwen(QwenBackbone):
             gradient_checkpointing=gradient_checkpointing,
         )
 
-    def _load(self, weights_dir: str | None, dtype: str | None, load_in_4bit: bool) -> tuple[Any, Any]:
-        snapshot = resolve_snapshot(self.model_id, weights_dir)  # raises before transformers is involved
+    def _load(
+        self, weights_dir: str | None, hf_cache_dir: str | None, dtype: str | None, load_in_4bit: bool
+    ) -> tuple[Any, Any]:
+        snapshot = resolve_snapshot(self.model_id, weights_dir, hf_cache_dir)  # raises before transformers is involved
         from transformers import AutoTokenizer, Qwen2ForCausalLM
 
         kwargs = _quantization(load_in_4bit)
@@ -192,7 +195,7 @@ class Qwen2Tiny(QwenBackbone):
         lora: Mapping[str, Any] | None = None,
         seed: int | None = None,
         dtype: str | None = None,
-        questions: Sequence[str] | None = None,
+        questions: Sequence[str] | Mapping[str, str] | None = None,
         system_prompt: str | None = None,
         instruction: str | None = None,
         padding_side: str = "right",

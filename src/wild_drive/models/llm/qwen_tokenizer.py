@@ -107,7 +107,15 @@ def build_qwen2_5_tokenizer(cache_dir: str | Path | None = None) -> Any:
         split_special_tokens=False,
     )
     tokenizer.chat_template = QWEN2_5_CHAT_TEMPLATE
-    if target is not None:
-        target.mkdir(parents=True, exist_ok=True)
-        tokenizer.save_pretrained(str(target))
+    if target is not None:  # write beside, then rename: parallel first builds never see half a folder
+        import shutil
+        import tempfile
+
+        target.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{CACHE_SUBDIR}-", dir=target.parent))
+        tokenizer.save_pretrained(str(staging))
+        try:
+            staging.rename(target)
+        except OSError:  # another process got there first
+            shutil.rmtree(staging, ignore_errors=True)
     return tokenizer

@@ -37,3 +37,17 @@ class Planner(nn.Module):
         """(B, T, 2) trajectory of the highest-scoring mode (mode 0 of the paper's FDE protocol)."""
         index = pred["logits"].argmax(dim=-1)  # (B,)
         return pred["trajs"][torch.arange(index.shape[0], device=index.device), index]
+
+
+def context_mlp(in_dim: int, hidden_dim: int, out_dim: int, *, dropout: float = 0.0) -> nn.Sequential:
+    """Two linear layers with a GELU: the context -> latent map every planner starts with."""
+    return nn.Sequential(
+        nn.LayerNorm(in_dim), nn.Linear(in_dim, hidden_dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden_dim, out_dim)
+    )
+
+
+def check_context(planner: Planner, context: torch.Tensor) -> None:
+    if context.dim() != 2 or context.shape[-1] != planner.context_dim:
+        raise ValueError(
+            f"{type(planner).__name__}: context must be (B, {planner.context_dim}), got {tuple(context.shape)}"
+        )

@@ -1,0 +1,9 @@
+# @package _global_
+# Ablation (Table III, "w/ V.Net & Q-F" at CPU size): LiDAR only, Q-Former bridge, one phase.
+defaults:
+  - wild_drive_tiny
+  - override /camera_encoder: null
+  - override /bridge: qformer_tiny
+  - override /phase: phase1
+
+task_name: lidar_only_tiny

@@ -1,0 +1,10 @@
+# @package _global_
+# Table II classical baseline at CPU size: mtp on pooled camera + LiDAR encoder features, no LLM.
+defaults:
+  - wild_drive_tiny
+  - override /bridge: null
+  - override /llm: null
+  - override /planner: mtp
+  - override /phase: phase1
+
+task_name: mtp_tiny

@@ -1,0 +1,9 @@
+# @package _global_
+# Ablation (Table III, "w/ DINOv3 & V.Net & Q-F" at CPU size): Q-Former bridge with as many queries
+# as MoRo-Former's tiny config; one phase (no router).
+defaults:
+  - wild_drive_tiny
+  - override /bridge: qformer_tiny
+  - override /phase: phase1
+
+task_name: qformer_tiny

@@ -1,0 +1,252 @@
+"""``moroformer``: Modality Routing Transformer with grouped queries (paper section III-B).
+
+Queries: T tasks x K learnable queries plus a learnable group embedding per task (eq. 1).
+Experts: three query decoders (self-attention within a task, cross-attention, FFN) over ``F'_l``,
+``F'_c`` and ``F'_lc`` (eq. 4). Every expert decodes every query (cheap next to the LLM), so an
+expert's output never depends on the routing of other queries or on the other modality.
+Router (routed tasks only): each query has a fixed 3D reference point on a grid in front of the vehicle
+(``reference_grid``; fixed rather than learnable because a binary mask passes no gradient to the point),
+projected onto the BEV and camera grids through the sample's calibration; masked cross-attention over
+the fused tokens inside the eq.-3 windows, then an MLP on that and four availability flags gives
+``p_i = [p_l, p_c, p_lc]`` (eq. 2). Tasks not routed use a fixed expert.
+
+``routing`` (an attribute, settable at any time):
+
+- ``"all"`` (phase 1): every query's output of every expert is kept; the three branches are stacked.
+- ``"hard"`` (phase 2 / inference): each query keeps only its argmax expert's output (experts whose
+  modality is absent from the sample are excluded when ``mask_unavailable_experts``). When training
+  with gradients the kept output is the straight-through mix ``sum_m (onehot_m + p_m - sg(p_m)) y_m``
+  (value: the assigned expert's output ``y_m``; gradient: that of the soft mixture ``sum_m p_m y_m``), so a
+  downstream loss reaches the router and compares all experts at each query's slot; phase 2's own
+  ``L_route`` uses ``route_logits``.
+
+Compression: per task and branch, S learned seeds attend (masked) to the branch's queries of that task,
+so the output is always ``T * 3 * S`` tokens in both modes: ``[S_D^l ; S_D^c ; S_D^lc]`` per task, task
+after task, then the eq.-5 MLP to ``d_llm``. A branch with no query (or whose modality is absent) gives
+tokens with mask False.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from wild_drive.batch import TASKS
+from wild_drive.models.bridges.base import Bridge, BridgeOutput
+from wild_drive.models.bridges.layers import CrossAttentionBlock, DecoderLayer, TokenInput, projector
+from wild_drive.models.bridges.masks import local_mask, reference_grid
+from wild_drive.registry import register
+
+EXPERTS = ("lidar", "camera", "fusion")
+LIDAR_EXPERT, CAMERA_EXPERT, FUSION_EXPERT = 0, 1, 2
+ROUTING_MODES = ("all", "hard")
+
+
+def expert_availability(lidar_present: torch.Tensor, camera_present: torch.Tensor) -> torch.Tensor:
+    """``(B, 3)`` bool: which experts have their input (fusion needs either modality)."""
+    lidar, camera = lidar_present.bool(), camera_present.bool()
+    return torch.stack((lidar, camera, lidar | camera), dim=-1)
+
+
+def route_targets(lidar_present: torch.Tensor, camera_present: torch.Tensor) -> torch.Tensor:
+    """Phase-2 labels (section III-D): LiDAR-only -> 0, camera-only -> 1, both -> 2; ``(B,)`` long.
+
+    A sample with neither modality gets -100 (cross-entropy's ignore index).
+    """
+    lidar, camera = lidar_present.bool(), camera_present.bool()
+    target = torch.full(lidar.shape, -100, dtype=torch.long, device=lidar.device)
+    target[lidar & ~camera] = LIDAR_EXPERT
+    target[camera & ~lidar] = CAMERA_EXPERT
+    target[lidar & camera] = FUSION_EXPERT
+    return target
+
+
+@dataclass
+class RoutedQueries:
+    expert_outputs: torch.Tensor  # (B, 3, Q, C) every expert's decoding of every query
+    route_logits: torch.Tensor    # (B, Q_r, 3) routed queries only
+    assignment: torch.Tensor      # (B, Q) long expert per query (router's argmax or the task's fixed expert)
+    aggregated: torch.Tensor      # (B, Q, C) each query's assigned expert output (straight-through in hard training)
+    branch_inputs: torch.Tensor   # (B, 3, Q, C) what each branch compresses
+    branch_mask: torch.Tensor     # (B, 3, Q) bool, which queries each branch compresses
+
+
+@register("bridge", "moroformer")
+class MoRoFormer(Bridge):
+    def __init__(
+        self,
+        *,
+        in_dim: int,
+        d_llm: int,
+        dim: int = 256,
+        heads: int = 8,
+        tasks: Sequence[str] = TASKS,
+        queries_per_task: int = 64,
+        routed_tasks: Sequence[str] = ("terrain", "obstacle", "suggestion"),
+        fixed_expert: str | Mapping[str, str] = "fusion",
+        expert_layers: int = 2,
+        router_layers: int = 1,
+        compressed_tokens: int = 8,
+        window_lidar: float = 5.0,
+        window_camera: float = 5.0,
+        reference_x: Sequence[float] = (-10.0, 10.0),
+        reference_y: Sequence[float] = (4.0, 36.0),
+        reference_z: float = -1.7,
+        routing: str = "all",
+        mask_unavailable_experts: bool = True,
+        ffn_ratio: float = 4.0,
+        dropout: float = 0.0,
+    ) -> None:
+        super().__init__()
+        self.tasks = tuple(tasks)
+        unknown = sorted(set(routed_tasks) - set(self.tasks))
+        if unknown:
+            raise ValueError(f"moroformer: routed_tasks {unknown} are not among tasks {self.tasks}")
+        fixed = {t: fixed_expert for t in self.tasks} if isinstance(fixed_expert, str) else dict(fixed_expert)
+        for task in self.tasks:
+            if task not in routed_tasks and fixed.get(task) not in EXPERTS:
+                raise ValueError(f"moroformer: task {task!r} is not routed and needs fixed_expert in {EXPERTS}, got {fixed.get(task)!r}")
+        self.routed_tasks = tuple(t for t in self.tasks if t in routed_tasks)
+        self.in_dim, self.d_llm, self.dim = int(in_dim), int(d_llm), int(dim)
+        self.queries_per_task, self.compressed_tokens = int(queries_per_task), int(compressed_tokens)
+        self.window_lidar, self.window_camera = float(window_lidar), float(window_camera)
+        self.mask_unavailable_experts = bool(mask_unavailable_experts)
+        self.routing = routing
+        num_tasks, k = len(self.tasks), self.queries_per_task
+        self.num_queries = num_tasks * k
+        self.num_tokens = num_tasks * len(EXPERTS) * self.compressed_tokens
+
+        self.queries = nn.Parameter(torch.randn(self.num_queries, dim) * 0.02)   # (T*K, C)
+        self.group_embed = nn.Parameter(torch.randn(num_tasks, dim) * 0.02)      # E_g (T, C)
+        self.inputs = TokenInput(in_dim=in_dim, dim=dim)
+        self.experts = nn.ModuleList(
+            nn.ModuleList(DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(expert_layers))
+            for _ in EXPERTS
+        )
+        self.router_blocks = nn.ModuleList(
+            CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(router_layers)
+        )
+        self.router_head = nn.Sequential(nn.LayerNorm(dim + 4), nn.Linear(dim + 4, dim), nn.GELU(), nn.Linear(dim, len(EXPERTS)))
+        self.compress_seeds = nn.Parameter(torch.randn(num_tasks, len(EXPERTS), self.compressed_tokens, dim) * 0.02)
+        self.compress = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout)
+        self.out_norm = nn.LayerNorm(dim)
+        self.to_llm = projector(in_dim=dim, out_dim=d_llm)
+
+        task_of_query = torch.arange(num_tasks).repeat_interleave(k)  # (Q,)
+        routed = torch.tensor([self.tasks[t] in self.routed_tasks for t in task_of_query.tolist()])
+        fixed_assignment = torch.tensor([
+            -1 if self.tasks[t] in self.routed_tasks else EXPERTS.index(fixed[self.tasks[t]]) for t in task_of_query.tolist()
+        ])
+        grid = reference_grid(k, x_range=reference_x, y_range=reference_y, z=reference_z)  # (K, 3)
+        self.register_buffer("task_of_query", task_of_query, persistent=False)
+        self.register_buffer("routed_query_index", routed.nonzero().squeeze(1), persistent=False)  # (Q_r,)
+        self.register_buffer("fixed_assignment", fixed_assignment, persistent=False)
+        self.register_buffer("reference_points", grid.repeat(len(self.routed_tasks), 1), persistent=False)  # (Q_r, 3)
+        self.register_buffer("self_mask", task_of_query[:, None] == task_of_query[None, :], persistent=False)  # (Q, Q)
+
+    @property
+    def routing(self) -> str:
+        return self._routing
+
+    @routing.setter
+    def routing(self, mode: str) -> None:
+        if mode not in ROUTING_MODES:
+            raise ValueError(f"moroformer: routing must be one of {ROUTING_MODES}, got {mode!r}")
+        self._routing = mode
+
+    def router_parameters(self) -> list[nn.Parameter]:
+        """What phase 2 trains (the routing function); everything else stays frozen."""
+        return [*self.router_blocks.parameters(), *self.router_head.parameters()]
+
+    def grouped_queries(self) -> torch.Tensor:
+        """Eq. 1: ``(Q, C)`` queries plus their task's group embedding."""
+        return self.queries + self.group_embed[self.task_of_query]
+
+    def router_mask(self, scene) -> torch.Tensor:
+        """Eq. 3 for the routed queries of every sample, AND the tokens' validity: ``(B, Q_r, N_l + N_c)``."""
+        points = self.reference_points[None].expand(scene.batch_size, -1, -1).to(scene.cam_K.dtype)  # (B, Q_r, 3)
+        camera_centres, visible = scene.project_to_camera(points)
+        mask = local_mask(
+            bev_centres=scene.project_to_bev(points), lidar_coords=scene.lidar_coords, window_lidar=self.window_lidar,
+            camera_centres=camera_centres, camera_visible=visible, camera_coords=scene.camera_coords,
+            window_camera=self.window_camera,
+        )
+        return mask & scene.fused_valid[:, None]
+
+    def route(self, scene, queries: torch.Tensor, fused: torch.Tensor) -> torch.Tensor:
+        """Routed queries ``(B, Q_r, C)`` -> router logits ``(B, Q_r, 3)``."""
+        mask = self.router_mask(scene)
+        hidden = queries
+        for block in self.router_blocks:
+            hidden = block(hidden, fused, mask)
+        n_l = scene.num_lidar
+        flags = torch.stack((
+            scene.lidar_present[:, None].expand_as(mask[..., 0]), scene.camera_present[:, None].expand_as(mask[..., 0]),
+            mask[..., :n_l].any(-1), mask[..., n_l:].any(-1),
+        ), dim=-1).to(hidden.dtype)  # (B, Q_r, 4)
+        return self.router_head(torch.cat((hidden, flags), dim=-1))
+
+    def route_and_decode(self, scene) -> RoutedQueries:
+        batch = scene.batch_size
+        lidar, camera = self.inputs(scene)  # (B, N_l, C), (B, N_c, C)
+        fused = torch.cat((lidar, camera), dim=1)  # (B, N_l + N_c, C)
+        queries = self.grouped_queries()[None].expand(batch, -1, -1)  # (B, Q, C)
+
+        outputs = []
+        for expert, context, valid in zip(
+            self.experts, (lidar, camera, fused), (scene.lidar_valid, scene.camera_valid, scene.fused_valid)
+        ):
+            hidden = queries
+            for layer in expert:
+                hidden = layer(hidden, context, valid, self.self_mask)
+            outputs.append(hidden)
+        expert_outputs = torch.stack(outputs, dim=1)  # (B, 3, Q, C)
+
+        logits = self.route(scene, queries[:, self.routed_query_index], fused)  # (B, Q_r, 3)
+        available = expert_availability(scene.lidar_present, scene.camera_present)  # (B, 3)
+        choosable = logits.masked_fill(~available[:, None], float("-inf")) if self.mask_unavailable_experts else logits
+        choice = choosable.argmax(-1)  # (B, Q_r)
+        assignment = self.fixed_assignment[None].expand(batch, -1).clone()
+        assignment[:, self.routed_query_index] = choice  # (B, Q)
+        onehot = F.one_hot(assignment, len(EXPERTS)).to(expert_outputs.dtype).permute(0, 2, 1)  # (B, 3, Q)
+        aggregated = (expert_outputs * onehot[..., None]).sum(1)  # (B, Q, C)
+
+        if self.routing == "all":
+            branch_inputs = expert_outputs
+            branch_mask = torch.ones_like(onehot, dtype=torch.bool)
+        else:
+            if self.training and torch.is_grad_enabled():
+                # straight-through: value = the assigned expert's output, gradient = softmax-weighted mix,
+                # so dL/dp_m compares every expert's output at the query's slot
+                probs = choosable.softmax(-1).nan_to_num(0.0).permute(0, 2, 1)  # (B, 3, Q_r)
+                gate = onehot.clone()
+                gate[:, :, self.routed_query_index] = gate[:, :, self.routed_query_index] + probs - probs.detach()
+                aggregated = (expert_outputs * gate[..., None]).sum(1)  # (B, Q, C), same value as before
+            branch_inputs = aggregated[:, None] * onehot[..., None]  # (B, 3, Q, C), each query in its expert's branch
+            branch_mask = onehot.bool()
+        branch_mask = branch_mask & available[:, :, None]
+        return RoutedQueries(expert_outputs, logits, assignment, aggregated, branch_inputs, branch_mask)
+
+    def compress_branches(self, routed: RoutedQueries) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per task and branch, S seeds attend to that branch's queries -> ``(B, T*3*S, C)`` and mask."""
+        batch = routed.branch_inputs.shape[0]
+        num_tasks, k, s, e = len(self.tasks), self.queries_per_task, self.compressed_tokens, len(EXPERTS)
+        values = routed.branch_inputs.view(batch, e, num_tasks, k, self.dim).transpose(1, 2).reshape(batch * num_tasks * e, k, self.dim)
+        mask = routed.branch_mask.view(batch, e, num_tasks, k).transpose(1, 2).reshape(batch * num_tasks * e, k)
+        seeds = self.compress_seeds[None].expand(batch, -1, -1, -1, -1).reshape(batch * num_tasks * e, s, self.dim)
+        compressed = self.compress(seeds, values, mask)  # (B*T*3, S, C)
+        token_mask = mask.any(-1)[:, None].expand(-1, s).reshape(batch, num_tasks * e * s)
+        return compressed.reshape(batch, num_tasks * e * s, self.dim), token_mask
+
+    def forward(self, scene) -> BridgeOutput:
+        routed = self.route_and_decode(scene)
+        compressed, mask = self.compress_branches(routed)  # (B, N, C), (B, N)
+        tokens = self.to_llm(self.out_norm(compressed)) * mask[..., None].to(compressed.dtype)  # (B, N, d_llm)
+        return BridgeOutput(
+            tokens=tokens, mask=mask, route_logits=routed.route_logits,
+            route_assignment=routed.assignment[:, self.routed_query_index],
+        )

@@ -1,0 +1,148 @@
+"""Ground-truth scene labels of a frame, computed from the scene by fixed rules.
+
+Keys: the OR-C2P slots (``wild_drive.batch.SLOTS`` minus ``action``) with values from the closed
+vocabularies, plus diagnostic extras (``extra_*``-free names listed in ``EXTRA_KEYS``).
+
+Rules (vehicle frame: bearing = atan2(-x, y), positive to the left):
+- weather, illumination: the sequence's condition (camera: colour, contrast, brightness; LiDAR:
+  range, clutter, dropouts for rain / snow / fog; illumination only from the camera).
+- terrain, difficulty: the most frequent (material, difficulty) of the track under the corridor
+  3-12 m ahead of the vehicle (camera: colour / texture; LiDAR: intensity / roughness).
+- obstacle, obstacle_direction, obstacle_distance: among the obstacles ahead (bearing within
+  +-90 deg, range <= 40 m, some part within 3 m of the track edge), the one blocking the corridor
+  first, else the nearest; direction bins front (|b| < 10), front_left / front_right (10-35),
+  left / right (35-90); distance bins near (< 10 m), mid (10-25 m), far (25-40 m), measured to the
+  obstacle's footprint; "none" for all three when there is none. Only left / right obstacles and
+  obstacles in darkness or fog are invisible to the camera (its field of view is +-23 deg).
+- availability: the lateral span of the track plus 1 m shoulders over 1-20 m ahead, minus the
+  parts (below 2 m) of obstacles on it: no part on the track proper -> clear; a free gap of at
+  least 2.6 m left -> partially_blocked; none, or impassable terrain ahead -> blocked.
+- free_space: clear -> the bearing bin of the track centre 15 m ahead; partially_blocked -> the bin
+  of the widest free gap's centre beside the obstacle; blocked -> left / right, the side opposite
+  the blocker's offset from the track centre (impassable terrain: the side the track bends to).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .motion import MIN_GAP_M, SHOULDER_M, blocking_intervals, free_gaps
+from .obstacles import Obstacle
+from .terrain import Track
+
+NEAR_FIELD_M = (3.0, 12.0)
+CORRIDOR_M = (1.0, 20.0)
+OBSTACLE_RANGE_M = 40.0
+RELEVANT_EDGE_M = 3.0
+EXTRA_KEYS = ("obstacle_range_m", "obstacle_bearing_deg", "obstacle_index", "speed_mps",
+              "arc_length_m", "lateral_offset_m", "suggested_action")
+
+
+def direction_bin(bearing_deg: float) -> str:
+    b = abs(bearing_deg)
+    if b < 10:
+        return "front"
+    side = "left" if bearing_deg > 0 else "right"
+    return f"front_{side}" if b < 35 else side
+
+
+def distance_bin(range_m: float) -> str:
+    return "near" if range_m < 10 else "mid" if range_m < 25 else "far"
+
+
+def to_vehicle(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(…, 2) world xy -> (…, 2) vehicle xy (ground-plane approximation)."""
+    R, t = pose[:3, :3], pose[:3, 3]
+    rel = np.concatenate([np.asarray(xy) - t[:2], np.zeros(np.shape(xy)[:-1] + (1,))], -1)
+    return (rel @ R)[..., :2]
+
+
+def bearing(v_xy: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arctan2(-v_xy[..., 0], v_xy[..., 1]))
+
+
+def terrain_labels(track: Track, s: float, impassable_from: float | None) -> tuple[str, str]:
+    samples = np.arange(s + NEAR_FIELD_M[0], s + NEAR_FIELD_M[1], 0.5)
+    pairs = [(track.segment_at(x).material, track.segment_at(x).difficulty) for x in samples]
+    if impassable_from is not None:
+        imp = samples >= impassable_from
+        if imp.mean() >= 0.5:
+            return "mud" if pairs[0][0] != "rock" else "rock", "impassable"
+    values, counts = np.unique(np.array(pairs), axis=0, return_counts=True)
+    material, difficulty = values[counts.argmax()]
+    return str(material), str(difficulty)
+
+
+def obstacle_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray) -> dict:
+    half = track.width / 2
+    best, best_key = None, None
+    for ob in obstacles:
+        fp = ob.footprint
+        near_track = (np.minimum(np.abs(fp[:, 2]), np.abs(fp[:, 3])) <= half + RELEVANT_EDGE_M) | ((fp[:, 2] < 0) & (fp[:, 3] > 0))
+        if not near_track.any() or fp[:, 1].max() < s:
+            continue
+        corners = np.array([track.point(fp[:, 0], fp[:, 2]), track.point(fp[:, 1], fp[:, 3]),
+                            track.point(fp[:, 0], fp[:, 3]), track.point(fp[:, 1], fp[:, 2])]).reshape(-1, 2)
+        centre_v = to_vehicle(pose, ob.xy)
+        if centre_v[1] <= 0:
+            continue
+        rng_m = float(max(0.5, np.linalg.norm(to_vehicle(pose, corners), axis=1).min()))
+        b = float(bearing(centre_v))
+        if rng_m > OBSTACLE_RANGE_M or abs(b) > 90:
+            continue
+        on_corridor = bool(((fp[:, 3] > -half) & (fp[:, 2] < half) & (fp[:, 4] < 2.0)).any())
+        key = (not on_corridor, rng_m)
+        if best_key is None or key < best_key:
+            best, best_key = (ob, rng_m, b), key
+    if best is None:
+        return {"obstacle": "none", "obstacle_direction": "none", "obstacle_distance": "none",
+                "obstacle_range_m": None, "obstacle_bearing_deg": None, "obstacle_index": None}
+    ob, rng_m, b = best
+    return {"obstacle": ob.cls, "obstacle_direction": direction_bin(b), "obstacle_distance": distance_bin(rng_m),
+            "obstacle_range_m": round(rng_m, 2), "obstacle_bearing_deg": round(b, 1), "obstacle_index": ob.index}
+
+
+def drivable_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray,
+                    impassable_from: float | None) -> tuple[str, str]:
+    half = track.width / 2
+    s0, s1 = s + CORRIDOR_M[0], s + CORRIDOR_M[1]
+    intervals = blocking_intervals(obstacles, s0, s1, half)
+    on_track = intervals[(intervals[:, 1] > -half) & (intervals[:, 0] < half)] if len(intervals) else intervals
+    if impassable_from is not None and impassable_from <= s1:
+        turn = track.heading_at(s + 20.0) - track.heading_at(s)
+        return "blocked", "left" if turn > 0 else "right"  # terrain block: the side the track bends to
+    if len(on_track) == 0:
+        ahead = to_vehicle(pose, track.point(s + 15.0))
+        return "clear", direction_bin(float(bearing(ahead)))
+    gaps = [g for g in free_gaps(intervals, -half - SHOULDER_M, half + SHOULDER_M) if g[1] - g[0] >= MIN_GAP_M]
+    blockers = [ob for ob in obstacles if ob.role in ("partial", "block")
+                and ob.low_footprint()[:, 1].max() >= s0 and ob.low_footprint()[:, 0].min() <= s1] or obstacles
+    nearest = min(blockers, key=lambda ob: abs(ob.s - s))
+    if not gaps:
+        return "blocked", "right" if nearest.d > 0 else "left"
+    a, b = max(gaps, key=lambda g: g[1] - g[0])
+    target = to_vehicle(pose, track.point(max(nearest.s, s + 5.0), (a + b) / 2))
+    return "partially_blocked", direction_bin(float(bearing(target)))
+
+
+def suggested_action(poses: np.ndarray, k: int, horizon: int) -> str:
+    """Coarse action of the next ``horizon`` ticks: stop / turn by heading change / straight."""
+    end = min(len(poses) - 1, k + horizon)
+    move = to_vehicle(poses[k], poses[end, :2, 3])
+    if np.linalg.norm(move) < 2.0:
+        return "stop"
+    b = float(bearing(move))
+    return "turn_left" if b > 8 else "turn_right" if b < -8 else "go_straight"
+
+
+def frame_labels(*, weather: str, illumination: str, track: Track, obstacles: list[Obstacle], s: float, d: float,
+                 v: float, poses: np.ndarray, k: int, impassable_from: float | None) -> dict:
+    pose = poses[k]
+    terrain, difficulty = terrain_labels(track, s, impassable_from)
+    availability, free_space = drivable_labels(obstacles, track, s, pose, impassable_from)
+    labels = {"weather": weather, "illumination": illumination, "availability": availability, "free_space": free_space,
+              "terrain": terrain, "difficulty": difficulty}
+    labels.update(obstacle_labels(obstacles, track, s, pose))
+    labels.update({"speed_mps": round(float(v), 3), "arc_length_m": round(float(s), 2),
+                   "lateral_offset_m": round(float(d), 3), "suggested_action": suggested_action(poses, k, 50)})
+    return labels

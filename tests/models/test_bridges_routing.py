@@ -1,0 +1,199 @@
+"""Behaviour of MoRo-Former's routing: hard aggregation, modality isolation, learning to avoid noise."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+import torch
+
+from _scenes import random_scene
+from wild_drive.models.bridges.moroformer import (
+    CAMERA_EXPERT, FUSION_EXPERT, LIDAR_EXPERT, MoRoFormer, expert_availability, route_targets,
+)
+
+TASKS3 = ("terrain", "obstacle", "suggestion")
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """These models are tiny: intra-op threads only add overhead (5x slower on a busy 2-core machine)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def tiny_bridge(**overrides) -> MoRoFormer:
+    kwargs = dict(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2,
+                  window_lidar=3, window_camera=5)
+    kwargs.update(overrides)
+    return MoRoFormer(**kwargs)
+
+
+def test_hard_routing_keeps_only_the_assigned_expert_output():
+    torch.manual_seed(0)
+    bridge = tiny_bridge(routing="hard").eval()
+    routed = bridge.route_and_decode(random_scene(3, 16))
+    chosen = routed.expert_outputs.gather(1, routed.assignment[:, None, :, None].expand(-1, 1, -1, 32)).squeeze(1)
+    assert torch.equal(routed.aggregated, chosen)
+    # each query appears in exactly one branch: its expert's
+    assert torch.equal(routed.branch_mask.sum(1), torch.ones_like(routed.assignment))
+    assert torch.equal(routed.branch_mask.float().argmax(1), routed.assignment)
+    for expert in range(3):
+        inside = routed.branch_mask[:, expert]
+        assert torch.equal(routed.branch_inputs[:, expert][inside], routed.expert_outputs[:, expert][inside])
+    # the routed queries' assignment is the router's argmax; the others use their fixed expert
+    routed_index = bridge.routed_query_index
+    assert torch.equal(routed.assignment[:, routed_index], routed.route_logits.argmax(-1))
+    fixed = torch.ones(bridge.num_queries, dtype=torch.bool)
+    fixed[routed_index] = False
+    assert (routed.assignment[:, fixed] == FUSION_EXPERT).all()
+
+
+def test_straight_through_value_equals_hard_value_and_reaches_the_router():
+    torch.manual_seed(0)
+    bridge = tiny_bridge(routing="hard")
+    scene = random_scene(2, 16)
+    bridge.eval()
+    with torch.no_grad():
+        reference = bridge.route_and_decode(scene).aggregated
+    bridge.train()  # no dropout in the tiny bridge, so train/eval differ only by the gate
+    routed = bridge.route_and_decode(scene)
+    torch.testing.assert_close(routed.aggregated, reference)
+    routed.aggregated.square().sum().backward()
+    assert bridge.router_head[-1].weight.grad is not None and bridge.router_head[-1].weight.grad.abs().sum() > 0
+
+
+def test_output_token_count_is_the_same_in_both_modes():
+    bridge = tiny_bridge()
+    scene = random_scene(2, 16)
+    lengths = {}
+    for mode in ("all", "hard"):
+        bridge.routing = mode
+        out = bridge(scene)
+        lengths[mode] = out.tokens.shape[1]
+        assert out.mask.shape == out.tokens.shape[:2]
+    assert lengths["all"] == lengths["hard"] == bridge.num_tokens == 5 * 3 * 2
+    with pytest.raises(ValueError, match="routing"):
+        bridge.routing = "soft"
+
+
+def test_dropped_camera_changes_nothing_in_the_lidar_expert():
+    torch.manual_seed(0)
+    bridge = tiny_bridge(routing="hard").eval()
+    scene = random_scene(2, 16)
+    dropped = replace(
+        scene, camera_tokens=torch.randn_like(scene.camera_tokens) * 10,
+        camera_valid=torch.zeros_like(scene.camera_valid), camera_present=torch.zeros_like(scene.camera_present),
+    )
+    with torch.no_grad():
+        full, drop = bridge.route_and_decode(scene), bridge.route_and_decode(dropped)
+        out = bridge(dropped)
+    assert torch.equal(full.expert_outputs[:, LIDAR_EXPERT], drop.expert_outputs[:, LIDAR_EXPERT])
+    assert not torch.allclose(full.expert_outputs[:, CAMERA_EXPERT], drop.expert_outputs[:, CAMERA_EXPERT])
+    # no query is sent to the absent camera, and no camera-branch token reaches the LLM
+    assert (drop.assignment != CAMERA_EXPERT).all()
+    tokens_per_branch = out.mask.view(2, 5, 3, 2)
+    assert not tokens_per_branch[:, :, CAMERA_EXPERT].any()
+    assert torch.isfinite(out.tokens).all()
+
+
+def test_dropped_lidar_changes_nothing_in_the_camera_expert():
+    torch.manual_seed(0)
+    bridge = tiny_bridge(routing="all").eval()
+    scene = random_scene(2, 16)
+    dropped = replace(scene, lidar_valid=torch.zeros_like(scene.lidar_valid), lidar_present=torch.zeros_like(scene.lidar_present),
+                      lidar_tokens=torch.randn_like(scene.lidar_tokens))
+    with torch.no_grad():
+        full, drop = bridge.route_and_decode(scene), bridge.route_and_decode(dropped)
+        out = bridge(dropped)
+    assert torch.equal(full.expert_outputs[:, CAMERA_EXPERT], drop.expert_outputs[:, CAMERA_EXPERT])
+    assert not out.mask.view(2, 5, 3, 2)[:, :, LIDAR_EXPERT].any()
+    assert out.mask.view(2, 5, 3, 2)[:, :, CAMERA_EXPERT].all()
+
+
+def test_no_sensor_at_all_gives_finite_masked_output():
+    bridge = tiny_bridge(routing="hard").eval()
+    none = torch.zeros(2, dtype=torch.bool)
+    out = bridge(random_scene(2, 16, lidar_present=none, camera_present=none))
+    assert torch.isfinite(out.tokens).all() and not out.mask.any()
+
+
+def test_route_targets_and_availability():
+    lidar = torch.tensor([True, False, True, False])
+    camera = torch.tensor([False, True, True, False])
+    assert route_targets(lidar, camera).tolist() == [LIDAR_EXPERT, CAMERA_EXPERT, FUSION_EXPERT, -100]
+    assert expert_availability(lidar, camera).tolist() == [
+        [True, False, True], [False, True, True], [True, True, True], [False, False, False]]
+
+
+def test_router_parameters_are_the_routing_function_only():
+    bridge = tiny_bridge()
+    router = {id(p) for p in bridge.router_parameters()}
+    assert router and router < {id(p) for p in bridge.parameters()}
+    experts = {id(p) for p in bridge.experts.parameters()} | {id(p) for p in bridge.compress.parameters()}
+    assert not router & experts
+    # phase 2's L_route trains exactly these
+    out = bridge(random_scene(2, 16))
+    target = route_targets(torch.tensor([True, True]), torch.tensor([False, True]))
+    torch.nn.functional.cross_entropy(
+        out.route_logits.flatten(0, 1), target[:, None].expand(-1, out.route_logits.shape[1]).flatten()
+    ).backward()
+    with_grad = {id(p) for p in bridge.parameters() if p.grad is not None and p.grad.abs().sum() > 0}
+    assert with_grad & router
+    assert not with_grad & experts
+
+
+def _noisy_batch(noisy: str, batch: int, dim: int, embed: torch.Tensor):
+    scene = random_scene(batch, dim, lidar_grid=(4, 4), camera_grid=(5, 8))
+    target = torch.randn(batch, embed.shape[0])
+    informative = (target @ embed)[:, None]
+    if noisy == "camera":
+        lidar = informative + 0.1 * torch.randn(batch, scene.num_lidar, dim)
+        camera = 3.0 * torch.randn(batch, scene.num_camera, dim)
+    else:
+        lidar = 3.0 * torch.randn(batch, scene.num_lidar, dim)
+        camera = informative + 0.1 * torch.randn(batch, scene.num_camera, dim)
+    return replace(scene, lidar_tokens=lidar, camera_tokens=camera), target
+
+
+@pytest.mark.parametrize("noisy, noisy_expert", [("camera", CAMERA_EXPERT), ("lidar", LIDAR_EXPERT)])
+def test_router_learns_to_leave_the_noise_expert(noisy, noisy_expert):
+    """Phase 1 ("all"): experts learn to read the target from the tokens; phase 2 ("hard", router only,
+    straight-through): a router that starts by sending every query to the noise-only expert moves them off it."""
+    torch.manual_seed(0)
+    dim, batch = 16, 8
+    bridge = tiny_bridge(tasks=TASKS3, routed_tasks=TASKS3, compressed_tokens=1, routing="all").train()
+    head = torch.nn.Linear(32, 4)
+    embed = torch.randn(4, dim)
+    optimizer = torch.optim.Adam([*bridge.parameters(), *head.parameters()], lr=3e-3)
+    for _ in range(60):
+        scene, target = _noisy_batch(noisy, batch, dim, embed)
+        routed = bridge.route_and_decode(scene)
+        loss = (head(routed.expert_outputs) - target[:, None, None]).square().mean()  # every expert, stacked
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    bridge.routing = "hard"
+    with torch.no_grad():
+        bias = torch.zeros(3)
+        bias[noisy_expert] = 2.0
+        bridge.router_head[-1].bias.copy_(bias)
+    for p in [*bridge.parameters(), *head.parameters()]:
+        p.requires_grad_(False)
+    for p in bridge.router_parameters():
+        p.requires_grad_(True)
+    optimizer = torch.optim.Adam(bridge.router_parameters(), lr=3e-3)
+    shares = []
+    for _ in range(100):
+        scene, target = _noisy_batch(noisy, batch, dim, embed)
+        routed = bridge.route_and_decode(scene)
+        loss = (head(routed.aggregated) - target[:, None]).square().mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        shares.append((routed.assignment == noisy_expert).float().mean().item())
+    assert shares[0] == 1.0
+    assert sum(shares[-20:]) / 20 < 0.05, shares[-20:]

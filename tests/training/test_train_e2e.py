@@ -1,0 +1,113 @@
+"""The real Hydra entry points on the tiny world: both phases, resume, eval, missing weights."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from wild_drive.batch import SLOTS
+
+pytestmark = pytest.mark.slow
+
+
+def _run(module: str, *overrides: str, check: bool = True) -> subprocess.CompletedProcess:
+    env = {**os.environ, "WANDB_MODE": "offline", "HYDRA_FULL_ERROR": "0"}
+    result = subprocess.run([sys.executable, "-m", module, *overrides], capture_output=True, text=True, env=env)
+    if check and result.returncode != 0:
+        raise AssertionError(f"{module} {overrides} failed ({result.returncode}):\n{result.stdout[-3000:]}\n{result.stderr[-6000:]}")
+    return result
+
+
+def _state(path: Path) -> dict[str, torch.Tensor]:
+    return torch.load(path, map_location="cpu", weights_only=False)["state_dict"]
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tiny_orc2p: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run_dir = tmp_path_factory.mktemp("smoke")
+    _run("wild_drive.train", "+experiment=smoke", f"paths.data_dir={tiny_orc2p}", f"hydra.run.dir={run_dir}")
+    return run_dir
+
+
+def test_smoke_trains_both_phases_and_writes_checkpoints(smoke_run: Path):
+    for phase in (1, 2):
+        assert (smoke_run / f"phase{phase}" / "checkpoints" / "last.ckpt").is_file()
+        assert json.loads((smoke_run / f"phase{phase}" / "done.json").read_text())["best"]
+    metrics = json.loads((smoke_run / "metrics.json").read_text())
+    assert "phase1/test/planning/fde_10s" in metrics and "phase2/test/slot_accuracy/mean" in metrics
+
+
+def test_phase_two_changes_only_the_router(smoke_run: Path):
+    from wild_drive.training.evaluate import load_module
+
+    phase1 = json.loads((smoke_run / "phase1" / "done.json").read_text())["best"]
+    phase2 = smoke_run / "phase2" / "checkpoints" / "last.ckpt"
+    before, after = _state(Path(phase1)), _state(phase2)
+    assert before.keys() == after.keys()
+    changed = {k for k in before if not torch.equal(before[k], after[k])}
+    module = load_module(str(phase2))
+    router = {id(p) for p in module.model.bridge.router_parameters()}
+    router_names = {f"model.{n}" for n, p in module.model.named_parameters() if id(p) in router}
+    assert changed, "phase 2 changed nothing"
+    assert changed <= router_names, f"phase 2 changed non-router tensors: {sorted(changed - router_names)[:5]}"
+
+
+def test_eval_writes_every_slot(smoke_run: Path, tiny_orc2p: Path, tmp_path: Path):
+    ckpt = smoke_run / "phase2" / "checkpoints" / "last.ckpt"
+    for corruption in ([], ["corruption=camera_blackout", "severity=5"]):
+        out = tmp_path / f"metrics{len(corruption)}.json"
+        _run("wild_drive.eval", f"ckpt={ckpt}", f"paths.data_dir={tiny_orc2p}", f"output_file={out}",
+             f"hydra.run.dir={tmp_path / 'eval'}", "trainer.limit_test_batches=2", *corruption)
+        report = json.loads(out.read_text())
+        assert set(SLOTS) | {"mean"} <= set(report["slot_accuracy"])
+        assert set(SLOTS) <= set(report["baselines"]["majority_class"]["slot_accuracy"])
+        assert {"fde_10s", "min_ade"} <= set(report["planning"])
+        assert {"fde_10s", "min_ade"} <= set(report["baselines"]["constant_velocity"]["planning"])
+        if corruption:
+            assert report["corruption"] == {"name": "camera_blackout", "severity": 5}
+
+
+def test_resume_gives_the_parameters_of_an_uninterrupted_run(tiny_orc2p: Path, tmp_path: Path):
+    common = ["+experiment=smoke", "phase=phase1", "test=false", "trainer.max_epochs=2", f"paths.data_dir={tiny_orc2p}"]
+    _run("wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'straight'}")
+    interrupted = _run(
+        "wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'resumed'}",
+        "+callbacks.interrupt._target_=wild_drive.training.callbacks.InterruptAtEpoch", "+callbacks.interrupt.epoch=1",
+        check=False,
+    )
+    assert interrupted.returncode != 0 and not (tmp_path / "resumed" / "phase1" / "done.json").exists()
+    _run("wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'resumed'}", "ckpt_path=last")
+    straight = _state(tmp_path / "straight" / "phase1" / "checkpoints" / "last.ckpt")
+    resumed = _state(tmp_path / "resumed" / "phase1" / "checkpoints" / "last.ckpt")
+    assert straight.keys() == resumed.keys()
+    different = [k for k in straight if not torch.equal(straight[k], resumed[k])]
+    assert not different, f"resumed run differs in {different[:5]}"
+
+
+def test_pretrained_experiment_without_weights_names_what_is_missing(tiny_orc2p: Path, tmp_path: Path):
+    empty = tmp_path / "no_weights"
+    empty.mkdir()
+    result = _run("wild_drive.train", "+experiment=wild_drive_0_5b", f"paths.data_dir={tiny_orc2p}",
+                  f"paths.weights_dir={empty}", f"hydra.run.dir={tmp_path / 'run'}", "trainer.accelerator=cpu", check=False)
+    assert result.returncode != 0
+    message = result.stderr.strip().splitlines()[-1]
+    assert "MissingWeights" in message or "weights" in message.lower(), message
+    assert str(empty) in result.stderr
+
+
+def test_a_failing_multirun_job_does_not_stop_the_others(tiny_orc2p: Path, tmp_path: Path):
+    sweep = tmp_path / "sweep"
+    result = _run(
+        "wild_drive.train", "--multirun", "+experiment=smoke", "phase=phase1", "test=false", f"paths.data_dir={tiny_orc2p}",
+        "planner.name=no_such_planner,gru", f"hydra.sweep.dir={sweep}", check=False,
+    )
+    assert result.returncode != 0  # the sweep reports its failed job
+    assert (sweep / "0" / "failed.json").is_file()
+    assert "unknown planner 'no_such_planner'" in json.loads((sweep / "0" / "failed.json").read_text())["error"]
+    assert (sweep / "1" / "metrics.json").is_file()  # the next job still ran to the end
