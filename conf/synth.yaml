@@ -2,9 +2,9 @@
 #   python -m wild_drive.synth preset=mini out_dir=DIR seed=0
 # The Python API (wild_drive.synth.make_world) merges the same `world` block with conf/preset/<name>.yaml.
 defaults:
+  - _self_              # first, so that the preset overrides these defaults
   - preset: mini
   - override hydra/job_logging: stdout
-  - _self_
 
 out_dir: ???
 seed: 0

@@ -12,7 +12,8 @@ compressed_tokens: 8            # per task and branch: 5 x 3 x 8 = 120 LLM token
 window_lidar: 5                 # l_l, BEV cells (1.28 m each with voxelnet.yaml)
 window_camera: 5                # l_c, camera cells (16 px each)
 reference_x: [-10.0, 10.0]      # fixed 8 x 8 reference grid in front of the vehicle, metres
-reference_y: [4.0, 36.0]
-reference_z: -1.7               # ground under the vehicle origin (the LiDAR)
+reference_y: [6.0, 36.0]
+reference_z: -1.7
+reference_half_angle: 20.0       # fan of +-20 deg (inside the camera's view); null: rectangle               # ground under the vehicle origin (the LiDAR)
 routing: all                    # phase 1; phase 2 / inference set bridge.routing = "hard"
 mask_unavailable_experts: true

@@ -12,7 +12,8 @@ compressed_tokens: 2
 window_lidar: 5                 # BEV cells (2 m each with voxelnet_small.yaml)
 window_camera: 5                # camera cells (16 px each)
 reference_x: [-10.0, 10.0]
-reference_y: [4.0, 36.0]
+reference_y: [6.0, 36.0]
 reference_z: -1.7
+reference_half_angle: 20.0       # fan of +-20 deg (inside the camera's view); null: rectangle
 routing: all
 mask_unavailable_experts: true

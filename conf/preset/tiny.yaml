@@ -2,7 +2,7 @@
 # Seconds to generate: tests. Two short training sequences, one validation, one testing.
 splits: {training: 2, validation: 1, testing: 1}
 world:
-  duration_s: 3.0
+  duration_s: 2.0
   frame_stride: 1
   image_width: 128
   image_height: 72

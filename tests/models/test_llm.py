@@ -185,3 +185,19 @@ def test_lora_trains_only_adapters_and_the_plan_embedding(cache_dir):
     assert all(torch.equal(p, frozen[n]) for n, p in llm.named_parameters() if n in frozen)
     full = Qwen2Tiny(cache_dir=cache_dir, **TINY)  # lora: null trains everything
     assert len(full.trainable_parameters()) == len(list(full.parameters()))
+
+
+def test_built_by_name_from_its_config(cache_dir):
+    from omegaconf import OmegaConf
+
+    from wild_drive import registry
+    from wild_drive.config import config_dir
+
+    cfg = OmegaConf.load(f"{config_dir()}/llm/qwen2_tiny.yaml")
+    cfg.cache_dir = cache_dir
+    llm = registry.build("llm", cfg)
+    assert type(llm) is Qwen2Tiny and llm.hidden_size == cfg.hidden_size and llm.trainable_parameters()
+    for name in ("qwen2_5_0_5b", "qwen2_5_3b"):
+        pretrained = OmegaConf.load(f"{config_dir()}/llm/{name}.yaml")
+        assert pretrained.name == name and pretrained.lora.r == 16 and pretrained.lora.alpha == 16
+        assert registry.get("llm", name).model_id.split("/")[-1] in pretrained.weights_dir

@@ -88,9 +88,13 @@ def test_all_masked_rows_give_zero_not_nan():
 
 
 def test_reference_grid_is_in_front_of_the_vehicle():
-    points = reference_grid(64, x_range=(-10, 10), y_range=(4, 36), z=-1.7)
+    points = reference_grid(64, x_range=(-10, 10), y_range=(6, 36), z=-1.7)
     assert points.shape == (64, 3)
-    assert points[:, 1].min() == 4 and points[:, 1].max() == 36 and (points[:, 2] == -1.7).all()
+    assert points[:, 1].min() == 6 and points[:, 1].max() == 36 and (points[:, 2] == -1.7).all()
+    assert (points[:, 0].abs() <= points[:, 1] * torch.tan(torch.deg2rad(torch.tensor(20.0))) + 1e-5).all()
+    assert (points[:, 0].abs() <= 10).all()
+    rectangle = reference_grid(64, x_range=(-10, 10), half_angle_deg=None)
+    assert rectangle[:, 0].min() == -10 and rectangle[:, 0].max() == 10
     assert len({tuple(p) for p in points.tolist()}) == 64
     assert reference_grid(8).shape == (8, 3)
 
@@ -111,7 +115,7 @@ def test_orfd_calibration_projects_reference_points_into_the_camera_grid(width, 
     k = calib["cam_K"].clone()
     k[0] *= width / 1280
     k[1] *= height / 720
-    points = reference_grid(64, x_range=(-10, 10), y_range=(4, 36), z=-1.7).double()[None]
+    points = reference_grid(64, x_range=(-10, 10), y_range=(6, 36), z=-1.7).double()[None]
     grid, in_front = project_to_camera_grid(points, k[None], calib["cam_RT"][None], stride=16)
     rows, cols = height / 16, width / 16
     assert in_front.all()

@@ -131,7 +131,7 @@ def build_benchmark(
 
     rule = ActionRule(**dict(action_rule or {}))
     vocab = _action_vocabulary(results, vocab_from, future_step_s, future_s, action_k, seed, rule, log)
-    traj_set = _trajectory_set(results, trajectory_set_k, seed, out_dir, vocab_from)
+    traj_set = _trajectory_set(results, trajectory_set_k, seed, out_dir)
 
     spec = qa.default_spec()
     distribution, counts = {}, {}
@@ -199,7 +199,7 @@ def _action_vocabulary(results, vocab_from, step_s, future_s, k, seed, rule, log
     return ActionVocabulary.fit(futures, step_s=step_s, k=k, seed=seed, rule=rule)
 
 
-def _trajectory_set(results, k, seed, out_dir: Path, vocab_from) -> dict:
+def _trajectory_set(results, k, seed, out_dir: Path) -> dict:
     waypoints = [r.waypoints[r.waypoint_mask.all(axis=1)] for r in results.get(TRAIN_SPLIT, []) if r.waypoints is not None]
     waypoints = np.concatenate(waypoints) if waypoints else np.zeros((0, len(HORIZONS_S), 2))
     if len(waypoints) == 0:

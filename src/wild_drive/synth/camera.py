@@ -147,5 +147,5 @@ def _precipitation(image: np.ndarray, weather: str, gain: float, rng: np.random.
         overlay[np.minimum(ys[big] + 1, h - 1), xs[big]] = 1.0
         overlay[ys[big], np.minimum(xs[big] + 1, w - 1)] = 1.0
         overlay = overlay[..., None]
-        image = image * (1 - 0.8 * overlay) + 0.8 * overlay * 0.95 * level
+        image = image * (1 - 0.85 * overlay) + 0.85 * overlay * min(1.0, 1.2 * level)
     return image

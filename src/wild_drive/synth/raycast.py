@@ -15,6 +15,9 @@ import numpy as np
 from .terrain import HeightField
 
 BOX, CYLINDER, ELLIPSOID = 0, 1, 2
+# Refinements of a terrain crossing: too few leave a range-dependent bias that moves with the
+# sensor (and makes scan registration underestimate motion).
+REFINE_STEPS = 6
 
 
 @dataclass
@@ -241,7 +244,7 @@ def march_terrain(origin: np.ndarray, dirs: np.ndarray, hf: HeightField, t_limit
             kk = k[rows]
             fa, fb = f_all[rows, kk], f_all[rows, kk + 1]
             ta, tb = t_all[rows, kk], t_all[rows, kk + 1]
-            for _ in range(2):  # secant refinement
+            for _ in range(REFINE_STEPS):  # regula falsi on the bracketing interval
                 tm = ta + (tb - ta) * fa / np.maximum(fa - fb, 1e-9)
                 pm = origin + tm[:, None] * d[rows]
                 fm = pm[:, 2] - hf.height(pm[:, 0], pm[:, 1])

@@ -166,7 +166,7 @@ def _hills(X: np.ndarray, Y: np.ndarray, rng: np.random.Generator, amplitude: fl
 def make_heightfield(track: Track, rng: np.random.Generator, *, margin_m: float, res: float,
                      hill_amplitude: float, ground_materials: dict[str, float],
                      impassable_from: float | None = None, impassable_material: str = "mud",
-                     relief_m: tuple[float, float] = (0.04, 0.15)) -> HeightField:
+                     relief_m: tuple[float, float] = (0.05, 0.30)) -> HeightField:
     from scipy.ndimage import gaussian_filter, gaussian_filter1d
     from scipy.spatial import cKDTree
 
@@ -223,7 +223,7 @@ def make_heightfield(track: Track, rng: np.random.Generator, *, margin_m: float,
     noise /= noise.std() + 1e-9
     # Mid-scale relief (clumps, hummocks, potholes; 1-3 m): breaks the LiDAR rings on the ground
     # so scan registration is not ring-locked, stronger off the track than on it.
-    relief = gaussian_filter(rng.standard_normal(X.shape), 0.8 / res)
+    relief = gaussian_filter(rng.standard_normal(X.shape), 0.5 / res)
     relief *= np.where(on_track, relief_m[0], relief_m[1]) / (relief.std() + 1e-9)
     rough = smooth + rough_std * noise + relief
     if impassable_from is not None:  # deep ruts and puddles: a dip the sensors can see

@@ -31,13 +31,13 @@ class ORC2PDataModule(L.LightningDataModule):
         modality_drop: bool = False,
         corruption: dict[str, Any] | None = None,
         test_split: str = "testing",
-        limit_samples: int | None = None,
+        image_size: tuple[int, int] | None = None,
     ) -> None:
         super().__init__()
         self.manifest_dir = Path(manifest_dir)
         self.batch_size, self.num_workers, self.seed = batch_size, num_workers, seed
         self.max_points, self.modality_drop, self.corruption = max_points, modality_drop, corruption
-        self.test_split, self.limit_samples = test_split, limit_samples
+        self.test_split, self.image_size = test_split, image_size
         self.datasets: dict[str, Any] = {}
 
     def manifest(self, split: str) -> Path:
@@ -60,7 +60,7 @@ class ORC2PDataModule(L.LightningDataModule):
             from wild_drive.data.dataset import ORC2PDataset
 
             self.datasets[split] = ORC2PDataset(
-                self.manifest(split), transforms=self._transforms(split), seed=self.seed, limit=self.limit_samples
+                self.manifest(split), transforms=self._transforms(split), seed=self.seed, image_size=self.image_size
             )
         return self.datasets[split]
 
@@ -80,10 +80,10 @@ class ORC2PDataModule(L.LightningDataModule):
         return DataLoader(
             data,
             batch_size=self.batch_size,
-            sampler=EpochSeededSampler(len(data), seed=self.seed, shuffle=shuffle),
+            sampler=EpochSeededSampler(len(data), seed=self.seed, shuffle=shuffle, dataset=data),
             num_workers=self.num_workers,
-            collate_fn=partial(collate, max_points=self.max_points),
-            persistent_workers=self.num_workers > 0,
+            collate_fn=partial(collate, max_points=self.max_points, seed=self.seed),
+            # not persistent: workers must see the dataset's epoch (per-epoch transform seeds)
         )
 
     def train_dataloader(self) -> DataLoader:

@@ -29,6 +29,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     from wild_drive.training.datamodule import ORC2PDataModule
     from wild_drive.training.report import format_table, summarize
 
+    from wild_drive.training.run import quiet_duplicate_logging
+
+    quiet_duplicate_logging()
     discover(cfg.paths.get("plugins_dir"))
     module = load_module(cfg.ckpt)
     corruption = {"name": cfg.corruption, "severity": int(cfg.severity)} if cfg.get("corruption") else None

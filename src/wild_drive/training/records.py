@@ -47,14 +47,21 @@ def prediction_records(batch: Batch, texts: list[str] | None, pred: dict[str, to
 
 
 def trajectory_metrics(records: Sequence[dict], horizons: Sequence[float]) -> dict[str, float]:
-    """FDE at 10 s of mode 0 (highest score), minADE over modes, hit rate @2 m: masked means."""
-    from wild_drive.metrics.trajectory import trajectory_summary
+    """FDE of mode 0 (highest score) at each horizon (``fde_10s`` ...) and at the last valid one,
+    minADE@5, hit rate at 2 m: masked means over the records."""
+    from wild_drive.metrics.trajectory import aggregate, fde, fde_at, hit_rate, min_ade
 
     trajs = torch.tensor([r["trajs"] for r in records])  # (N, M, T, 2)
     logits = torch.tensor([r["mode_logits"] for r in records])  # (N, M)
     target = torch.tensor([r["waypoints"] for r in records])  # (N, T, 2)
     mask = torch.tensor([r["waypoint_mask"] for r in records], dtype=torch.bool)  # (N, T)
-    return trajectory_summary(trajs, logits, target, mask, horizons)
+    pred = {"trajs": trajs, "logits": logits}
+    return {
+        "fde_last": aggregate(fde(pred, target, mask)),
+        "min_ade": aggregate(min_ade(pred, target, mask, k=5)),
+        "hit_rate_2m": aggregate(hit_rate(pred, target, mask, threshold=2.0)),
+        **{f"fde_{h:g}s": aggregate(fde_at(pred, target, mask, horizon=h, horizons=horizons)) for h in horizons},
+    }
 
 
 def constant_velocity_records(records: Sequence[dict], horizons: Sequence[float]) -> list[dict]:

@@ -117,11 +117,23 @@ def _flatten(report: dict, prefix: str = "") -> dict[str, float]:
     return flat
 
 
+def quiet_duplicate_logging() -> None:
+    """Lightning adds its own console handler; under Hydra the root logger already prints (and
+    writes the job's log file), so drop Lightning's handler and let its records propagate."""
+    for name in ("lightning.pytorch", "lightning.fabric", "lightning"):
+        logger = logging.getLogger(name)
+        for handler in list(logger.handlers):
+            if isinstance(handler, logging.StreamHandler) and not isinstance(handler, logging.FileHandler):
+                logger.removeHandler(handler)
+        logger.propagate = True
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
     import lightning as L
 
     from wild_drive.plugins import discover
 
+    quiet_duplicate_logging()
     discover(cfg.paths.get("plugins_dir"))
     L.seed_everything(int(cfg.seed), workers=True)
     out_dir = Path(cfg.paths.output_dir)

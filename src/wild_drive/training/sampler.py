@@ -1,6 +1,7 @@
 """A shuffling sampler whose order depends only on (seed, epoch), so a resumed run sees the same batches.
 
-Lightning calls ``set_epoch`` on a loader's sampler at the start of every epoch.
+Lightning calls ``set_epoch`` on a loader's sampler at the start of every epoch; the sampler
+passes it on to a dataset that has ``set_epoch`` (per-epoch seeds of its random transforms).
 """
 
 from __future__ import annotations
@@ -12,11 +13,14 @@ from torch.utils.data import Sampler
 
 
 class EpochSeededSampler(Sampler[int]):
-    def __init__(self, size: int, *, seed: int, shuffle: bool = True) -> None:
+    def __init__(self, size: int, *, seed: int, shuffle: bool = True, dataset: object | None = None) -> None:
         self.size, self.seed, self.shuffle, self.epoch = size, seed, shuffle, 0
+        self.dataset = dataset
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
+        if hasattr(self.dataset, "set_epoch"):
+            self.dataset.set_epoch(epoch)
 
     def __iter__(self) -> Iterator[int]:
         if not self.shuffle:

@@ -7,19 +7,30 @@ import math
 import torch
 
 
-def reference_grid(num: int, *, x_range=(-10.0, 10.0), y_range=(4.0, 36.0), z: float = -1.7) -> torch.Tensor:
+def reference_grid(
+    num: int, *, x_range=(-10.0, 10.0), y_range=(6.0, 36.0), z: float = -1.7, half_angle_deg: float | None = 20.0
+) -> torch.Tensor:
     """``(num, 3)`` vehicle-frame points on a near-square grid in front of the vehicle.
 
-    Rows run forward (Y), columns across (X); ``z`` defaults to the ground under ORAD-3D's vehicle
-    origin (the LiDAR, about 1.7 m above the road). A grid of rows x cols >= num is filled row by row.
+    Rows run forward (Y, ``y_range``), columns across (X). With ``half_angle_deg`` the columns of a row
+    at distance y span ``+-y tan(half_angle)`` (clipped to ``x_range``): a fan inside a forward camera's
+    view (ORFD's camera sees about +-23 degrees), so every point has a camera window as well as a BEV
+    one; ``None`` gives a rectangle over ``x_range``. ``z`` defaults to the ground under ORAD-3D's
+    vehicle origin (the LiDAR, about 1.7 m above the road). A rows x cols >= num grid is filled row by row.
     """
     if num <= 0:
         raise ValueError(f"reference_grid: num must be positive, got {num}")
     rows = max(1, int(math.floor(math.sqrt(num))))
     cols = int(math.ceil(num / rows))
     ys = torch.linspace(float(y_range[0]), float(y_range[1]), rows) if rows > 1 else torch.tensor([sum(y_range) / 2])
-    xs = torch.linspace(float(x_range[0]), float(x_range[1]), cols) if cols > 1 else torch.tensor([sum(x_range) / 2])
-    yy, xx = torch.meshgrid(ys, xs, indexing="ij")
+    unit = torch.linspace(-1.0, 1.0, cols) if cols > 1 else torch.zeros(1)
+    low, high = float(x_range[0]), float(x_range[1])
+    if half_angle_deg is None:
+        xx = (low + (unit + 1) / 2 * (high - low))[None].expand(rows, cols)
+    else:
+        spread = ys * math.tan(math.radians(half_angle_deg))  # (rows,)
+        xx = (unit[None] * spread[:, None]).clamp(low, high)
+    yy = ys[:, None].expand(rows, cols)
     points = torch.stack((xx, yy, torch.full_like(xx, float(z))), dim=-1).reshape(-1, 3)
     return points[:num]
 

@@ -5,7 +5,7 @@ Experts: three query decoders (self-attention within a task, cross-attention, FF
 ``F'_c`` and ``F'_lc`` (eq. 4). Every expert decodes every query (cheap next to the LLM), so an
 expert's output never depends on the routing of other queries or on the other modality.
 Router (routed tasks only): each query has a fixed 3D reference point on a grid in front of the vehicle
-(``reference_grid``; fixed rather than learnable because a binary mask passes no gradient to the point),
+(``reference_grid``: a fan inside the camera's view; fixed rather than learnable because a binary mask passes no gradient to the point),
 projected onto the BEV and camera grids through the sample's calibration; masked cross-attention over
 the fused tokens inside the eq.-3 windows, then an MLP on that and four availability flags gives
 ``p_i = [p_l, p_c, p_lc]`` (eq. 2). Tasks not routed use a fixed expert.
@@ -94,8 +94,9 @@ class MoRoFormer(Bridge):
         window_lidar: float = 5.0,
         window_camera: float = 5.0,
         reference_x: Sequence[float] = (-10.0, 10.0),
-        reference_y: Sequence[float] = (4.0, 36.0),
+        reference_y: Sequence[float] = (6.0, 36.0),
         reference_z: float = -1.7,
+        reference_half_angle: float | None = 20.0,
         routing: str = "all",
         mask_unavailable_experts: bool = True,
         ffn_ratio: float = 4.0,
@@ -141,7 +142,7 @@ class MoRoFormer(Bridge):
         fixed_assignment = torch.tensor([
             -1 if self.tasks[t] in self.routed_tasks else EXPERTS.index(fixed[self.tasks[t]]) for t in task_of_query.tolist()
         ])
-        grid = reference_grid(k, x_range=reference_x, y_range=reference_y, z=reference_z)  # (K, 3)
+        grid = reference_grid(k, x_range=reference_x, y_range=reference_y, z=reference_z, half_angle_deg=reference_half_angle)  # (K, 3)
         self.register_buffer("task_of_query", task_of_query, persistent=False)
         self.register_buffer("routed_query_index", routed.nonzero().squeeze(1), persistent=False)  # (Q_r,)
         self.register_buffer("fixed_assignment", fixed_assignment, persistent=False)

@@ -1,0 +1,68 @@
+"""Milliseconds per cloud of the VoxelNet encoder on the CPU, both config sizes, ~30k and ~120k points.
+
+    .venv/bin/python benchmarks/bench_voxelnet.py [--threads N] [--repeats R]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+
+from wild_drive import registry
+from wild_drive.config import config_dir
+
+
+def synthetic_cloud(num: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """A ground-like cloud with clutter: dense near the vehicle, like a spinning LiDAR."""
+    g = torch.Generator().manual_seed(seed)
+    radius = torch.rand(num, generator=g).pow(2) * 45 + 1.0
+    angle = torch.rand(num, generator=g) * 2 * torch.pi
+    z = -1.7 + torch.randn(num, generator=g).abs() * 0.6
+    points = torch.stack((radius * angle.cos(), radius * angle.sin(), z, torch.rand(num, generator=g)), dim=1)
+    return points[None], torch.ones(1, num, dtype=torch.bool)
+
+
+def encoder_from_config(option: str, model_dim: int):
+    cfg = OmegaConf.load(Path(config_dir()) / "lidar_encoder" / f"{option}.yaml")
+    cfg.out_dim = model_dim
+    return registry.build("lidar_encoder", cfg).eval()
+
+
+def time_ms(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1000)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    X
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--model-dim", type=int, default=128)
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    print(f"threads={torch.get_num_threads()} model_dim={args.model_dim} (median of {args.repeats})")
+    for option in ("voxelnet_small", "voxelnet"):
+        encoder = encoder_from_config(option, args.model_dim)
+        params = sum(p.numel() for p in encoder.parameters())
+        for num in (30_000, 120_000):
+            points, mask = synthetic_cloud(num)
+            with torch.no_grad():
+                voxels = encoder.voxelize(points, mask).num_voxels
+                ms = time_ms(lambda: encoder(points, mask), args.repeats)
+            print(f"{option:15s} params={params / 1e6:.3f}M bev={encoder.bev_shape} points={num:>7d} "
+                  f"voxels={voxels:>6d} {ms:8.1f} ms/cloud")
+
+
+if __name__ == "__main__":
+    main()
