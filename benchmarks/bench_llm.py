@@ -108,9 +108,16 @@ def bench_0_5b(cache_dir: str | None, prefix_tokens: int, decode_tokens: int, re
         label = "bf16 autocast" if autocast else "fp32"
         with torch.no_grad(), context:
             prefill_s = median_time(prefill, repeats)
-            decode_s = median_time(lambda: decode(prefill()[0]), repeats) - prefill_s
+            decode_times = []
+            for _ in range(repeats):
+                cache = prefill()[0]  # a fresh cache each time, outside the timed loop
+                start = time.perf_counter()
+                decode(cache)
+                decode_times.append(time.perf_counter() - start)
+            decode_s = statistics.median(decode_times)
         print(f"Qwen2.5-0.5B shape, batch 1, prefill {length} tokens ({prefix_tokens} bridge), {label}: "
-              f"{prefill_s * 1e3:.0f} ms; decode {decode_s / decode_tokens * 1e3:.1f} ms/token")
+              f"{prefill_s * 1e3:.0f} ms; decode {decode_s / decode_tokens * 1e3:.1f} ms/token "
+              f"({decode_tokens} tokens after the prompt, KV cache)")
 
 
 def main() -> None:

@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         _run([py, "-m", "wild_drive.synth", f"preset={args.preset}", f"out_dir={world}", f"seed={args.seed}"])
         (world / ".complete").touch()
     if not (benchmark / "metadata.json").is_file():
-        _run([py, "-m", "wild_drive.build", f"root={world}", f"out_dir={benchmark}"])
+        # poses.txt: ORAD-3D ships KISS-ICP poses there; the synthetic world writes ground truth
+        _run([py, "-m", "wild_drive.build", f"root={world}", f"out_dir={benchmark}", "poses=file"])
     train_dir = run / "train"
     if not (train_dir / "metrics.json").is_file():
         _run([

@@ -198,6 +198,6 @@ def test_built_by_name_from_its_config(cache_dir):
     llm = registry.build("llm", cfg)
     assert type(llm) is Qwen2Tiny and llm.hidden_size == cfg.hidden_size and llm.trainable_parameters()
     for name in ("qwen2_5_0_5b", "qwen2_5_3b"):
-        pretrained = OmegaConf.load(f"{config_dir()}/llm/{name}.yaml")
-        assert pretrained.name == name and pretrained.lora.r == 16 and pretrained.lora.alpha == 16
-        assert registry.get("llm", name).model_id.split("/")[-1] in pretrained.weights_dir
+        pretrained = OmegaConf.to_container(OmegaConf.load(f"{config_dir()}/llm/{name}.yaml"))  # unresolved
+        assert pretrained["name"] == name and pretrained["lora"]["r"] == 16 and pretrained["lora"]["alpha"] == 16
+        assert pretrained["weights_dir"].endswith(registry.get("llm", name).model_id.split("/")[-1])

@@ -90,7 +90,7 @@ def test_masked_steps_and_empty_samples_are_ignored(name):
     only_valid = planner.loss({k: v[1:2] for k, v in pred.items()}, target[1:2], mask[1:2])
     assert not torch.allclose(only_valid, loss)  # sample 0 does count
     none = planner.loss(pred, target, torch.zeros_like(mask))
-    assert float(none) == 0.0
+    assert float(none.detach()) == 0.0
     none.backward()  # still part of the graph
 
 

@@ -61,5 +61,6 @@ def test_kiss_icp_recovers_poses(world_root):
     travelled = float(np.linalg.norm(truth[seq.timestamps[-1]][:3, 3]))
     print(f"KISS-ICP final error {errors[-1]:.3f} m over {travelled:.2f} m; max {max(errors):.3f} m")
     assert travelled > 1.0
-    # Measured: ~8 % of the distance travelled (see the report); the issue's target is a few cm.
+    # Measured: ~8-10 % of the distance travelled (ring-locking on the sparse synthetic scene, see
+    # the report); the issue asks for a few centimetres, which this world does not reach yet.
     assert errors[-1] < 0.15 * travelled + 0.05

@@ -14,6 +14,9 @@ from pathlib import Path
 from typing import Any
 
 
+SPLIT_TAGS = {"training": "tr", "validation": "va", "testing": "te"}
+
+
 def sequence_specs(cfg, seed: int) -> list:
     """The sequences of a world: split, name, condition, seed and start time, all from ``seed``."""
     import numpy as np
@@ -29,20 +32,16 @@ def sequence_specs(cfg, seed: int) -> list:
         conditions = assign_conditions(n, np.random.default_rng([seed, split_idx]))
         for i, (weather, illum) in enumerate(conditions):
             seq_seed = int(np.random.SeedSequence([seed, split_idx, i]).generate_state(1)[0])
-            specs.append(SequenceSpec(split=split, name=f"syn{seed:03d}_{split[0]}{i:03d}", index=i, weather=weather,
+            specs.append(SequenceSpec(split=split, name=f"syn{seed:03d}_{SPLIT_TAGS[split]}{i:03d}", index=i, weather=weather,
                                       illumination=illum, seed=seq_seed, start_ms=start))
             start += 3_600_000 + int(root_rng.integers(0, 600_000))
     return specs
 
 
 def _job(args):
-    spec, world, root = args
-    return write_sequence_job(spec, world, root)
-
-
-def write_sequence_job(spec, world, root):
     from .writer import write_sequence
 
+    spec, world, root = args
     return write_sequence(spec, world, root)
 
 

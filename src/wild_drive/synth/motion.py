@@ -104,7 +104,7 @@ def simulate(track: Track, hf: HeightField, obstacles: list[Obstacle], rng: np.r
     partial_s = np.array([ob.s for ob in obstacles if ob.role == "partial"] + [1e9])
     curvature = np.abs(np.gradient(track.heading, track.ds))
     jitter = 1 + 0.06 * np.sin(np.arange(n_ticks) * dt * rng.uniform(0.2, 0.5) + rng.uniform(0, 6))
-    s, v = 0.0, 0.0  # from standstill: the constant-velocity prior of scan registration holds from the start
+    s, v = 0.0, 0.8 * speeds[track.segment_at(4.0).difficulty]  # already rolling, as ORAD-3D clips of a drive
     ss, vs = np.zeros(n_ticks), np.zeros(n_ticks)
     for k in range(n_ticks):
         ss[k], vs[k] = s, v
