@@ -29,7 +29,8 @@ build:
   action_rule:                  # geometric rule mapping a trajectory to an action (wild_drive.build.actions)
     stop_speed: 0.5             # m/s mean speed below which -> stop
     turn_angle_deg: 12.0        # endpoint bearing beyond which -> turn
-  trajectory_set_k: 64          # size of the CoverNet / MultiPath trajectory set
+  trajectory_set_k: 64          # at most this many CoverNet set members / MultiPath anchors
+  trajectory_set_epsilon: 2.0   # CoverNet epsilon-cover radius, metres (max pointwise distance)
   vocab_from: null              # metadata.json of a built benchmark: reuse its action centres (no refit)
   seed: ${seed}
   progress: true

@@ -214,12 +214,12 @@ def test_epsilon_cover_covers_every_complete_future():
 
 
 def test_kmeans_finds_the_clusters():
-    from wild_drive.models.planners.trajectory_set import kmeans_trajectories
+    from wild_drive.build.trajectory_set import kmeans_anchors
 
     generator = torch.Generator().manual_seed(0)
     futures = SET[torch.arange(80) % 4] + 0.05 * torch.randn(80, T, 2, generator=generator)
-    centres = torch.as_tensor(kmeans_trajectories(futures.numpy(), num_clusters=4, seed=0))
+    centres = torch.as_tensor(kmeans_anchors(futures.numpy(), k=4, seed=0))
     nearest = torch.linalg.vector_norm(SET[:, None] - centres[None], dim=-1).mean(-1).amin(-1)  # (4,)
     assert (nearest < 0.1).all()
-    with pytest.raises(ValueError, match="cannot make"):
-        kmeans_trajectories(futures[:3].numpy(), num_clusters=4)
+    with pytest.raises(ValueError, match="full-horizon waypoints"):
+        kmeans_anchors(futures[:0].numpy(), k=4)

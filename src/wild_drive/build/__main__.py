@@ -1,7 +1,7 @@
 """``python -m wild_drive.build root=DIR out_dir=DIR [poses=kiss_icp|file|auto] [keyframe_stride=N]``.
 
 Reads an ORAD-3D root (real or synthetic) and writes OR-C2P: ``<out_dir>/<split>.jsonl``,
-``metadata.json`` and ``trajectory_set.npy``. Configuration: ``conf/build.yaml``. Heavy imports
+``metadata.json``, ``trajectory_set.npy`` (CoverNet) and ``anchors.npy`` (MultiPath). Configuration: ``conf/build.yaml``. Heavy imports
 happen inside ``main`` so ``--help`` stays fast.
 """
 

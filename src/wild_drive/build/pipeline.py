@@ -21,7 +21,7 @@ from wild_drive.batch import ACTIONS, HORIZONS_S, SLOTS, TASKS
 from wild_drive.build.actions import ActionRule, ActionVocabulary
 from wild_drive.build.manifest import BUILDER_VERSION, action_sources, label_distribution, make_record, write_jsonl
 from wild_drive.build.sequence import process_sequence
-from wild_drive.build.trajectory_set import trajectory_set
+from wild_drive.build.trajectory_set import kmeans_anchors
 
 TRAIN_SPLIT = "training"
 
@@ -34,7 +34,8 @@ CONVENTIONS = {
     "velocity": "ego-frame displacement over the last 1 s / 1 s; the available history when shorter, 0 at the first frame",
     "action": "K-means centre of the full 10 s future (action_source=kmeans); geometric rule on the longest available horizon otherwise (rule); no future at all: stop (none)",
     "action_rule": "mean speed < stop_speed -> stop; endpoint bearing atan2(x, y) > +turn_angle_deg -> turn_right, < -turn_angle_deg -> turn_left; else go_straight",
-    "trajectory_set": "K-means (K <= trajectory_set_k) of training waypoints at HORIZONS_S with every horizon valid, (K, T, 2), sorted by endpoint distance",
+    "trajectory_set": "CoverNet's fixed set: greedy epsilon-cover (trajectory_set_epsilon m, at most trajectory_set_k) of training waypoints at HORIZONS_S with every horizon valid, (K, T, 2)",
+    "anchors": "MultiPath's anchors: K-means (K <= trajectory_set_k) of the same waypoints, (K, T, 2), sorted by endpoint distance",
     "points": "read through wild_drive.data.orad3d (lidar_data + calib -> vehicle frame); ring kept until collate",
 }
 
@@ -70,6 +71,7 @@ def build_benchmark(
     action_k: int = 16,
     action_rule: Mapping[str, float] | None = None,
     trajectory_set_k: int = 64,
+    trajectory_set_epsilon: float = 2.0,
     vocab_from: str | Path | None = None,
     seed: int = 0,
     progress: bool = True,
@@ -131,7 +133,7 @@ def build_benchmark(
 
     rule = ActionRule(**dict(action_rule or {}))
     vocab = _action_vocabulary(results, vocab_from, future_step_s, future_s, action_k, seed, rule, log)
-    traj_set = _trajectory_set(results, trajectory_set_k, seed, out_dir)
+    traj_set = _trajectory_set(results, trajectory_set_k, trajectory_set_epsilon, seed, out_dir)
 
     spec = qa.default_spec()
     distribution, counts = {}, {}
@@ -160,7 +162,7 @@ def build_benchmark(
         "config": {"poses": poses, "annotator": annotator if isinstance(annotator, str) else dict(annotator),
                    "keyframe_stride": keyframe_stride, "kiss_icp": dict(kiss_icp or {}), "check_image": check_image,
                    "future_step_s": future_step_s, "future_s": future_s, "action_k": action_k,
-                   "trajectory_set_k": trajectory_set_k, "vocab_from": str(vocab_from) if vocab_from else None, "seed": seed},
+                   "trajectory_set_k": trajectory_set_k, "trajectory_set_epsilon": trajectory_set_epsilon, "vocab_from": str(vocab_from) if vocab_from else None, "seed": seed},
         "conventions": CONVENTIONS,
         "tasks": list(TASKS), "slots": list(SLOTS), "actions": list(ACTIONS), "horizons_s": list(HORIZONS_S),
         "vocab": {k: list(v) for k, v in vocabularies().items()},
@@ -199,12 +201,16 @@ def _action_vocabulary(results, vocab_from, step_s, future_s, k, seed, rule, log
     return ActionVocabulary.fit(futures, step_s=step_s, k=k, seed=seed, rule=rule)
 
 
-def _trajectory_set(results, k, seed, out_dir: Path) -> dict:
+def _trajectory_set(results, k, epsilon, seed, out_dir: Path) -> dict:
     waypoints = [r.waypoints[r.waypoint_mask.all(axis=1)] for r in results.get(TRAIN_SPLIT, []) if r.waypoints is not None]
     waypoints = np.concatenate(waypoints) if waypoints else np.zeros((0, len(HORIZONS_S), 2))
     if len(waypoints) == 0:
         return {"file": None, "reason": f"no {TRAIN_SPLIT} frame with every horizon valid"}
-    centres = trajectory_set(waypoints, k=k, seed=seed)
-    np.save(out_dir / "trajectory_set.npy", centres)
-    return {"file": "trajectory_set.npy", "shape": list(centres.shape), "horizons_s": list(HORIZONS_S),
-            "fitted_on": int(len(waypoints))}
+    from wild_drive.models.planners.trajectory_set import epsilon_cover
+
+    cover = epsilon_cover(waypoints, epsilon=epsilon, max_size=k).astype(np.float32)
+    anchors = kmeans_anchors(waypoints, k=k, seed=seed)
+    np.save(out_dir / "trajectory_set.npy", cover)
+    np.save(out_dir / "anchors.npy", anchors)
+    return {"file": "trajectory_set.npy", "shape": list(cover.shape), "epsilon_m": epsilon, "anchors_file": "anchors.npy",
+            "anchors_shape": list(anchors.shape), "horizons_s": list(HORIZONS_S), "fitted_on": int(len(waypoints))}

@@ -1,8 +1,9 @@
-"""The fixed trajectory set of CoverNet / MultiPath anchors: K-means on training waypoints.
+"""MultiPath's anchors: K-means on the training split's waypoints (CoverNet's set is an epsilon-cover,
+``wild_drive.models.planners.trajectory_set.epsilon_cover``).
 
 Input: the training split's waypoints (N, T, 2) at ``HORIZONS_S`` of frames with every horizon
 valid. Output: (K, T, 2) float32 centres, ``K = min(k, number of distinct trajectories)``, sorted
-by endpoint distance so the file is stable. Saved as ``<out_dir>/trajectory_set.npy``.
+by endpoint distance so the file is stable. Saved as ``<out_dir>/anchors.npy``.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def trajectory_set(waypoints: np.ndarray, *, k: int = 64, seed: int = 0) -> np.ndarray:
+def kmeans_anchors(waypoints: np.ndarray, *, k: int = 64, seed: int = 0) -> np.ndarray:
     from sklearn.cluster import KMeans
 
     waypoints = np.asarray(waypoints, dtype=float)

@@ -1,7 +1,8 @@
 """Fixed trajectory sets (CoverNet) and anchors (MultiPath), built from the training split's futures.
 
-The benchmark builder saves the set next to the benchmark as a ``.npy`` (K, T, 2); the planners take
-that path or the array itself.
+The benchmark builder saves both next to the benchmark as ``.npy`` (K, T, 2): ``trajectory_set.npy``
+(CoverNet, ``epsilon_cover``) and ``anchors.npy`` (MultiPath, K-means:
+``wild_drive.build.trajectory_set.kmeans_anchors``); the planners take that path or the array itself.
 """
 
 from __future__ import annotations
@@ -58,28 +59,3 @@ def epsilon_cover(futures: Any, *, epsilon: float, mask: Any | None = None, max_
         chosen.append(best)
         uncovered &= ~covers[best]
     return candidates[chosen].numpy()
-
-
-def kmeans_trajectories(
-    futures: Any, *, num_clusters: int, mask: Any | None = None, iterations: int = 50, seed: int = 0
-) -> np.ndarray:
-    """K-means (k-means++ start) over complete futures flattened to (T*2,): (S, T, 2) -> (K, T, 2)."""
-    points = _complete(futures, mask).flatten(1)  # (S, T*2)
-    if points.shape[0] < num_clusters:
-        raise ValueError(f"{points.shape[0]} complete futures cannot make {num_clusters} clusters")
-    generator = torch.Generator().manual_seed(seed)
-    centres = points[torch.randint(points.shape[0], (1,), generator=generator)]
-    for _ in range(num_clusters - 1):  # k-means++: the next centre far from the chosen ones
-        gap = torch.cdist(points, centres).amin(dim=-1).square()
-        centres = torch.cat([centres, points[torch.multinomial(gap + 1e-12, 1, generator=generator)]])
-    for _ in range(iterations):
-        assign = torch.cdist(points, centres).argmin(dim=-1)  # (S,)
-        counts = torch.bincount(assign, minlength=num_clusters).clamp(min=1).to(points.dtype)[:, None]
-        sums = torch.zeros_like(centres).index_add_(0, assign, points)
-        moved = torch.where(counts > 0, sums / counts, centres)
-        empty = torch.bincount(assign, minlength=num_clusters) == 0
-        moved[empty] = centres[empty]
-        if torch.allclose(moved, centres):
-            break
-        centres = moved
-    return centres.reshape(num_clusters, -1, 2).numpy()
