@@ -16,3 +16,8 @@ data:
   batch_size: 16
 trainer:
   max_epochs: 8
+phase:
+  settings:
+    1:
+      # everything trains from scratch at this size: a higher learning rate than LoRA fine-tuning
+      optimizer: {lr: 1.0e-3, weight_decay: 0.01, warmup_steps: 30}

@@ -9,7 +9,7 @@ Rules (vehicle frame: bearing = atan2(-x, y), positive to the left):
 - terrain, difficulty: the most frequent (material, difficulty) of the track under the corridor
   3-12 m ahead of the vehicle (camera: colour / texture; LiDAR: intensity / roughness).
 - obstacle, obstacle_direction, obstacle_distance: among the obstacles ahead (bearing within
-  +-90 deg, range <= 40 m, some part within 3 m of the track edge), the one blocking the corridor
+  +-90 deg, range <= 40 m, a part below 2 m within 3 m of the track edge), the one blocking the corridor
   first, else the nearest; direction bins front (|b| < 10), front_left / front_right (10-35),
   left / right (35-90); distance bins near (< 10 m), mid (10-25 m), far (25-40 m), measured to the
   obstacle's footprint; "none" for all three when there is none. Only left / right obstacles and
@@ -78,7 +78,8 @@ def obstacle_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.
     best, best_key = None, None
     for ob in obstacles:
         fp = ob.footprint
-        near_track = (np.minimum(np.abs(fp[:, 2]), np.abs(fp[:, 3])) <= half + RELEVANT_EDGE_M) | ((fp[:, 2] < 0) & (fp[:, 3] > 0))
+        low = fp[fp[:, 4] < 2.0]  # what stands on the ground: trunks, not crowns overhanging the track
+        near_track = (np.minimum(np.abs(low[:, 2]), np.abs(low[:, 3])) <= half + RELEVANT_EDGE_M) | ((low[:, 2] < 0) & (low[:, 3] > 0))
         if not near_track.any() or fp[:, 1].max() < s:
             continue
         corners = np.array([track.point(fp[:, 0], fp[:, 2]), track.point(fp[:, 1], fp[:, 3]),
