@@ -15,9 +15,13 @@ model_dim: 128
 data:
   batch_size: 16
 trainer:
-  max_epochs: 8
+  max_epochs: 12
 phase:
   settings:
     1:
       # everything trains from scratch at this size: a higher learning rate than LoRA fine-tuning
-      optimizer: {lr: 1.0e-3, weight_decay: 0.01, warmup_steps: 30}
+      optimizer: {lr: 2.0e-3, weight_decay: 0.01, warmup_steps: 20}
+      # L_waypoint is a squared error in m^2 (~20 early on): at weight 1 its gradient swamps L_text in
+      # the shared LLM and the captions stall at the unigram plateau (text CE 3.3 after 60 steps, against
+      # 0.7 without it; /tmp/lr.py runs in the issue note). Adam keeps the planner's own step size.
+      loss_weights: {text: 1.0, waypoint: 0.02}

@@ -1,5 +1,8 @@
 # Phase 1 (all experts, stacked; L_text + L_waypoint) then phase 2 (router only, sensor drop; L_route).
 phases: [1, 2]
+# MoRo-Former's routing in phase-1 training steps: "sampled" (stacked or single-expert layouts, so the
+# frozen LLM of phase 2 can read routed tokens) or "all" (the paper's literal phase 1).
+phase1_train_routing: sampled
 settings:
   1:
     max_epochs: ${trainer.max_epochs}

@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     import json
 
     best = json.loads((train_dir / "phase2" / "done.json").read_text())["best"]
-    _run([py, "-m", "wild_drive.eval", f"ckpt={best}", f"paths.data_dir={data}", "split=testing",
+    _run([py, "-m", "wild_drive.eval", f"ckpt='{best}'", f"paths.data_dir={data}", "split=testing",
           f"output_file={run / 'test_metrics.json'}", f"hydra.run.dir={run / 'eval'}"])
     print(f"\n[demo] finished in {(time.perf_counter() - total) / 60:.1f} min; metrics: {run / 'test_metrics.json'}")
     return 0

@@ -197,3 +197,27 @@ def test_router_learns_to_leave_the_noise_expert(noisy, noisy_expert):
         shares.append((routed.assignment == noisy_expert).float().mean().item())
     assert shares[0] == 1.0
     assert sum(shares[-20:]) / 20 < 0.05, shares[-20:]
+
+
+def test_sampled_routing_lays_out_stacked_or_single_expert_samples():
+    """Phase-1 augmentation: per sample every branch, or one available expert for all routed queries."""
+    from wild_drive.models.bridges.moroformer import EXPERTS, MoRoFormer
+
+    torch.manual_seed(0)
+    bridge = MoRoFormer(in_dim=16, d_llm=8, dim=16, heads=2, queries_per_task=4, compressed_tokens=1, expert_layers=1)
+    available = torch.tensor([[True, True, True]] * 40 + [[False, True, True]] * 40)  # the last 40: no LiDAR
+    branches = bridge.sampled_branches(available)  # (B, 3, Q)
+    routed, fixed = bridge.routed_query_index, (bridge.fixed_assignment >= 0).nonzero().squeeze(1)
+    stacked = branches.all(dim=(1, 2))
+    for b in range(len(available)):
+        if stacked[b]:
+            continue
+        per_query = branches[b].sum(0)  # each query in exactly one branch
+        assert (per_query == 1).all()
+        chosen = branches[b][:, routed].float().argmax(0)
+        assert (chosen == chosen[0]).all(), "one expert for every routed query of a sample"
+        assert (branches[b][:, fixed].float().argmax(0) == bridge.fixed_assignment[fixed]).all()
+        assert available[b, chosen[0]], "an absent modality's expert is never picked"
+    assert 0.1 < stacked.float().mean() < 0.6 and (~stacked).any()
+    lidar_picked = [b for b in range(40) if not stacked[b] and branches[b, EXPERTS.index("lidar"), routed].all()]
+    assert lidar_picked, "the LiDAR expert is sampled when the LiDAR is present"

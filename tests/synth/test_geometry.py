@@ -28,6 +28,26 @@ def projection_consistency(seq, frame) -> tuple[float, int]:
     return float(hit.mean()) if len(ids) else float("nan"), int(len(ids))
 
 
+def kiss_icp_errors(seq, *, min_range: float) -> tuple[list[float], float]:
+    """The real KISS-ICP over a sequence's vehicle-frame scans: per-scan position error against
+    poses.txt, and the distance travelled."""
+    from kiss_icp.config import load_config
+    from kiss_icp.kiss_icp import KissICP
+
+    truth = seq.poses()
+    config = load_config(None)
+    config.data.deskew = False
+    config.data.max_range = 100.0
+    config.data.min_range = min_range
+    icp = KissICP(config)
+    errors = []
+    for ts in seq.timestamps:
+        pts = seq.frame(ts).points()[:, :3].astype(np.float64)
+        icp.register_frame(pts, np.zeros(len(pts)))
+        errors.append(float(np.linalg.norm(icp.last_pose[:3, 3] - truth[ts][:3, 3])))
+    return errors, float(np.linalg.norm(truth[seq.timestamps[-1]][:3, 3]))
+
+
 def test_obstacle_points_project_onto_obstacle_pixels(scene_factory):
     seq, cfg = scene_factory("sunny", "daylight", seed=5, block_probability=1.0, image_width=256, image_height=144)
     fractions, counts = [], []
@@ -43,24 +63,26 @@ def test_obstacle_points_project_onto_obstacle_pixels(scene_factory):
 
 @pytest.mark.slow
 def test_kiss_icp_recovers_poses(world_root):
-    from kiss_icp.config import load_config
-    from kiss_icp.kiss_icp import KissICP
-
     seq = ORAD3D(world_root).sequences("training")[0]
-    truth = seq.poses()
-    config = load_config(None)
-    config.data.deskew = False
-    config.data.max_range = 100.0
-    config.data.min_range = 1.0
-    icp = KissICP(config)
-    errors, travelled = [], 0.0
-    for ts in seq.timestamps:
-        pts = seq.frame(ts).points()[:, :3].astype(np.float64)
-        icp.register_frame(pts, np.zeros(len(pts)))
-        errors.append(np.linalg.norm(icp.last_pose[:3, 3] - truth[ts][:3, 3]))
-    travelled = float(np.linalg.norm(truth[seq.timestamps[-1]][:3, 3]))
+    errors, travelled = kiss_icp_errors(seq, min_range=1.0)
     print(f"KISS-ICP final error {errors[-1]:.3f} m over {travelled:.2f} m; max {max(errors):.3f} m")
     assert travelled > 1.0
     # Measured: ~8-10 % of the distance travelled (ring-locking on the sparse synthetic scene, see
     # the report); the issue asks for a few centimetres, which this world does not reach yet.
     assert errors[-1] < 0.15 * travelled + 0.05
+
+
+@pytest.mark.slow
+def test_kiss_icp_recovers_poses_at_the_benchmark_frame_rate(tmp_path):
+    """The mini benchmark's LiDAR settings (2 Hz keyframes, 0.8 deg azimuth steps): KISS-ICP's
+    absolute trajectory error against poses.txt stays within a few centimetres."""
+    from wild_drive.synth import make_world
+
+    root = make_world(tmp_path, preset="tiny", seed=3, splits={"training": 1, "validation": 0, "testing": 0},
+                      duration_s=10.0, frame_stride=5, lidar={"azimuth_res_deg": 0.8})
+    seq = ORAD3D(root).sequences("training")[0]
+    errors, travelled = kiss_icp_errors(seq, min_range=2.0)
+    ate = float(np.sqrt(np.mean(np.square(errors))))
+    print(f"KISS-ICP at 2 Hz: ATE (RMSE) {ate:.3f} m, final {errors[-1]:.3f} m over {travelled:.1f} m, {len(errors)} scans")
+    assert travelled > 10.0
+    assert ate < 0.10

@@ -47,6 +47,7 @@ class WildDriveModule(L.LightningModule):
         loss_weights: dict[str, float] | None = None,
         optimizer: dict[str, Any] | None = None,
         max_new_tokens: int = 96,
+        phase1_train_routing: str = "sampled",
     ) -> None:
         super().__init__()
         if phase not in (1, 2):
@@ -59,7 +60,11 @@ class WildDriveModule(L.LightningModule):
         self.loss_weights = {"text": 1.0, "waypoint": 1.0, **(loss_weights or {})}
         self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, **(optimizer or {})}
         self.max_new_tokens = max_new_tokens
-        self.model.set_routing("all" if phase == 1 else "hard")
+        # Phase 1 evaluates with every expert stacked ("all"); its training steps default to
+        # MoRo-Former's "sampled" layouts so the LLM also learns to read routed tokens (see the
+        # bridge's docstring); "all" is the paper's literal phase 1. Phase 2 and inference: "hard".
+        self.routing = {"train": phase1_train_routing if phase == 1 else "hard", "eval": "all" if phase == 1 else "hard"}
+        self.model.set_routing(self.routing["eval"])
         self._set_trainable()
         self.test_records: list[dict[str, Any]] = []
 
@@ -80,8 +85,9 @@ class WildDriveModule(L.LightningModule):
         return groups
 
     def _set_trainable(self) -> None:
+        groups = self.trainable_modules()  # before freezing: the LLM reports what it marked trainable
         self.model.requires_grad_(False)
-        for params in self.trainable_modules().values():
+        for params in groups.values():
             for p in params:
                 p.requires_grad_(True)
 
@@ -116,6 +122,7 @@ class WildDriveModule(L.LightningModule):
     # ---------------------------------------------------------------- steps
     def _losses(self, batch: Batch, stage: str) -> torch.Tensor:
         size = batch.size
+        self.model.set_routing(self.routing["train" if stage == "train" else "eval"])
         if self.phase == 2:
             bridged = self.model.route(batch)
             loss, accuracy = route_loss(bridged.route_logits, availability_targets(batch))
@@ -137,6 +144,7 @@ class WildDriveModule(L.LightningModule):
     def test_step(self, batch: Batch, batch_idx: int) -> None:
         from wild_drive.training.records import prediction_records
 
+        self.model.set_routing(self.routing["eval"])
         texts, pred, bridged = self.model.predict(batch, max_new_tokens=self.max_new_tokens)
         self.test_records.extend(prediction_records(batch, texts, pred, bridged))
 

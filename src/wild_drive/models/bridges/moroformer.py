@@ -13,6 +13,11 @@ the fused tokens inside the eq.-3 windows, then an MLP on that and four availabi
 ``routing`` (an attribute, settable at any time):
 
 - ``"all"`` (phase 1): every query's output of every expert is kept; the three branches are stacked.
+- ``"sampled"`` (phase-1 training augmentation): per sample, either every branch as in ``"all"`` or,
+  with equal chance, one available expert for every routed query (fixed tasks keep their expert),
+  laid out exactly as ``"hard"`` lays out a routed sample. A phase-1 LLM that only ever saw the
+  stacked layout cannot read routed tokens (measured: greedy captions collapse to "Weather: front."
+  under hard routing), and phase 2 freezes the LLM, so phase 1 must show it both layouts.
 - ``"hard"`` (phase 2 / inference): each query keeps only its argmax expert's output (experts whose
   modality is absent from the sample are excluded when ``mask_unavailable_experts``). When training
   with gradients the kept output is the straight-through mix ``sum_m (onehot_m + p_m - sg(p_m)) y_m``
@@ -43,7 +48,7 @@ from wild_drive.registry import register
 
 EXPERTS = ("lidar", "camera", "fusion")
 LIDAR_EXPERT, CAMERA_EXPERT, FUSION_EXPERT = 0, 1, 2
-ROUTING_MODES = ("all", "hard")
+ROUTING_MODES = ("all", "hard", "sampled")
 
 
 def expert_availability(lidar_present: torch.Tensor, camera_present: torch.Tensor) -> torch.Tensor:
@@ -219,6 +224,9 @@ class MoRoFormer(Bridge):
         if self.routing == "all":
             branch_inputs = expert_outputs
             branch_mask = torch.ones_like(onehot, dtype=torch.bool)
+        elif self.routing == "sampled":
+            branch_mask = self.sampled_branches(available)  # (B, 3, Q)
+            branch_inputs = expert_outputs * branch_mask[..., None].to(expert_outputs.dtype)
         else:
             if self.training and torch.is_grad_enabled():
                 # straight-through: value = the assigned expert's output, gradient = softmax-weighted mix,
@@ -231,6 +239,17 @@ class MoRoFormer(Bridge):
             branch_mask = onehot.bool()
         branch_mask = branch_mask & available[:, :, None]
         return RoutedQueries(expert_outputs, logits, assignment, aggregated, branch_inputs, branch_mask)
+
+    def sampled_branches(self, available: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, Q)`` bool branch membership of the ``"sampled"`` mode (global torch RNG)."""
+        batch, experts = available.shape
+        pick = torch.randint(experts + 1, (batch,), device=available.device)  # 0..2 one expert, 3: all branches
+        usable = torch.cat((available, available.new_ones(batch, 1)), dim=1).gather(1, pick[:, None]).squeeze(1)
+        pick = torch.where(usable, pick, experts)
+        assignment = self.fixed_assignment[None].expand(batch, -1).clone()
+        assignment[:, self.routed_query_index] = pick.clamp(max=experts - 1)[:, None]
+        single = F.one_hot(assignment, experts).permute(0, 2, 1).bool()  # (B, 3, Q)
+        return torch.where((pick == experts)[:, None, None], torch.ones_like(single), single)
 
     def compress_branches(self, routed: RoutedQueries) -> tuple[torch.Tensor, torch.Tensor]:
         """Per task and branch, S seeds attend to that branch's queries -> ``(B, T*3*S, C)`` and mask."""

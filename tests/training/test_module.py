@@ -1,0 +1,54 @@
+"""What each phase trains, built from the real smoke configuration (in-process, no data needed)."""
+
+from __future__ import annotations
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from wild_drive.config import config_dir
+from wild_drive.training.module import WildDriveModule
+from wild_drive.training.run import component_config
+
+
+@pytest.fixture(scope="module")
+def components(tmp_path_factory):
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={tmp_path_factory.mktemp('cache')}",
+                                          "paths.data_dir=/nonexistent"])
+    return component_config(cfg)
+
+
+def _trainable(module) -> set[str]:
+    return {name for name, p in module.named_parameters() if p.requires_grad}
+
+
+def test_phase_one_trains_llm_bridge_planner_and_encoders(components):
+    module = WildDriveModule(components=components, phase=1)
+    trainable = _trainable(module)
+    for part in ("model.llm.", "model.bridge.", "model.planner.", "model.lidar_encoder.", "model.camera_encoder."):
+        assert any(name.startswith(part) for name in trainable), f"phase 1 trains nothing under {part}"
+    # the tiny LLM trains from scratch: its (tied) embedding too
+    assert any("embed_tokens" in name for name in trainable)
+
+
+def test_phase_two_trains_only_the_router(components):
+    module = WildDriveModule(components=components, phase=2)
+    router = {id(p) for p in module.model.bridge.router_parameters()}
+    trainable = [p for p in module.parameters() if p.requires_grad]
+    assert trainable and all(id(p) in router for p in trainable)
+    assert module.model.bridge.routing == "hard"
+    module.train()
+    assert not any(m.training for m in module.model.modules())  # frozen parts stay in eval mode
+
+
+def test_phase_two_needs_a_router(components):
+    with pytest.raises(ValueError, match="this bridge has none"):
+        WildDriveModule(components={**components, "bridge": {"name": "qformer", "dim": 32, "num_queries": 8}}, phase=2)
+
+
+def test_routing_per_phase_and_stage(components):
+    phase1, phase2 = WildDriveModule(components=components, phase=1), WildDriveModule(components=components, phase=2)
+    assert phase1.routing == {"train": "sampled", "eval": "all"}
+    assert phase2.routing == {"train": "hard", "eval": "hard"}
+    literal = WildDriveModule(components=components, phase=1, phase1_train_routing="all")
+    assert literal.routing["train"] == "all"
