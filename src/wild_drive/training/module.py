@@ -91,14 +91,22 @@ class WildDriveModule(L.LightningModule):
             for p in params:
                 p.requires_grad_(True)
 
+    def frozen_modules(self) -> list[torch.nn.Module]:
+        """Modules kept in eval mode while training (no dropout, no BatchNorm statistics updates)."""
+        if self.phase == 2:  # only the router trains, and deterministically: everything in eval mode
+            return [self.model]
+        return [self.model.camera_encoder] if getattr(self.model.camera_encoder, "frozen", False) else []
+
     def train(self, mode: bool = True):
         super().train(mode)
-        frozen = [self.model.camera_encoder] if getattr(self.model.camera_encoder, "frozen", False) else []
-        if self.phase == 2:  # only the router trains, and deterministically: everything in eval mode
-            frozen = [self.model]
-        for module in frozen:
+        for module in self.frozen_modules():
             module.eval()
         return self
+
+    def on_train_batch_start(self, batch: Batch, batch_idx: int) -> None:
+        # Lightning may restore per-module modes itself (after validation, on resume): re-assert ours.
+        for module in self.frozen_modules():
+            module.eval()
 
     def configure_optimizers(self):
         params = [p for p in self.parameters() if p.requires_grad]
