@@ -63,7 +63,7 @@ def test_eval_writes_every_slot(smoke_run: Path, tiny_orc2p: Path, tmp_path: Pat
     for corruption in ([], ["corruption=camera_blackout", "severity=5"]):
         out = tmp_path / f"metrics{len(corruption)}.json"
         _run("wild_drive.eval", f"ckpt={ckpt}", f"paths.data_dir={tiny_orc2p}", f"output_file={out}",
-             f"hydra.run.dir={tmp_path / 'eval'}", "trainer.limit_test_batches=2", *corruption)
+             f"hydra.run.dir={tmp_path / 'eval'}", "+trainer.limit_test_batches=2", *corruption)
         report = json.loads(out.read_text())
         assert set(SLOTS) | {"mean"} <= set(report["slot_accuracy"])
         assert set(SLOTS) <= set(report["baselines"]["majority_class"]["slot_accuracy"])
@@ -96,9 +96,10 @@ def test_pretrained_experiment_without_weights_names_what_is_missing(tiny_orc2p:
     result = _run("wild_drive.train", "+experiment=wild_drive_0_5b", f"paths.data_dir={tiny_orc2p}",
                   f"paths.weights_dir={empty}", f"hydra.run.dir={tmp_path / 'run'}", "trainer.accelerator=cpu", check=False)
     assert result.returncode != 0
-    message = result.stderr.strip().splitlines()[-1]
-    assert "MissingWeights" in message or "weights" in message.lower(), message
-    assert str(empty) in result.stderr
+    errors = [line for line in result.stderr.splitlines() if "MissingWeightsError:" in line]
+    assert errors, result.stderr[-3000:]
+    assert str(empty) in errors[-1] and "not found" in errors[-1]  # names the file that is missing
+    assert "transformers/" not in result.stderr and "timm/models" not in result.stderr  # raised before the libraries
 
 
 def test_a_failing_multirun_job_does_not_stop_the_others(tiny_orc2p: Path, tmp_path: Path):

@@ -161,9 +161,11 @@ class WildDriveModule(L.LightningModule):
 
     # ---------------------------------------------------------------- exact resume
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        # plain tensors / lists / ints only, so Lightning's weights-only loading accepts them
+        name, keys, position, has_gauss, cached = np.random.get_state()
         checkpoint["rng_states"] = {
             "torch": torch.get_rng_state(),
-            "numpy": np.random.get_state(),
+            "numpy": [name, torch.from_numpy(keys.astype(np.int64)), int(position), int(has_gauss), float(cached)],
             "python": random.getstate(),
         }
 
@@ -171,5 +173,6 @@ class WildDriveModule(L.LightningModule):
         states = checkpoint.get("rng_states")
         if states:
             torch.set_rng_state(states["torch"])
-            np.random.set_state(states["numpy"])
-            random.setstate(states["python"])
+            name, keys, position, has_gauss, cached = states["numpy"]
+            np.random.set_state((name, keys.numpy().astype(np.uint32), position, has_gauss, cached))
+            random.setstate(tuple(states["python"]) if isinstance(states["python"], list) else states["python"])

@@ -84,7 +84,8 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     trainer = instantiate(
         cfg.trainer, callbacks=callbacks, logger=loggers or False, default_root_dir=str(phase_dir), max_epochs=int(settings.max_epochs)
     )
-    trainer.fit(module, datamodule=datamodule, ckpt_path=resume)
+    # our own checkpoints: they carry hyper-parameters and RNG states, not only tensors
+    trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
     best = _best_checkpoint(trainer, phase_dir)
     metrics: dict[str, Any] = {f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
     if cfg.get("test") and not trainer.fast_dev_run:

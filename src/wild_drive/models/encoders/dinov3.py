@@ -9,6 +9,8 @@ if neither exists it raises :class:`MissingWeightsError` saying where to put the
 
 from __future__ import annotations
 
+from wild_drive.weights import MissingWeightsError  # noqa: F401  (raised here, re-exported)
+
 from pathlib import Path
 
 import torch
@@ -20,10 +22,6 @@ from wild_drive.registry import register
 TIMM_NAME = "vit_small_patch16_dinov3"
 HF_REPO = "timm/vit_small_patch16_dinov3.lvd1689m"
 WEIGHT_FILES = ("model.safetensors", "pytorch_model.bin")
-
-
-class MissingWeightsError(FileNotFoundError):
-    """Pretrained weights requested but not found on disk (nothing is downloaded)."""
 
 
 def resolve_weights(weights: str | Path | None) -> Path:

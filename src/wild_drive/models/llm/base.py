@@ -21,6 +21,8 @@ answer greedily, then feeds ``<|im_end|>`` (if the model did not stop by itself)
 
 from __future__ import annotations
 
+from wild_drive import weights
+
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -28,8 +30,8 @@ import torch
 from torch import nn
 
 
-class MissingWeightsError(FileNotFoundError):
-    """Pretrained weights are not on this machine; the message names the path and the model id."""
+class MissingWeightsError(weights.MissingWeightsError):
+    """A Qwen snapshot is not on this machine; the message names the path and the model id."""
 
     def __init__(self, *, model_id: str, path: str | None) -> None:
         where = f"no Hugging Face snapshot (config.json) at {path!r}" if path else "no weights_dir given"
