@@ -8,7 +8,7 @@ import torch
 
 from wild_drive.models.scene import scene_features
 
-ORFD_CALIB = Path("/work/shared/data/orfd-sample/y0613_1242/calib")
+ORFD_CALIB = Path(__file__).resolve().parents[3] / "shared" / "data" / "orfd-sample" / "y0613_1242" / "calib"
 # The ORFD sample's calibration (calib/1623721491895.txt), also parsed from the file in test_masks.py.
 ORFD_K = [[1487.752825, 0.0, 625.011716], [0.0, 1471.063437, 376.483801], [0.0, 0.0, 1.0]]
 ORFD_RT = [
