@@ -1,0 +1,8 @@
+# OR-C2P manifests written by `python -m wild_drive.build` (training.jsonl / validation.jsonl / testing.jsonl).
+manifest_dir: ${paths.data_dir}/orc2p
+batch_size: 8
+num_workers: 0
+# Resize images to (height, width) at load time (cam_K is scaled with them); null keeps the stored size.
+image_size: null
+# Cap on points per cloud (random subsample, seeded); null keeps all.
+max_points: null

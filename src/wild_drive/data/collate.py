@@ -1,0 +1,83 @@
+"""``collate(samples) -> Batch``: stack ``ORC2PDataset`` samples, pad point clouds with a mask.
+
+Points arrive (N_i, 5) with the ring index last; the batch keeps x, y, z, intensity (B, N, 4),
+zero-padded to the largest cloud (at least one slot, so an all-LiDAR-dropped batch still has shape
+(B, 1, 4) with an all-False mask). With ``max_points`` a larger cloud is randomly subsampled,
+seeded by ``seed`` and the samples' timestamps, so a batch is reproducible. ``extras`` carries
+``availability`` (B,) long, the router's phase-2 target ([lidar-only, camera-only, both] = 0, 1, 2;
+-1 where neither modality is present).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from wild_drive.batch import Batch
+
+
+def _availability(camera: bool, lidar: bool) -> int:
+    from wild_drive.data.corruptions.base import availability_label
+
+    return availability_label(camera, lidar) if (camera or lidar) else -1
+
+
+def pad_points(clouds: Sequence[torch.Tensor], max_points: int | None, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """Clouds (N_i, >=4) -> points (B, N, 4) zero-padded and mask (B, N) bool."""
+    kept = []
+    for cloud in clouds:
+        cloud = cloud[:, :4]
+        if max_points is not None and len(cloud) > max_points:
+            cloud = cloud[torch.randperm(len(cloud), generator=generator)[:max_points].sort().values]
+        kept.append(cloud)
+    n = max(1, max(len(c) for c in kept))
+    points = torch.zeros(len(kept), n, 4)
+    mask = torch.zeros(len(kept), n, dtype=torch.bool)
+    for i, cloud in enumerate(kept):  # B copies, not per-point work
+        points[i, : len(cloud)] = cloud
+        mask[i, : len(cloud)] = True
+    return points, mask
+
+
+def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int = 0) -> Batch:
+    if not samples:
+        raise ValueError("collate: no samples")
+    sizes = {tuple(s["image"].shape) for s in samples}
+    if len(sizes) > 1:
+        raise ValueError(f"collate: images of different sizes {sorted(sizes)}; give ORC2PDataset an image_size")
+    generator = torch.Generator().manual_seed((int(seed) * 1_000_003 + sum(int(s["timestamp"]) for s in samples)) % (2**63))
+    points, points_mask = pad_points([s["points"] for s in samples], max_points, generator)
+    camera = [bool(s["camera_present"]) for s in samples]
+    lidar = [bool(s["lidar_present"]) for s in samples]
+    return Batch(
+        image=torch.stack([s["image"] for s in samples]),                # (B, 3, H, W)
+        points=points,                                                   # (B, N, 4)
+        points_mask=points_mask,                                         # (B, N)
+        cam_K=torch.stack([s["cam_K"] for s in samples]),                # (B, 3, 3)
+        cam_RT=torch.stack([s["cam_RT"] for s in samples]),              # (B, 4, 4)
+        camera_present=torch.tensor(camera),
+        lidar_present=torch.tensor(lidar),
+        waypoints=torch.stack([s["waypoints"] for s in samples]),        # (B, T, 2)
+        waypoint_mask=torch.stack([s["waypoint_mask"] for s in samples]),
+        velocity=torch.stack([s["velocity"] for s in samples]),          # (B, 2)
+        action=torch.tensor([int(s["action"]) for s in samples], dtype=torch.long),
+        caption=[s["caption"] for s in samples],
+        labels=[s["labels"] for s in samples],
+        sequence=[s["sequence"] for s in samples],
+        timestamp=[int(s["timestamp"]) for s in samples],
+        weather=[s["weather"] for s in samples],
+        illumination=[s["illumination"] for s in samples],
+        extras={"availability": torch.tensor([_availability(c, l) for c, l in zip(camera, lidar)], dtype=torch.long)},
+    )
+
+
+class Collate:
+    """A picklable ``collate`` with fixed options, for ``DataLoader(collate_fn=Collate(max_points=...))``."""
+
+    def __init__(self, *, max_points: int | None = None, seed: int = 0) -> None:
+        self.max_points = max_points
+        self.seed = seed
+
+    def __call__(self, samples: Sequence[dict]) -> Batch:
+        return collate(samples, max_points=self.max_points, seed=self.seed)

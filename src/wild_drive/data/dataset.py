@@ -1,0 +1,148 @@
+"""``ORC2PDataset``: the samples of one OR-C2P manifest (``<out_dir>/<split>.jsonl``) as tensors.
+
+Each record names its frame (``split``, ``sequence``, ``timestamp``); the camera image, the LiDAR
+points and the calibration are read through the ORAD-3D reader (``wild_drive.data.orad3d``), so
+real and synthetic roots share one path. The root is the ``root`` argument, else the ``root`` of
+the ``metadata.json`` beside the manifest (record paths are relative to it).
+
+A sample is a dict: ``image`` (3, H, W) float [0, 1]; ``points`` (N, 5) float x, y, z, intensity,
+ring in the vehicle frame (the ring stays for the beam corruptions; ``collate`` drops it);
+``cam_K`` (3, 3) scaled to the returned image size; ``cam_RT`` (4, 4) vehicle -> camera;
+``waypoints`` (T, 2), ``waypoint_mask`` (T,), ``velocity`` (2,), ``action`` (long index into
+ACTIONS); ``caption``, ``labels``, ``weather``, ``illumination``, ``sequence``, ``timestamp``;
+``camera_present`` / ``lidar_present`` bools. Transforms (corruptions, ``ModalityDrop``) run in
+order as ``t(sample, seed=s)`` with ``s`` derived from (``seed``, epoch, index): deterministic for a
+seed, different per epoch after ``set_epoch``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from wild_drive.batch import ACTIONS
+
+Transform = Callable[..., dict]
+
+
+def read_manifest(path: str | Path) -> list[dict]:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"OR-C2P manifest {path} does not exist (build it with `python -m wild_drive.build`)")
+    records = []
+    with path.open(encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, 1):
+            if not line.strip():
+                continue
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{path}:{lineno}: not a JSON record ({exc})") from None
+    return records
+
+
+def manifest_root(path: str | Path) -> Path:
+    meta = Path(path).parent / "metadata.json"
+    if not meta.is_file():
+        raise FileNotFoundError(f"{meta} is missing: pass root= to ORC2PDataset or rebuild the benchmark")
+    return Path(json.loads(meta.read_text(encoding="utf-8"))["root"])
+
+
+def build_transforms(specs: Iterable[Any] | None) -> list[Transform]:
+    """Transforms from config entries: a callable, "modality_drop", a corruption name, or a mapping
+    ``{name: ..., severity: ...}`` (``name: modality_drop`` takes ModalityDrop's arguments)."""
+    from wild_drive.data.corruptions.base import build_corruption
+    from wild_drive.data.corruptions.modality_drop import ModalityDrop
+
+    out: list[Transform] = []
+    for spec in specs or ():
+        if callable(spec):
+            out.append(spec)
+            continue
+        params = {"name": spec} if isinstance(spec, str) else dict(spec)
+        name = params.pop("name")
+        out.append(ModalityDrop(**params) if name == "modality_drop" else build_corruption(name, **params))
+    return out
+
+
+def resize_image(image: torch.Tensor, cam_K: np.ndarray, size_hw: tuple[int, int] | None) -> tuple[torch.Tensor, np.ndarray]:
+    """(3, H, W) image and its intrinsics -> resized to ``size_hw`` with K scaled alike."""
+    if size_hw is None or tuple(image.shape[-2:]) == tuple(size_hw):
+        return image, cam_K
+    h, w = image.shape[-2:]
+    new_h, new_w = size_hw
+    image = F.interpolate(image[None], size=(new_h, new_w), mode="bilinear", antialias=True, align_corners=False)[0]
+    scale = np.diag([new_w / w, new_h / h, 1.0])
+    return image.clamp(0, 1), scale @ cam_K
+
+
+class ORC2PDataset(torch.utils.data.Dataset):
+    def __init__(
+        self,
+        manifest_path: str | Path,
+        *,
+        transforms: Iterable[Any] | None = None,
+        image_size: tuple[int, int] | None = None,
+        root: str | Path | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.manifest_path = Path(manifest_path)
+        self.records = read_manifest(self.manifest_path)
+        self.root = Path(root) if root is not None else manifest_root(self.manifest_path)
+        self.transforms = build_transforms(transforms)
+        self.image_size = tuple(image_size) if image_size is not None else None
+        self.seed = int(seed)
+        self.epoch = 0
+        self._sequences: dict[tuple[str, str], Any] = {}
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def sample_seed(self, index: int) -> int:
+        return int(np.random.SeedSequence([self.seed, self.epoch, index]).generate_state(1, dtype=np.uint64)[0] >> 1)
+
+    def frame(self, record: Mapping[str, Any]):
+        from wild_drive.data.orad3d import Sequence
+
+        key = (record["split"], record["sequence"])
+        if key not in self._sequences:
+            self._sequences[key] = Sequence(self.root / record["split"] / record["sequence"], record["split"])
+        return self._sequences[key].frame(int(record["timestamp"]))
+
+    def __getitem__(self, index: int) -> dict:
+        record = self.records[index]
+        frame = self.frame(record)
+        calib = frame.calib
+        image = torch.from_numpy(np.array(frame.image(), copy=True)).permute(2, 0, 1).float() / 255.0  # (3, H, W)
+        image, cam_K = resize_image(image, calib.cam_K, self.image_size)
+        sample = {
+            "image": image,
+            "points": torch.from_numpy(frame.points()).float(),  # (N, 5) x, y, z, intensity, ring
+            "cam_K": torch.as_tensor(cam_K, dtype=torch.float32),
+            "cam_RT": torch.as_tensor(calib.cam_RT, dtype=torch.float32),
+            "waypoints": torch.tensor(record["waypoints"], dtype=torch.float32),       # (T, 2)
+            "waypoint_mask": torch.tensor(record["waypoint_mask"], dtype=torch.bool),  # (T,)
+            "velocity": torch.tensor(record["velocity"], dtype=torch.float32),         # (2,)
+            "action": ACTIONS.index(record["action"]),
+            "caption": record["caption"],
+            "labels": dict(record["labels"]),
+            "weather": record["tags"]["weather"],
+            "illumination": record["tags"]["illumination"],
+            "sequence": record["sequence"],
+            "timestamp": int(record["timestamp"]),
+            "camera_present": True,
+            "lidar_present": True,
+        }
+        seed = self.sample_seed(index)
+        for i, transform in enumerate(self.transforms):
+            sample = transform(sample, seed=seed + i)
+        return sample
