@@ -174,5 +174,5 @@ class WildDriveModule(L.LightningModule):
         if states:
             torch.set_rng_state(states["torch"])
             name, keys, position, has_gauss, cached = states["numpy"]
-            np.random.set_state((name, keys.numpy().astype(np.uint32), position, has_gauss, cached))
+            np.random.set_state((name, np.asarray(keys).astype(np.uint32), position, has_gauss, cached))
             random.setstate(tuple(states["python"]) if isinstance(states["python"], list) else states["python"])
