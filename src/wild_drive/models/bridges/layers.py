@@ -59,40 +59,28 @@ class FeedForward(nn.Sequential):
 
 
 class CrossAttentionBlock(nn.Module):
-    """``q + CrossAttn(LN(q), LN(context))`` then ``+ FFN``.
+    """``q + CrossAttn(LN(q), LN(context))`` then ``+ FFN``."""
 
-    ``residual=False`` drops the ``q +``: the output is what the query read from the context (eq. 4's
-    ``Q' = CrossAttn(Q, F')`` taken literally). Learned, sample-independent queries otherwise dominate
-    the sum: measured on the tiny MoRo-Former after phase 1, the expert outputs varied by ~1 % across
-    samples while the scene tokens they read varied by 19-50 %.
-    """
-
-    def __init__(self, *, dim: int, heads: int, ffn_ratio: float = 4.0, dropout: float = 0.0, residual: bool = True) -> None:
+    def __init__(self, *, dim: int, heads: int, ffn_ratio: float = 4.0, dropout: float = 0.0) -> None:
         super().__init__()
-        self.residual = residual
         self.norm_q = nn.LayerNorm(dim)
         self.norm_kv = nn.LayerNorm(dim)
         self.attn = Attention(dim=dim, heads=heads, dropout=dropout)
         self.ffn = FeedForward(dim=dim, ratio=ffn_ratio, dropout=dropout)
 
     def forward(self, query, context, mask=None):
-        read = self.attn(self.norm_q(query), self.norm_kv(context), mask)
-        query = query + read if self.residual else read
+        query = query + self.attn(self.norm_q(query), self.norm_kv(context), mask)
         return query + self.ffn(query)
 
 
 class DecoderLayer(nn.Module):
     """Query self-attention (optional ``(Q, Q)`` mask), cross-attention to the context, FFN (Q-Former layer)."""
 
-    def __init__(
-        self, *, dim: int, heads: int, ffn_ratio: float = 4.0, dropout: float = 0.0, cross: bool = True, cross_residual: bool = True
-    ) -> None:
+    def __init__(self, *, dim: int, heads: int, ffn_ratio: float = 4.0, dropout: float = 0.0, cross: bool = True) -> None:
         super().__init__()
         self.norm_self = nn.LayerNorm(dim)
         self.self_attn = Attention(dim=dim, heads=heads, dropout=dropout)
-        self.cross = (
-            CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout, residual=cross_residual) if cross else None
-        )
+        self.cross = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) if cross else None
         self.ffn = None if cross else FeedForward(dim=dim, ratio=ffn_ratio, dropout=dropout)
 
     def forward(self, query, context=None, mask=None, self_mask=None):

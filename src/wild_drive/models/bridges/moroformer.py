@@ -129,12 +129,8 @@ class MoRoFormer(Bridge):
         self.queries = nn.Parameter(torch.randn(self.num_queries, dim) * 0.02)   # (T*K, C)
         self.group_embed = nn.Parameter(torch.randn(num_tasks, dim) * 0.02)      # E_g (T, C)
         self.inputs = TokenInput(in_dim=in_dim, dim=dim)
-        # experts and compression keep what they read, not the learned query plus it (see CrossAttentionBlock)
         self.experts = nn.ModuleList(
-            nn.ModuleList(
-                DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout, cross_residual=False)
-                for _ in range(expert_layers)
-            )
+            nn.ModuleList(DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(expert_layers))
             for _ in EXPERTS
         )
         self.router_blocks = nn.ModuleList(
@@ -142,7 +138,7 @@ class MoRoFormer(Bridge):
         )
         self.router_head = nn.Sequential(nn.LayerNorm(dim + 4), nn.Linear(dim + 4, dim), nn.GELU(), nn.Linear(dim, len(EXPERTS)))
         self.compress_seeds = nn.Parameter(torch.randn(num_tasks, len(EXPERTS), self.compressed_tokens, dim) * 0.02)
-        self.compress = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout, residual=False)
+        self.compress = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout)
         self.out_norm = nn.LayerNorm(dim)
         self.to_llm = projector(in_dim=dim, out_dim=d_llm)
 
