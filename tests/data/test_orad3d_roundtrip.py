@@ -9,13 +9,8 @@ from wild_drive.data.orad3d import ORAD3D
 
 
 @pytest.fixture(scope="module")
-def world(request, tmp_path_factory):
-    try:
-        return request.getfixturevalue("tiny_world")
-    except pytest.FixtureLookupError:
-        from wild_drive.synth import make_world
-
-        return make_world(tmp_path_factory.mktemp("tiny_world"), preset="tiny", seed=0)
+def world(tiny_world):
+    return tiny_world
 
 
 def test_layout_and_values_match_the_simulation(world):

@@ -1,5 +1,5 @@
-"""Fixtures of the synthetic-world tests: the session ``tiny_world`` (the lead's, from
-tests/conftest.py, when it exists; else made here) and single scenes built in memory."""
+"""Fixtures of the synthetic-world tests: the session ``tiny_world`` (tests/conftest.py) and single
+scenes built in memory."""
 
 from __future__ import annotations
 
@@ -7,13 +7,8 @@ import pytest
 
 
 @pytest.fixture(scope="session")
-def world_root(request, tmp_path_factory):
-    try:
-        return request.getfixturevalue("tiny_world")
-    except pytest.FixtureLookupError:
-        from wild_drive.synth import make_world
-
-        return make_world(tmp_path_factory.mktemp("tiny_world"), preset="tiny", seed=0)
+def world_root(tiny_world):
+    return tiny_world
 
 
 @pytest.fixture(scope="session")

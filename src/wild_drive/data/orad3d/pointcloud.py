@@ -27,13 +27,17 @@ def validate_points(points: np.ndarray, path: Path | str) -> np.ndarray:
     return points
 
 
+def _read_bytes(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise PointCloudError(path, f"unreadable point cloud ({exc})") from None
+
+
 def read_bin(path: Path | str) -> np.ndarray:
     """(N, 5) float32 from a raw float32 x5 file."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise PointCloudError(path, f"unreadable point cloud ({exc})") from None
+    raw = _read_bytes(path)
     if len(raw) % 4:
         raise PointCloudError(path, f"truncated: {len(raw)} bytes is not a whole number of float32 values")
     n_floats = len(raw) // 4
@@ -63,10 +67,7 @@ def _parse_header(lines: list[bytes], path: Path) -> tuple[dict[str, list[str]],
 def read_pcd(path: Path | str) -> np.ndarray:
     """(N, 5) float32 (x, y, z, intensity, ring) from an ASCII or binary PCD."""
     path = Path(path)
-    try:
-        blob = path.read_bytes()
-    except OSError as exc:
-        raise PointCloudError(path, f"unreadable point cloud ({exc})") from None
+    blob = _read_bytes(path)
     lines = blob.split(b"\n")
     header, data_line = _parse_header(lines, path)
     fields = [f.lower() for f in header.get("FIELDS", [])]
