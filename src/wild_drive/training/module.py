@@ -111,7 +111,7 @@ class WildDriveModule(L.LightningModule):
     def configure_optimizers(self):
         params = [p for p in self.parameters() if p.requires_grad]
         cfg = self.optimizer_cfg
-        # fused AdamW: one kernel over all parameters (~4x faster steps than the default on the CPU,
+        # fused AdamW: one kernel over all parameters (the optimiser step ~4x faster than the default on the CPU,
         # measured on the tiny model whose 152k-row embedding dominates the update)
         fused = all(p.is_floating_point() and p.device.type in ("cpu", "cuda") for p in params)
         optimiser = torch.optim.AdamW(params, lr=cfg["lr"], weight_decay=cfg["weight_decay"], fused=fused)
