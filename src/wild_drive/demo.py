@@ -12,6 +12,7 @@ are skipped, so an interrupted demo continues where it stopped (training resumes
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import subprocess
 import sys
@@ -52,8 +53,6 @@ def main(argv: list[str] | None = None) -> int:
             py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
             f"seed={args.seed}", "test=false", "ckpt_path=last", f"hydra.run.dir={train_dir}", *args.overrides,
         ])
-    import json
-
     best = json.loads((train_dir / "phase2" / "done.json").read_text())["best"]
     _run([py, "-m", "wild_drive.eval", f"ckpt='{best}'", f"paths.data_dir={data}", "split=testing",
           f"output_file={run / 'test_metrics.json'}", f"hydra.run.dir={run / 'eval'}"])

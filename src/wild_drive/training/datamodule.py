@@ -50,10 +50,13 @@ class ORC2PDataModule(L.LightningDataModule):
         return path
 
     def _transforms(self, split: str) -> list:
-        from wild_drive.training.transforms import make_transforms
-
-        # The modality drop is a training-time augmentation (phase 2): train and validation only.
-        return make_transforms(corruption=self.corruption, modality_drop=self.modality_drop and split != self.test_split)
+        """Transform specs for ``ORC2PDataset`` (its ``build_transforms`` turns them into callables):
+        the named corruption, then the modality drop, a training-time augmentation (phase 2: train and
+        validation only)."""
+        specs: list = [dict(self.corruption)] if self.corruption else []
+        if self.modality_drop and split != self.test_split:
+            specs.append("modality_drop")
+        return specs
 
     def dataset(self, split: str):
         if split not in self.datasets:

@@ -23,10 +23,12 @@ from wild_drive.training.model import WildDrive
 
 def availability_targets(batch: Batch) -> torch.Tensor:
     """(B,) long: 0 LiDAR-only, 1 camera-only, 2 both (the router's [l, c, lc] order)."""
-    cam, lidar = batch.camera_present.bool(), batch.lidar_present.bool()
-    if not bool((cam | lidar).all()):
+    from wild_drive.models.bridges.moroformer import route_targets
+
+    targets = route_targets(batch.lidar_present, batch.camera_present)
+    if bool((targets < 0).any()):
         raise ValueError("a sample with neither camera nor LiDAR has no routing target")
-    return torch.where(cam & lidar, 2, torch.where(lidar, 0, 1)).long()
+    return targets
 
 
 def route_loss(route_logits: torch.Tensor, targets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
