@@ -8,6 +8,7 @@ defaults:
   - bridge: moroformer_tiny
   - llm: qwen2_tiny
   - planner: gru
+  - slot_head: null           # optional auxiliary L_slots (conf/slot_head/)
   - phase: two_phase
   - trainer: default
   - logger: wandb

@@ -7,6 +7,7 @@ defaults:
   - override /bridge: moroformer_tiny
   - override /llm: qwen2_tiny
   - override /planner: gru
+  - override /slot_head: attention_pool
   - override /phase: two_phase
   - override /logger: csv
   - override /callbacks: default

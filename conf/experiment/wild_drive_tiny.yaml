@@ -1,5 +1,6 @@
 # @package _global_
-# The CPU default (README demo): tiny camera CNN, VoxelNet (small), MoRo-Former (tiny), qwen2_tiny, GRU.
+# The CPU default (README demo): tiny camera CNN, VoxelNet (small), MoRo-Former (tiny), qwen2_tiny, GRU,
+# plus the auxiliary slot head (L_slots) that a randomly initialised LLM needs at this budget.
 # Trains phase 1 then phase 2 on the synthetic mini world:
 #   python -m wild_drive.train +experiment=wild_drive_tiny
 defaults:
@@ -8,6 +9,7 @@ defaults:
   - override /bridge: moroformer_tiny
   - override /llm: qwen2_tiny
   - override /planner: gru
+  - override /slot_head: attention_pool
   - override /phase: two_phase
 
 task_name: wild_drive_tiny
@@ -15,7 +17,7 @@ model_dim: 128
 data:
   batch_size: 16
 trainer:
-  max_epochs: 12
+  max_epochs: 11
 phase:
   settings:
     1:
@@ -23,5 +25,9 @@ phase:
       optimizer: {lr: 2.0e-3, weight_decay: 0.01, warmup_steps: 20}
       # L_waypoint is a squared error in m^2 (~20 early on): at weight 1 its gradient swamps L_text in
       # the shared LLM and the captions stall at the unigram plateau (text CE 3.3 after 60 steps, against
-      # 0.7 without it; /tmp/lr.py runs in the issue note). Adam keeps the planner's own step size.
-      loss_weights: {text: 1.0, waypoint: 0.02}
+      # 0.7 without it). Adam keeps the planner's own step size.
+      # L_slots: without it the bridge tokens stay sample-independent within this budget (250 phase-1
+      # steps on the mini world: shuffling the bridge tokens across the batch leaves the validation text
+      # CE unchanged, 0.309 / 0.309, and the captions are the majority answers, 34 % mean slot accuracy);
+      # with it the tokens carry the scene (CE 0.275 real / 0.301 shuffled, 40 %, weather 25 -> 75 %).
+      loss_weights: {text: 1.0, waypoint: 0.02, slots: 1.0}

@@ -13,6 +13,10 @@ seed: null
 dtype: null
 # null: the built-in five OR-C2P questions (wild_drive.models.llm.prompt.DEFAULT_QUESTIONS).
 questions: null
-system_prompt: null
-instruction: null
+# A short system prompt and instruction (the questions stay the benchmark's): a random LLM first
+# attends uniformly, so every prompt token dilutes the scene tokens. Measured with oracle scene tokens
+# (one learned embedding per true slot value, benchmarks/llm_reading.py, 150 steps): text CE 0.30 and
+# 34 % slot accuracy with the default prompt, 0.11 and 73 % with this one.
+system_prompt: Answer.
+instruction: "Scene:"
 padding_side: right

@@ -14,6 +14,7 @@ COMPONENT_PACKAGES = (
     "wild_drive.models.bridges",
     "wild_drive.models.llm",
     "wild_drive.models.planners",
+    "wild_drive.models.heads",
     "wild_drive.data.corruptions",
     "wild_drive.data.annotators",
 )

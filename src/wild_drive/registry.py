@@ -25,6 +25,7 @@ KINDS: dict[str, str] = {
     "bridge": "wild_drive.models.bridges.base:Bridge",
     "llm": "wild_drive.models.llm.base:LLMBackbone",
     "planner": "wild_drive.models.planners.base:Planner",
+    "slot_head": "wild_drive.models.heads.base:SlotHead",
     "corruption": "wild_drive.data.corruptions.base:Corruption",
     "annotator": "wild_drive.data.annotators.base:Annotator",
 }

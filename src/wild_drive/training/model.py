@@ -23,7 +23,7 @@ from wild_drive.batch import Batch
 @dataclass
 class StepOutput:
     planner: dict[str, torch.Tensor]          # trajs (B, M, T, 2), logits (B, M)
-    losses: dict[str, torch.Tensor]           # text, waypoint (those that apply)
+    losses: dict[str, torch.Tensor]           # text, waypoint, slots (those that apply)
     route_logits: torch.Tensor | None = None  # (B, Q, 3)
     route_assignment: torch.Tensor | None = None
 
@@ -50,6 +50,7 @@ class WildDrive(nn.Module):
         llm: Any,
         planner: Any,
         model_dim: int,
+        slot_head: Any = None,
     ) -> None:
         super().__init__()
         self.camera_encoder = _maybe_build("camera_encoder", camera_encoder)
@@ -69,6 +70,8 @@ class WildDrive(nn.Module):
             self.bridge = None  # classical planner: pooled encoder features, no captions
             context_dim = model_dim
         self.planner = registry.build("planner", planner, context_dim=context_dim)
+        # optional L_slots on the tokens the LLM reads (the bridge's; the fused scene tokens without an LLM)
+        self.slot_head = _maybe_build("slot_head", slot_head, in_dim=context_dim)
 
     # ---------------------------------------------------------------- pieces
     def encode(self, batch: Batch):
@@ -97,8 +100,12 @@ class WildDrive(nn.Module):
             losses["text"] = out.loss
             context = out.plan_state  # (B, d_llm)
             route_logits, route_assignment = bridged.route_logits, bridged.route_assignment
+            read_tokens, read_mask = bridged.tokens, bridged.mask
         else:
             context = pool_scene(scene)  # (B, D)
+            read_tokens, read_mask = scene.fused_tokens, scene.fused_valid
+        if self.slot_head is not None:
+            losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels)
         pred = self.planner(context)
         losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
         return StepOutput(pred, losses, route_logits, route_assignment)

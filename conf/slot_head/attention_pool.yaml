@@ -1,0 +1,5 @@
+# Auxiliary slot classifier on the tokens the LLM reads (wild_drive.models.heads): one learned query
+# per caption slot pools the bridge tokens, a linear layer per slot predicts its canonical value.
+# Its loss is `slots` in phase.settings.1.loss_weights. Not part of the paper's Wild-Drive.
+name: attention_pool
+vocab: null   # null: the closed vocabularies of conf/benchmark/orc2p.yaml

@@ -1,0 +1,53 @@
+"""``slot_head`` contract: per-slot class logits from a token sequence, and their cross-entropy.
+
+A slot head reads the bridge's output tokens (what the LLM reads) and predicts the canonical value of
+every caption slot (``wild_drive.batch.SLOTS``) over the benchmark's closed vocabularies
+(``conf/benchmark/orc2p.yaml``). Its loss ``L_slots`` is an optional auxiliary term of phase 1: it
+gives the encoders and the bridge a direct signal where the LLM's text loss alone reaches them too
+weakly (a randomly initialised LLM, the CPU default). Experiments of the paper leave it off.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from wild_drive.batch import SLOTS
+
+
+def slot_targets(labels: Sequence[Mapping[str, str]], vocab: Mapping[str, Sequence[str]]) -> torch.Tensor:
+    """``(B, len(SLOTS))`` long class indices; a value outside its slot's vocabulary is an error."""
+    rows = []
+    for i, sample in enumerate(labels):
+        row = []
+        for slot in SLOTS:
+            value = sample.get(slot)
+            if value not in vocab[slot]:
+                raise ValueError(f"sample {i}: slot {slot!r} has value {value!r}, not in its vocabulary {list(vocab[slot])}")
+            row.append(list(vocab[slot]).index(value))
+        rows.append(row)
+    return torch.tensor(rows, dtype=torch.long).reshape(len(labels), len(SLOTS))
+
+
+class SlotHead(nn.Module):
+    """Base class of the ``slot_head`` kind: ``forward(tokens (B, N, C), mask (B, N))`` -> logits per slot."""
+
+    vocab: dict[str, tuple[str, ...]]
+
+    def forward(self, tokens: torch.Tensor, mask: torch.Tensor) -> list[torch.Tensor]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def loss(self, tokens: torch.Tensor, mask: torch.Tensor, labels: Sequence[Mapping[str, str]]) -> torch.Tensor:
+        """Mean over slots of the cross-entropy against the canonical labels."""
+        logits = self(tokens, mask)
+        targets = slot_targets(labels, self.vocab).to(tokens.device)  # (B, S)
+        return torch.stack([F.cross_entropy(z.float(), targets[:, i]) for i, z in enumerate(logits)]).mean()
+
+    @torch.no_grad()
+    def predict(self, tokens: torch.Tensor, mask: torch.Tensor) -> list[dict[str, str]]:
+        """Canonical value per slot for each sample (diagnostics)."""
+        choice = torch.stack([z.argmax(-1) for z in self(tokens, mask)], dim=1).tolist()  # (B, S)
+        return [{slot: self.vocab[slot][k] for slot, k in zip(SLOTS, row)} for row in choice]

@@ -1,0 +1,84 @@
+"""The auxiliary slot head: label indexing, masking, and that it learns what the tokens carry."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from wild_drive import registry
+from wild_drive.batch import SLOTS
+from wild_drive.models.heads.base import slot_targets
+from wild_drive.plugins import discover
+
+VOCAB = {slot: ("a", "b", "c") for slot in SLOTS}
+
+
+@pytest.fixture(autouse=True)
+def _builtins():
+    discover(None)
+
+
+def _labels(indices):
+    return [{slot: VOCAB[slot][k] for slot in SLOTS} for k in indices]
+
+
+def test_targets_follow_the_vocabulary_order():
+    targets = slot_targets(_labels([2, 0]), VOCAB)
+    assert targets.shape == (2, len(SLOTS))
+    assert targets[:, 0].tolist() == [2, 0]
+
+
+def test_a_value_outside_the_vocabulary_names_the_slot():
+    labels = _labels([0])
+    labels[0]["terrain"] = "lava"
+    with pytest.raises(ValueError, match="'terrain' has value 'lava'"):
+        slot_targets(labels, VOCAB)
+
+
+def test_default_vocabulary_is_the_benchmarks():
+    from wild_drive.build.qa import default_spec
+
+    head = registry.build("slot_head", {"name": "attention_pool"}, in_dim=8)
+    assert head.vocab["weather"] == tuple(default_spec().vocab["weather"])
+    assert [z.shape[-1] for z in head(torch.randn(2, 5, 8), torch.ones(2, 5, dtype=torch.bool))] == [
+        len(head.vocab[slot]) for slot in SLOTS
+    ]
+
+
+def test_masked_tokens_do_not_change_the_logits():
+    torch.manual_seed(0)
+    head = registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB}, in_dim=16)
+    tokens, mask = torch.randn(3, 6, 16), torch.tensor([[True] * 4 + [False] * 2] * 3)
+    other = tokens.clone()
+    other[:, 4:] = 100.0 * torch.randn(3, 2, 16)
+    for a, b in zip(head(tokens, mask), head(other, mask)):
+        assert torch.allclose(a, b, atol=1e-5)
+    empty = head(tokens, torch.zeros_like(mask))  # no valid token: finite logits (the bias), no NaN
+    assert all(torch.isfinite(z).all() for z in empty)
+
+
+def test_learns_the_slot_a_token_encodes():
+    """Token 0 holds a one-hot of the class among noise tokens: 100 steps reach (near) perfect accuracy."""
+    torch.manual_seed(0)
+    head = registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB}, in_dim=16)
+    optimiser = torch.optim.Adam(head.parameters(), lr=1e-2)
+
+    def batch(n=64):
+        classes = torch.randint(3, (n,))
+        tokens = 0.3 * torch.randn(n, 5, 16)
+        tokens[torch.arange(n), 0, classes] += 3.0
+        return tokens, torch.ones(n, 5, dtype=torch.bool), _labels(classes.tolist())
+
+    first = None
+    for _ in range(100):
+        tokens, mask, labels = batch()
+        loss = head.loss(tokens, mask, labels)
+        first = loss.item() if first is None else first
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    tokens, mask, labels = batch(200)
+    predicted = head.predict(tokens, mask)
+    accuracy = sum(p["weather"] == l["weather"] for p, l in zip(predicted, labels)) / len(labels)
+    assert loss.item() < 0.2 * first
+    assert accuracy > 0.95
