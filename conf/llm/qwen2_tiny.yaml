@@ -15,8 +15,9 @@ dtype: null
 questions: null
 # A short system prompt and instruction (the questions stay the benchmark's): a random LLM first
 # attends uniformly, so every prompt token dilutes the scene tokens. Measured with oracle scene tokens
-# (one learned embedding per true slot value, benchmarks/llm_reading.py, 150 steps): text CE 0.30 and
-# 34 % slot accuracy with the default prompt, 0.11 and 73 % with this one.
+# (one learned embedding per true slot value, benchmarks/llm_reading.py, 150 steps, 48 x 6 s mini world):
+# text CE 0.30 and 34 % slot accuracy with the default prompt, 0.11 and 73 % with this one (0.12 and
+# 83 % on the current 96 x 3 s mini world: `benchmarks/llm_reading.py --data-dir data --steps 150`).
 system_prompt: Answer.
 instruction: "Scene:"
 padding_side: right
