@@ -9,8 +9,6 @@ if neither exists it raises :class:`MissingWeightsError` saying where to put the
 
 from __future__ import annotations
 
-from wild_drive.weights import MissingWeightsError  # noqa: F401  (raised here, re-exported)
-
 from pathlib import Path
 
 import torch
@@ -18,6 +16,7 @@ from torch import nn
 
 from wild_drive.models.encoders.base import CameraEncoder, check_image, normalize_imagenet, pad_to_multiple
 from wild_drive.registry import register
+from wild_drive.weights import MissingWeightsError
 
 TIMM_NAME = "vit_small_patch16_dinov3"
 HF_REPO = "timm/vit_small_patch16_dinov3.lvd1689m"

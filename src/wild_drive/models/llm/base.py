@@ -21,13 +21,13 @@ answer greedily, then feeds ``<|im_end|>`` (if the model did not stop by itself)
 
 from __future__ import annotations
 
-from wild_drive import weights
-
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
 from torch import nn
+
+from wild_drive import weights
 
 
 class MissingWeightsError(weights.MissingWeightsError):
