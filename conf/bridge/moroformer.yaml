@@ -17,3 +17,4 @@ reference_z: -1.7
 reference_half_angle: 20.0       # fan of +-20 deg (inside the camera's view); null: rectangle               # ground under the vehicle origin (the LiDAR)
 routing: all                    # phase 1; phase 2 / inference set bridge.routing = "hard"
 mask_unavailable_experts: true
+expert_windows: false           # true: routed queries' expert cross-attention also stays inside their eq.-3 windows

@@ -17,3 +17,4 @@ reference_z: -1.7
 reference_half_angle: 20.0       # fan of +-20 deg (inside the camera's view); null: rectangle
 routing: all
 mask_unavailable_experts: true
+expert_windows: false

@@ -3,6 +3,8 @@ phases: [1, 2]
 # MoRo-Former's routing in phase-1 training steps: "sampled" (stacked or single-expert layouts, so the
 # frozen LLM of phase 2 can read routed tokens) or "all" (the paper's literal phase 1).
 phase1_train_routing: sampled
+# phase-1 epochs trained stacked ("all") before phase1_train_routing takes over (0: from the start)
+phase1_stacked_epochs: 0
 settings:
   1:
     max_epochs: ${trainer.max_epochs}

@@ -187,7 +187,7 @@ def test_router_learns_to_leave_the_noise_expert(noisy, noisy_expert):
         p.requires_grad_(True)
     optimizer = torch.optim.Adam(bridge.router_parameters(), lr=3e-3)
     shares = []
-    for _ in range(100):
+    for _ in range(150):
         scene, target = _noisy_batch(noisy, batch, dim, embed)
         routed = bridge.route_and_decode(scene)
         loss = (head(routed.aggregated) - target[:, None]).square().mean()
@@ -221,3 +221,34 @@ def test_sampled_routing_lays_out_stacked_or_single_expert_samples():
     assert 0.1 < stacked.float().mean() < 0.6 and (~stacked).any()
     lidar_picked = [b for b in range(40) if not stacked[b] and branches[b, EXPERTS.index("lidar"), routed].all()]
     assert lidar_picked, "the LiDAR expert is sampled when the LiDAR is present"
+
+
+@pytest.mark.parametrize("expert_windows", [False, True])
+def test_expert_windows_keep_routed_queries_inside_their_window(expert_windows):
+    """A LiDAR token outside every routed query's eq.-3 window reaches the routed queries' LiDAR-expert
+    outputs only without expert_windows; the fixed-expert tasks always see the whole sequence."""
+    torch.manual_seed(0)
+    tasks = ("weather", "terrain")
+    bridge = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), expert_windows=expert_windows).eval()
+    scene = random_scene(1, 16, lidar_grid=(12, 12))
+    local = bridge.router_mask(scene)[0, :, : scene.num_lidar]  # (Q_r, N_l)
+    outside = (~local.any(0)).nonzero().squeeze(1)
+    assert len(outside) > 0 and local.any(1).all()
+    changed = scene.lidar_tokens.clone()
+    changed[:, outside] += 5.0 * torch.randn(1, len(outside), scene.lidar_tokens.shape[-1])
+    with torch.no_grad():
+        before = bridge.route_and_decode(scene).expert_outputs[:, LIDAR_EXPERT]  # (1, Q, C)
+        after = bridge.route_and_decode(replace(scene, lidar_tokens=changed)).expert_outputs[:, LIDAR_EXPERT]
+    routed = bridge.routed_query_index
+    fixed = torch.tensor([q for q in range(bridge.num_queries) if q not in routed.tolist()])
+    assert not torch.allclose(before[:, fixed], after[:, fixed])
+    assert torch.allclose(before[:, routed], after[:, routed], atol=1e-6) == expert_windows
+
+
+def test_token_task_names_the_task_of_each_output_token():
+    from wild_drive.batch import TASKS
+
+    bridge = tiny_bridge(tasks=("weather", "terrain", "obstacle"), routed_tasks=("terrain", "obstacle"))
+    out = bridge(random_scene(2, 16))
+    assert out.token_task.shape == (out.tokens.shape[1],) == (3 * 3 * 2,)
+    assert out.token_task.tolist() == [TASKS.index(t) for t in ("weather", "terrain", "obstacle") for _ in range(3 * 2)]

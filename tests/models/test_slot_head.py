@@ -82,3 +82,24 @@ def test_learns_the_slot_a_token_encodes():
     accuracy = sum(p["weather"] == l["weather"] for p, l in zip(predicted, labels)) / len(labels)
     assert loss.item() < 0.2 * first
     assert accuracy > 0.95
+
+
+def test_task_aligned_slots_read_only_their_own_tasks_tokens():
+    """With token_task, changing the terrain task's tokens moves terrain / difficulty only; without it, every slot."""
+    from wild_drive.batch import TASKS
+
+    torch.manual_seed(0)
+    aligned = registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB, "task_aligned": True}, in_dim=16)
+    token_task = torch.arange(len(TASKS)).repeat_interleave(2)  # (10,) two tokens per task
+    tokens, mask = torch.randn(2, 10, 16), torch.ones(2, 10, dtype=torch.bool)
+    other = tokens.clone()
+    terrain = token_task == TASKS.index("terrain")
+    other[:, terrain] = torch.randn(2, int(terrain.sum()), 16)
+    moved = {slot: not torch.allclose(a, b) for slot, a, b in zip(SLOTS, aligned(tokens, mask, token_task), aligned(other, mask, token_task))}
+    assert {slot for slot, m in moved.items() if m} == {"terrain", "difficulty"}
+    # the same head without token_task (a bridge that is not task-grouped) pools every token
+    assert all(not torch.allclose(a, b) for a, b in zip(aligned(tokens, mask), aligned(other, mask)))
+    # a sample whose own-task tokens are all masked stays finite
+    none_valid = mask.clone()
+    none_valid[:, terrain] = False
+    assert all(torch.isfinite(z).all() for z in aligned(tokens, none_valid, token_task))

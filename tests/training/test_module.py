@@ -53,3 +53,18 @@ def test_routing_per_phase_and_stage(components):
     assert phase2.routing == {"train": "hard", "eval": "hard"}
     literal = WildDriveModule(components=components, phase=1, phase1_train_routing="all")
     assert literal.routing["train"] == "all"
+
+
+def test_phase_one_may_start_stacked_then_sample(components):
+    """phase1_stacked_epochs: "all" in the first epochs, then the configured training routing; phase 2 ignores it."""
+    import lightning as L
+
+    module = WildDriveModule(components=components, phase=1, phase1_stacked_epochs=2)
+    trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
+    module.trainer = trainer
+    seen = []
+    for epoch in range(4):
+        trainer.fit_loop.epoch_progress.current.completed = epoch  # what Lightning's current_epoch reads
+        seen.append((module.current_epoch, module.train_routing()))
+    assert seen == [(0, "all"), (1, "all"), (2, "sampled"), (3, "sampled")]
+    assert WildDriveModule(components=components, phase=2, phase1_stacked_epochs=2).train_routing() == "hard"

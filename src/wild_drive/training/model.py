@@ -100,12 +100,12 @@ class WildDrive(nn.Module):
             losses["text"] = out.loss
             context = out.plan_state  # (B, d_llm)
             route_logits, route_assignment = bridged.route_logits, bridged.route_assignment
-            read_tokens, read_mask = bridged.tokens, bridged.mask
+            read_tokens, read_mask, token_task = bridged.tokens, bridged.mask, bridged.token_task
         else:
             context = pool_scene(scene)  # (B, D)
-            read_tokens, read_mask = scene.fused_tokens, scene.fused_valid
+            read_tokens, read_mask, token_task = scene.fused_tokens, scene.fused_valid, None
         if self.slot_head is not None:
-            losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels)
+            losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task)
         pred = self.planner(context)
         losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
         return StepOutput(pred, losses, route_logits, route_assignment)

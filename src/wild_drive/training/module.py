@@ -51,6 +51,7 @@ class WildDriveModule(L.LightningModule):
         optimizer: dict[str, Any] | None = None,
         max_new_tokens: int = 96,
         phase1_train_routing: str = "sampled",
+        phase1_stacked_epochs: int = 0,
     ) -> None:
         super().__init__()
         if phase not in (1, 2):
@@ -67,6 +68,8 @@ class WildDriveModule(L.LightningModule):
         # MoRo-Former's "sampled" layouts so the LLM also learns to read routed tokens (see the
         # bridge's docstring); "all" is the paper's literal phase 1. Phase 2 and inference: "hard".
         self.routing = {"train": phase1_train_routing if phase == 1 else "hard", "eval": "all" if phase == 1 else "hard"}
+        # the first epochs of phase 1 may train stacked ("all") before the sampled layouts start
+        self.phase1_stacked_epochs = int(phase1_stacked_epochs) if phase == 1 else 0
         self.model.set_routing(self.routing["eval"])
         self._set_trainable()
         self.test_records: list[dict[str, Any]] = []
@@ -133,9 +136,13 @@ class WildDriveModule(L.LightningModule):
         return {"optimizer": optimiser, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
     # ---------------------------------------------------------------- steps
+    def train_routing(self) -> str:
+        """The bridge's routing in this epoch's training steps."""
+        return "all" if self.current_epoch < self.phase1_stacked_epochs else self.routing["train"]
+
     def _losses(self, batch: Batch, stage: str) -> torch.Tensor:
         size = batch.size
-        self.model.set_routing(self.routing["train" if stage == "train" else "eval"])
+        self.model.set_routing(self.train_routing() if stage == "train" else self.routing["eval"])
         if self.phase == 2:
             bridged = self.model.route(batch)
             loss, accuracy = route_loss(bridged.route_logits, availability_targets(batch))

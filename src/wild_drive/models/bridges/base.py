@@ -14,6 +14,7 @@ class BridgeOutput:
     mask: torch.Tensor                          # (B, N) bool, True for tokens the LLM attends to
     route_logits: torch.Tensor | None = None    # (B, Q, 3) over [lidar, camera, fusion] (MoRo-Former)
     route_assignment: torch.Tensor | None = None  # (B, Q) long expert index per routed query
+    token_task: torch.Tensor | None = None      # (N,) long index into wild_drive.batch.TASKS per token (task-grouped bridges)
 
 
 class Bridge(nn.Module):

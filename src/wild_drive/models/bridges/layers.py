@@ -106,6 +106,13 @@ class TokenInput(nn.Module):
         self.register_buffer("freqs", math.pi * 2.0 ** torch.arange(frequencies, dtype=torch.float32), persistent=False)
         self.position = nn.Linear(4 * frequencies, dim)
         self.norm = nn.LayerNorm(dim)
+        # small embeddings at init (ViT's 0.02): nn.Embedding's N(0, 1) and the Fourier projection otherwise
+        # swamp the content before the LayerNorm (measured at init on the mini world: across-sample share of the
+        # token variance 0.15-0.18 after this module with the defaults, 0.76-0.79 in the encoders' tokens)
+        nn.init.normal_(self.modality.weight, std=0.02)
+        with torch.no_grad():
+            self.position.weight.mul_(0.1)
+            self.position.bias.zero_()
 
     def encode_positions(self, coords: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
         """``coords (N, 2)`` [row, col] -> ``(N, dim)``."""

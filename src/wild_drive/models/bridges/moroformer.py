@@ -9,6 +9,9 @@ Router (routed tasks only): each query has a fixed 3D reference point on a grid 
 projected onto the BEV and camera grids through the sample's calibration; masked cross-attention over
 the fused tokens inside the eq.-3 windows, then an MLP on that and four availability flags gives
 ``p_i = [p_l, p_c, p_lc]`` (eq. 2). Tasks not routed use a fixed expert.
+With ``expert_windows`` (not in the paper, off by default) the routed queries' expert cross-attention is
+restricted to the same windows (each expert to its own modality's part), so a routed task can only decode
+what lies around its reference points; the other tasks keep the whole sequence.
 
 ``routing`` (an attribute, settable at any time):
 
@@ -28,7 +31,8 @@ the fused tokens inside the eq.-3 windows, then an MLP on that and four availabi
 Compression: per task and branch, S learned seeds attend (masked) to the branch's queries of that task,
 so the output is always ``T * 3 * S`` tokens in both modes: ``[S_D^l ; S_D^c ; S_D^lc]`` per task, task
 after task, then the eq.-5 MLP to ``d_llm``. A branch with no query (or whose modality is absent) gives
-tokens with mask False.
+tokens with mask False. ``BridgeOutput.token_task`` names each output token's task (for task-aligned
+slot heads).
 """
 
 from __future__ import annotations
@@ -104,6 +108,7 @@ class MoRoFormer(Bridge):
         reference_half_angle: float | None = 20.0,
         routing: str = "all",
         mask_unavailable_experts: bool = True,
+        expert_windows: bool = False,
         ffn_ratio: float = 4.0,
         dropout: float = 0.0,
     ) -> None:
@@ -121,6 +126,7 @@ class MoRoFormer(Bridge):
         self.queries_per_task, self.compressed_tokens = int(queries_per_task), int(compressed_tokens)
         self.window_lidar, self.window_camera = float(window_lidar), float(window_camera)
         self.mask_unavailable_experts = bool(mask_unavailable_experts)
+        self.expert_windows = bool(expert_windows)
         self.routing = routing
         num_tasks, k = len(self.tasks), self.queries_per_task
         self.num_queries = num_tasks * k
@@ -153,6 +159,8 @@ class MoRoFormer(Bridge):
         self.register_buffer("fixed_assignment", fixed_assignment, persistent=False)
         self.register_buffer("reference_points", grid.repeat(len(self.routed_tasks), 1), persistent=False)  # (Q_r, 3)
         self.register_buffer("self_mask", task_of_query[:, None] == task_of_query[None, :], persistent=False)  # (Q, Q)
+        token_task = torch.tensor([TASKS.index(t) if t in TASKS else -1 for t in self.tasks])
+        self.register_buffer("token_task", token_task.repeat_interleave(len(EXPERTS) * self.compressed_tokens), persistent=False)  # (N,)
 
     @property
     def routing(self) -> str:
@@ -183,9 +191,23 @@ class MoRoFormer(Bridge):
         )
         return mask & scene.fused_valid[:, None]
 
-    def route(self, scene, queries: torch.Tensor, fused: torch.Tensor) -> torch.Tensor:
-        """Routed queries ``(B, Q_r, C)`` -> router logits ``(B, Q_r, 3)``."""
-        mask = self.router_mask(scene)
+    def expert_masks(self, scene, local: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Key masks of the three experts: ``(B, N_l)``, ``(B, N_c)``, ``(B, N_l + N_c)`` validity, or with
+        ``expert_windows`` ``(B, Q, N_m)`` where each routed query sees only its eq.-3 window ``local (B, Q_r, N_l + N_c)``
+        of that expert's modality (tasks not routed keep the whole sequence)."""
+        valids = (scene.lidar_valid, scene.camera_valid, scene.fused_valid)
+        if not self.expert_windows:
+            return valids
+        n_l = scene.num_lidar
+        masks = []
+        for valid, window in zip(valids, (local[..., :n_l], local[..., n_l:], local)):
+            full = valid[:, None].expand(-1, self.num_queries, -1).clone()  # (B, Q, N_m)
+            full[:, self.routed_query_index] = window
+            masks.append(full)
+        return tuple(masks)
+
+    def route(self, scene, queries: torch.Tensor, fused: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """Routed queries ``(B, Q_r, C)`` and their windows ``mask (B, Q_r, N_l + N_c)`` -> router logits ``(B, Q_r, 3)``."""
         hidden = queries
         for block in self.router_blocks:
             hidden = block(hidden, fused, mask)
@@ -201,18 +223,17 @@ class MoRoFormer(Bridge):
         lidar, camera = self.inputs(scene)  # (B, N_l, C), (B, N_c, C)
         fused = torch.cat((lidar, camera), dim=1)  # (B, N_l + N_c, C)
         queries = self.grouped_queries()[None].expand(batch, -1, -1)  # (B, Q, C)
+        local = self.router_mask(scene)  # (B, Q_r, N_l + N_c)
 
         outputs = []
-        for expert, context, valid in zip(
-            self.experts, (lidar, camera, fused), (scene.lidar_valid, scene.camera_valid, scene.fused_valid)
-        ):
+        for expert, context, valid in zip(self.experts, (lidar, camera, fused), self.expert_masks(scene, local)):
             hidden = queries
             for layer in expert:
                 hidden = layer(hidden, context, valid, self.self_mask)
             outputs.append(hidden)
         expert_outputs = torch.stack(outputs, dim=1)  # (B, 3, Q, C)
 
-        logits = self.route(scene, queries[:, self.routed_query_index], fused)  # (B, Q_r, 3)
+        logits = self.route(scene, queries[:, self.routed_query_index], fused, local)  # (B, Q_r, 3)
         available = expert_availability(scene.lidar_present, scene.camera_present)  # (B, 3)
         choosable = logits.masked_fill(~available[:, None], float("-inf")) if self.mask_unavailable_experts else logits
         choice = choosable.argmax(-1)  # (B, Q_r)
@@ -269,4 +290,5 @@ class MoRoFormer(Bridge):
         return BridgeOutput(
             tokens=tokens, mask=mask, route_logits=routed.route_logits,
             route_assignment=routed.assignment[:, self.routed_query_index],
+            token_task=self.token_task,
         )

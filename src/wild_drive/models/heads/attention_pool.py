@@ -1,4 +1,10 @@
-"""``attention_pool``: one learned query per slot pools the tokens (masked softmax), a linear layer per slot classifies."""
+"""``attention_pool``: one learned query per slot pools the tokens (masked softmax), a linear layer per slot classifies.
+
+With ``task_aligned`` and a bridge that says which task each token serves (``BridgeOutput.token_task``,
+the MoRo-Former), slot s pools only the tokens of its own task (``terrain`` from the terrain task's
+tokens, ...), so the loss reaches the task queries that should carry it instead of being met by global
+features from another task's tokens. Without ``token_task`` every slot pools every token.
+"""
 
 from __future__ import annotations
 
@@ -7,19 +13,20 @@ from collections.abc import Mapping, Sequence
 import torch
 from torch import nn
 
-from wild_drive.batch import SLOTS
+from wild_drive.batch import SLOTS, TASKS
 from wild_drive.models.heads.base import SlotHead
 from wild_drive.registry import register
 
 
 @register("slot_head", "attention_pool")
 class AttentionPoolSlotHead(SlotHead):
-    def __init__(self, *, in_dim: int, vocab: Mapping[str, Sequence[str]] | None = None) -> None:
+    def __init__(self, *, in_dim: int, vocab: Mapping[str, Sequence[str]] | None = None, task_aligned: bool = False) -> None:
         super().__init__()
-        if vocab is None:
-            from wild_drive.build.qa import default_spec
+        from wild_drive.build.qa import default_spec
 
-            vocab = default_spec().vocab
+        spec = default_spec()
+        if vocab is None:
+            vocab = spec.vocab
         missing = [slot for slot in SLOTS if slot not in vocab]
         if missing:
             raise ValueError(f"attention_pool: the vocabulary has no entry for slots {missing}")
@@ -27,11 +34,17 @@ class AttentionPoolSlotHead(SlotHead):
         self.norm = nn.LayerNorm(in_dim)
         self.queries = nn.Parameter(torch.randn(len(SLOTS), in_dim) * in_dim ** -0.5)  # (S, C)
         self.classifiers = nn.ModuleList(nn.Linear(in_dim, len(self.vocab[slot])) for slot in SLOTS)
+        self.task_aligned = bool(task_aligned)
+        slot_task = [next(TASKS.index(t) for t in TASKS if slot in spec.task_slots(t)) for slot in SLOTS]
+        self.register_buffer("slot_task", torch.tensor(slot_task), persistent=False)  # (S,) task of each slot
 
-    def forward(self, tokens: torch.Tensor, mask: torch.Tensor) -> list[torch.Tensor]:
+    def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None) -> list[torch.Tensor]:
         x = self.norm(tokens)  # (B, N, C)
         scores = torch.einsum("bnc,sc->bsn", x, self.queries.to(x.dtype))  # (B, S, N)
-        scores = scores.masked_fill(~mask.bool()[:, None], float("-inf"))
+        allowed = mask.bool()[:, None]  # (B, 1, N)
+        if self.task_aligned and token_task is not None:
+            allowed = allowed & (token_task.to(self.slot_task.device)[None, None] == self.slot_task[None, :, None])  # (B, S, N)
+        scores = scores.masked_fill(~allowed, float("-inf"))
         weights = scores.softmax(-1).nan_to_num(0.0)  # a sample without valid tokens pools nothing
         pooled = torch.einsum("bsn,bnc->bsc", weights, x)  # (B, S, C)
         return [head(pooled[:, i]) for i, head in enumerate(self.classifiers)]  # S x (B, |vocab_s|)
