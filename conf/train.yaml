@@ -22,6 +22,8 @@ task_name: train
 seed: 0
 # Width shared by the encoders' outputs and the bridge's input (D in the paper).
 model_dim: 128
+# Optional second slot head on the fused encoder tokens F'_lc (loss `scene_slots`), e.g. {name: attention_pool}.
+scene_slot_head: null
 # Run the test split with the best checkpoint after fitting.
 test: true
 # Resume: a checkpoint path, or `last` for the newest checkpoint of this run directory.

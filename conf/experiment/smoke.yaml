@@ -14,6 +14,7 @@ defaults:
 
 task_name: smoke
 model_dim: 64
+scene_slot_head: {name: attention_pool}
 max_new_tokens: 24
 data:
   batch_size: 4

@@ -14,6 +14,10 @@ defaults:
 
 task_name: wild_drive_tiny
 model_dim: 128
+# a second slot head on the fused encoder tokens (L_scene_slots): the encoders learn the scene before the
+# bridge passes it on (make demo, same recipe otherwise: mean slot accuracy 46.9 -> 49.4, weather 67.4 -> 80.6,
+# illumination 70.8 -> 91.0, FDE@10s 10.99 -> 11.23 m)
+scene_slot_head: {name: attention_pool}
 data:
   batch_size: 16
 trainer:
@@ -30,4 +34,4 @@ phase:
       # steps on the mini world: shuffling the bridge tokens across the batch leaves the validation text
       # CE unchanged, 0.309 / 0.309, and the captions are the majority answers, 34 % mean slot accuracy);
       # with it the tokens carry the scene (CE 0.275 real / 0.301 shuffled, 40 %, weather 25 -> 75 %).
-      loss_weights: {text: 1.0, waypoint: 0.02, slots: 1.0}
+      loss_weights: {text: 1.0, waypoint: 0.02, slots: 1.0, scene_slots: 1.0}

@@ -25,7 +25,8 @@ def _trainable(module) -> set[str]:
 def test_phase_one_trains_llm_bridge_planner_and_encoders(components):
     module = WildDriveModule(components=components, phase=1)
     trainable = _trainable(module)
-    parts = ("model.llm.", "model.bridge.", "model.planner.", "model.lidar_encoder.", "model.camera_encoder.", "model.slot_head.")
+    parts = ("model.llm.", "model.bridge.", "model.planner.", "model.lidar_encoder.", "model.camera_encoder.", "model.slot_head.",
+             "model.scene_slot_head.")
     for part in parts:
         assert any(name.startswith(part) for name in trainable), f"phase 1 trains nothing under {part}"
     # the tiny LLM trains from scratch: its (tied) embedding too

@@ -51,6 +51,7 @@ class WildDrive(nn.Module):
         planner: Any,
         model_dim: int,
         slot_head: Any = None,
+        scene_slot_head: Any = None,
     ) -> None:
         super().__init__()
         self.camera_encoder = _maybe_build("camera_encoder", camera_encoder)
@@ -72,6 +73,8 @@ class WildDrive(nn.Module):
         self.planner = registry.build("planner", planner, context_dim=context_dim)
         # optional L_slots on the tokens the LLM reads (the bridge's; the fused scene tokens without an LLM)
         self.slot_head = _maybe_build("slot_head", slot_head, in_dim=context_dim)
+        # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge)
+        self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, in_dim=model_dim)
 
     # ---------------------------------------------------------------- pieces
     def encode(self, batch: Batch):
@@ -106,6 +109,8 @@ class WildDrive(nn.Module):
             read_tokens, read_mask, token_task = scene.fused_tokens, scene.fused_valid, None
         if self.slot_head is not None:
             losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task)
+        if self.scene_slot_head is not None:
+            losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels)
         pred = self.planner(context)
         losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
         return StepOutput(pred, losses, route_logits, route_assignment)
