@@ -8,3 +8,4 @@ defaults:
   - override /phase: phase1
 
 task_name: mtp_tiny
+scene_slot_head: null  # no LLM: slot_head already reads the fused encoder tokens
