@@ -223,6 +223,17 @@ def test_sampled_routing_lays_out_stacked_or_single_expert_samples():
     assert lidar_picked, "the LiDAR expert is sampled when the LiDAR is present"
 
 
+@pytest.mark.parametrize("p", [0.0, 0.5, 1.0])
+def test_sampled_stacked_p_sets_the_share_of_stacked_samples(p):
+    torch.manual_seed(0)
+    bridge = tiny_bridge(sampled_stacked_p=p)
+    available = torch.ones(400, 3, dtype=torch.bool)
+    share = bridge.sampled_branches(available).all(dim=(1, 2)).float().mean().item()
+    assert abs(share - p) < 0.08, share
+    with pytest.raises(ValueError, match="sampled_stacked_p"):
+        tiny_bridge(sampled_stacked_p=1.5)
+
+
 @pytest.mark.parametrize("expert_windows", [False, True])
 def test_expert_windows_keep_routed_queries_inside_their_window(expert_windows):
     """A LiDAR token outside every routed query's eq.-3 window reaches the routed queries' LiDAR-expert

@@ -16,8 +16,9 @@ what lies around its reference points; the other tasks keep the whole sequence.
 ``routing`` (an attribute, settable at any time):
 
 - ``"all"`` (phase 1): every query's output of every expert is kept; the three branches are stacked.
-- ``"sampled"`` (phase-1 training augmentation): per sample, either every branch as in ``"all"`` or,
-  with equal chance, one available expert for every routed query (fixed tasks keep their expert),
+- ``"sampled"`` (phase-1 training augmentation): per sample, either every branch as in ``"all"`` or
+  one available expert for every routed query (the four layouts with equal chance, or the stacked one
+  with probability ``sampled_stacked_p``) (fixed tasks keep their expert),
   laid out exactly as ``"hard"`` lays out a routed sample. A phase-1 LLM that only ever saw the
   stacked layout cannot read routed tokens (measured: greedy captions collapse to "Weather: front."
   under hard routing), and phase 2 freezes the LLM, so phase 1 must show it both layouts.
@@ -109,6 +110,7 @@ class MoRoFormer(Bridge):
         routing: str = "all",
         mask_unavailable_experts: bool = True,
         expert_windows: bool = False,
+        sampled_stacked_p: float | None = None,
         ffn_ratio: float = 4.0,
         dropout: float = 0.0,
     ) -> None:
@@ -127,6 +129,9 @@ class MoRoFormer(Bridge):
         self.window_lidar, self.window_camera = float(window_lidar), float(window_camera)
         self.mask_unavailable_experts = bool(mask_unavailable_experts)
         self.expert_windows = bool(expert_windows)
+        if sampled_stacked_p is not None and not 0.0 <= float(sampled_stacked_p) <= 1.0:
+            raise ValueError(f"moroformer: sampled_stacked_p must be in [0, 1], got {sampled_stacked_p}")
+        self.sampled_stacked_p = None if sampled_stacked_p is None else float(sampled_stacked_p)
         self.routing = routing
         num_tasks, k = len(self.tasks), self.queries_per_task
         self.num_queries = num_tasks * k
@@ -264,7 +269,11 @@ class MoRoFormer(Bridge):
     def sampled_branches(self, available: torch.Tensor) -> torch.Tensor:
         """``(B, 3, Q)`` bool branch membership of the ``"sampled"`` mode (global torch RNG)."""
         batch, experts = available.shape
-        pick = torch.randint(experts + 1, (batch,), device=available.device)  # 0..2 one expert, 3: all branches
+        if self.sampled_stacked_p is None:  # the four layouts with equal chance
+            pick = torch.randint(experts + 1, (batch,), device=available.device)  # 0..2 one expert, 3: all branches
+        else:  # stacked with probability sampled_stacked_p, else one expert uniformly
+            stacked = torch.rand(batch, device=available.device) < self.sampled_stacked_p
+            pick = torch.where(stacked, experts, torch.randint(experts, (batch,), device=available.device))
         usable = torch.cat((available, available.new_ones(batch, 1)), dim=1).gather(1, pick[:, None]).squeeze(1)
         pick = torch.where(usable, pick, experts)
         assignment = self.fixed_assignment[None].expand(batch, -1).clone()
