@@ -23,7 +23,7 @@ from wild_drive.batch import Batch
 @dataclass
 class StepOutput:
     planner: dict[str, torch.Tensor]          # trajs (B, M, T, 2), logits (B, M)
-    losses: dict[str, torch.Tensor]           # text, waypoint, slots (those that apply)
+    losses: dict[str, torch.Tensor]           # text, waypoint, slots, scene_slots (those that apply)
     route_logits: torch.Tensor | None = None  # (B, Q, 3)
     route_assignment: torch.Tensor | None = None
 

@@ -17,8 +17,8 @@ what lies around its reference points; the other tasks keep the whole sequence.
 
 - ``"all"`` (phase 1): every query's output of every expert is kept; the three branches are stacked.
 - ``"sampled"`` (phase-1 training augmentation): per sample, either every branch as in ``"all"`` or
-  one available expert for every routed query (the four layouts with equal chance, or the stacked one
-  with probability ``sampled_stacked_p``) (fixed tasks keep their expert),
+  one available expert for every routed query, fixed tasks keeping theirs (the four layouts with equal
+  chance, or the stacked one with probability ``sampled_stacked_p``),
   laid out exactly as ``"hard"`` lays out a routed sample. A phase-1 LLM that only ever saw the
   stacked layout cannot read routed tokens (measured: greedy captions collapse to "Weather: front."
   under hard routing), and phase 2 freezes the LLM, so phase 1 must show it both layouts.

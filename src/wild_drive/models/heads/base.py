@@ -1,6 +1,7 @@
 """``slot_head`` contract: per-slot class logits from a token sequence, and their cross-entropy.
 
-A slot head reads the bridge's output tokens (what the LLM reads) and predicts the canonical value of
+A slot head reads a token sequence (``slot_head``: the bridge's output, what the LLM reads;
+``scene_slot_head``: the fused encoder tokens) and predicts the canonical value of
 every caption slot (``wild_drive.batch.SLOTS``) over the benchmark's closed vocabularies
 (``conf/benchmark/orc2p.yaml``). Its loss ``L_slots`` is an optional auxiliary term of phase 1: it
 gives the encoders and the bridge a direct signal where the LLM's text loss alone reaches them too
