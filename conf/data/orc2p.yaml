@@ -6,3 +6,6 @@ num_workers: 0
 image_size: null
 # Cap on points per cloud (random subsample, seeded); null keeps all.
 max_points: null
+# Training-split augmentations, applied in order at load time (wild_drive.data.dataset.augmentations):
+# e.g. [mirror] or [{name: mirror, p: 0.5}] (the scene reflected left <-> right, answers swapped with it).
+augmentations: []

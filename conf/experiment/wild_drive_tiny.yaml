@@ -18,6 +18,11 @@ model_dim: 128
 # bridge passes it on (make demo, same recipe otherwise: mean slot accuracy 46.9 -> 49.4, weather 67.4 -> 80.6,
 # illumination 70.8 -> 91.0, FDE@10s 10.99 -> 11.23 m)
 scene_slot_head: {name: attention_pool}
+# Measured on `make demo` (192 x 3 s mini world, 48 test sequences; this recipe: 58.1 % mean slot accuracy,
+# FDE@10s 10.13 m) and not adopted: `+scene_slot_head.positions=true` 57.8 % / 12.80 m (its head on the
+# encoder tokens reads availability 58 % and free space 67 % against 44 % / 60 % without, the captions do
+# not follow); `data.augmentations=[mirror]` 56.6 % / 12.57 m; `bridge.expert_windows=true` 55.9 % / 10.15 m;
+# `bridge.dim=128` 51.5 % / 13.29 m.
 data:
   batch_size: 16
 trainer:

@@ -17,7 +17,7 @@ questions: null
 # attends uniformly, so every prompt token dilutes the scene tokens. Measured with oracle scene tokens
 # (one learned embedding per true slot value, benchmarks/llm_reading.py, 150 steps, 48 x 6 s mini world):
 # text CE 0.30 and 34 % slot accuracy with the default prompt, 0.11 and 73 % with this one (0.12 and
-# 83 % on the current 96 x 3 s mini world: `benchmarks/llm_reading.py --data-dir data --steps 150`).
+# 83 % on the 96 x 3 s mini world of then: `benchmarks/llm_reading.py --data-dir data --steps 150`).
 system_prompt: Answer.
 instruction: "Scene:"
 padding_side: right

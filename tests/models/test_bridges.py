@@ -80,3 +80,16 @@ def test_qformer_ignores_masked_tokens():
     other = replace(scene, camera_tokens=torch.randn_like(scene.camera_tokens) * 10)
     with torch.no_grad():
         torch.testing.assert_close(bridge(scene).tokens, bridge(other).tokens)
+
+
+def test_token_positions_place_each_fused_token_on_its_own_grid():
+    scene = random_scene(batch=1, lidar_grid=(6, 6), camera_grid=(9, 16))
+    places = scene.token_positions()  # (36 + 144, 3)
+    assert places.shape == (36 + 144, 3)
+    assert (places[:, :2] > 0).all() and (places[:, :2] < 1).all()
+    assert places[:36, 2].eq(0).all() and places[36:, 2].eq(1).all()  # LiDAR, then camera
+    # the first LiDAR cell is the grid's top-left, the last camera cell its bottom-right
+    assert torch.allclose(places[0, :2], torch.tensor([0.5 / 6, 0.5 / 6]))
+    assert torch.allclose(places[-1, :2], torch.tensor([8.5 / 9, 15.5 / 16]))
+    camera_only = random_scene(batch=1, lidar_grid=None, camera_grid=(9, 16)).token_positions()
+    assert camera_only.shape == (144, 3) and camera_only[:, 2].eq(1).all()

@@ -103,3 +103,39 @@ def test_task_aligned_slots_read_only_their_own_tasks_tokens():
     none_valid = mask.clone()
     none_valid[:, terrain] = False
     assert all(torch.isfinite(z).all() for z in aligned(tokens, none_valid, token_task))
+
+
+def _train_where(positions: bool) -> float:
+    """One identical 'object' token on a 4 x 4 grid, the class is its column third (left / middle / right):
+    only a head that knows where each token lies can tell; returns held-out accuracy (all slots) after 300 steps."""
+    torch.manual_seed(0)
+    head = registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB, "positions": positions}, in_dim=16)
+    optimiser = torch.optim.Adam(head.parameters(), lr=1e-2)
+    cols = torch.arange(16) % 4
+    unit = torch.stack((torch.arange(16) // 4, cols), dim=1).float().add(0.5).div(4.0)  # (16, 2) in [0, 1]
+    places = torch.cat((unit, torch.zeros(16, 1)), dim=1)  # (16, 3) one modality
+    third = torch.tensor([0, 1, 1, 2])  # column -> class
+
+    def batch(n=64):
+        where = torch.randint(16, (n,))
+        tokens = torch.randn(n, 16, 16)
+        tokens[torch.arange(n), where, 0] += 5.0
+        return tokens, torch.ones(n, 16, dtype=torch.bool), _labels(third[cols[where]].tolist())
+
+    for _ in range(300):
+        tokens, mask, labels = batch()
+        loss = head.loss(tokens, mask, labels, positions=places if positions else None)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    tokens, mask, labels = batch(300)
+    predicted = head.predict(tokens, mask, positions=places if positions else None)
+    return sum(p[slot] == l[slot] for p, l in zip(predicted, labels) for slot in SLOTS) / (len(labels) * len(SLOTS))
+
+
+def test_positions_let_the_head_say_where():
+    assert _train_where(positions=True) > 0.7  # measured 0.80
+    assert _train_where(positions=False) < 0.6  # the pooled average of identical tokens has no side
+    head = registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB, "positions": True}, in_dim=16)
+    with pytest.raises(ValueError, match="without token positions"):
+        head(torch.randn(1, 4, 16), torch.ones(1, 4, dtype=torch.bool))

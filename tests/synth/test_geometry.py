@@ -74,7 +74,7 @@ def test_kiss_icp_recovers_poses(world_root):
 
 @pytest.mark.slow
 def test_kiss_icp_recovers_poses_at_the_benchmark_frame_rate(tmp_path):
-    """The mini benchmark's LiDAR settings (2 Hz keyframes, 0.8 deg azimuth steps): KISS-ICP's
+    """The mini benchmark's LiDAR (0.8 deg azimuth steps) at 2 Hz keyframes: KISS-ICP's
     absolute trajectory error against poses.txt stays within a few centimetres."""
     from wild_drive.synth import make_world
 

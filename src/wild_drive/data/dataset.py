@@ -54,12 +54,20 @@ def manifest_root(path: str | Path) -> Path:
     return Path(json.loads(meta.read_text(encoding="utf-8"))["root"])
 
 
-def build_transforms(specs: Iterable[Any] | None) -> list[Transform]:
-    """Transforms from config entries: a callable, "modality_drop", a corruption name, or a mapping
-    ``{name: ..., severity: ...}`` (``name: modality_drop`` takes ModalityDrop's arguments)."""
-    from wild_drive.data.corruptions.base import build_corruption
+def augmentations() -> dict[str, type]:
+    """The training augmentations by name (label-aware, so not sensor corruptions)."""
+    from wild_drive.data.augment.mirror import Mirror
     from wild_drive.data.corruptions.modality_drop import ModalityDrop
 
+    return {"modality_drop": ModalityDrop, "mirror": Mirror}
+
+
+def build_transforms(specs: Iterable[Any] | None) -> list[Transform]:
+    """Transforms from config entries: a callable, an augmentation name ("modality_drop", "mirror"), a
+    corruption name, or a mapping ``{name: ..., severity: ...}`` (an augmentation's takes its arguments)."""
+    from wild_drive.data.corruptions.base import build_corruption
+
+    table = augmentations()
     out: list[Transform] = []
     for spec in specs or ():
         if callable(spec):
@@ -67,7 +75,7 @@ def build_transforms(specs: Iterable[Any] | None) -> list[Transform]:
             continue
         params = {"name": spec} if isinstance(spec, str) else dict(spec)
         name = params.pop("name")
-        out.append(ModalityDrop(**params) if name == "modality_drop" else build_corruption(name, **params))
+        out.append(table[name](**params) if name in table else build_corruption(name, **params))
     return out
 
 

@@ -74,6 +74,14 @@ class SceneFeatures:
             torch.full((self.num_camera,), CAMERA, dtype=torch.long, device=device),
         ))
 
+    def token_positions(self) -> torch.Tensor:
+        """``(N_l + N_c, 3)`` per fused token: its cell's [row, col] in [0, 1] of its own grid, and its modality."""
+        from wild_drive.models.bridges.layers import unit_coordinates
+
+        lidar = unit_coordinates(self.lidar_coords.float(), self.lidar_grid)  # (N_l, 2)
+        camera = unit_coordinates(self.camera_coords.float(), self.camera_grid)  # (N_c, 2)
+        return torch.cat((torch.cat((lidar, camera)), self.token_modality[:, None].float()), dim=1)
+
     def project_to_bev(self, xyz: torch.Tensor) -> torch.Tensor:
         """Vehicle-frame points ``(B, Q, 3)`` -> BEV grid ``(B, Q, 2)`` [row, col] (pi_l of eq. 3)."""
         if self.point_cloud_range is None or self.bev_cell is None:

@@ -1,8 +1,9 @@
 """LightningDataModule over OR-C2P manifests (``<manifest_dir>/{training,validation,testing}.jsonl``).
 
 Transforms are applied per sample at load time: an optional named corruption (evaluation under
-sensor degradation) and the paper's modality drop (camera-only / LiDAR-only / both, p = 1/3 each),
-which phase 2 turns on for its training and validation sets.
+sensor degradation), the training split's ``augmentations`` (for example ``[mirror]``), and the paper's
+modality drop (camera-only / LiDAR-only / both, p = 1/3 each), which phase 2 turns on for its training
+and validation sets.
 """
 
 from __future__ import annotations
@@ -32,12 +33,14 @@ class ORC2PDataModule(L.LightningDataModule):
         corruption: dict[str, Any] | None = None,
         test_split: str = "testing",
         image_size: tuple[int, int] | None = None,
+        augmentations: list[Any] | None = None,
     ) -> None:
         super().__init__()
         self.manifest_dir = Path(manifest_dir)
         self.batch_size, self.num_workers, self.seed = batch_size, num_workers, seed
         self.max_points, self.modality_drop, self.corruption = max_points, modality_drop, corruption
         self.test_split, self.image_size = test_split, image_size
+        self.augmentations = list(augmentations or [])
         self.datasets: dict[str, Any] = {}
 
     def manifest(self, split: str) -> Path:
@@ -51,9 +54,11 @@ class ORC2PDataModule(L.LightningDataModule):
 
     def _transforms(self, split: str) -> list:
         """Transform specs for ``ORC2PDataset`` (its ``build_transforms`` turns them into callables):
-        the named corruption, then the modality drop, a training-time augmentation (phase 2: train and
-        validation only)."""
+        the named corruption, the training split's augmentations, then the modality drop, a training-time
+        augmentation (phase 2: train and validation only)."""
         specs: list = [dict(self.corruption)] if self.corruption else []
+        if split == "training" and split != self.test_split:  # never on the split being evaluated
+            specs.extend(self.augmentations)
         if self.modality_drop and split != self.test_split:
             specs.append("modality_drop")
         return specs

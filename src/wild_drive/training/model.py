@@ -103,14 +103,16 @@ class WildDrive(nn.Module):
             losses["text"] = out.loss
             context = out.plan_state  # (B, d_llm)
             route_logits, route_assignment = bridged.route_logits, bridged.route_assignment
-            read_tokens, read_mask, token_task = bridged.tokens, bridged.mask, bridged.token_task
+            read_tokens, read_mask, token_task, read_positions = bridged.tokens, bridged.mask, bridged.token_task, None
         else:
             context = pool_scene(scene)  # (B, D)
-            read_tokens, read_mask, token_task = scene.fused_tokens, scene.fused_valid, None
+            read_tokens, read_mask, token_task, read_positions = scene.fused_tokens, scene.fused_valid, None, scene.token_positions()
         if self.slot_head is not None:
-            losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task)
+            losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task, read_positions)
         if self.scene_slot_head is not None:
-            losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels)
+            losses["scene_slots"] = self.scene_slot_head.loss(
+                scene.fused_tokens, scene.fused_valid, batch.labels, positions=scene.token_positions()
+            )
         pred = self.planner(context)
         losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
         return StepOutput(pred, losses, route_logits, route_assignment)

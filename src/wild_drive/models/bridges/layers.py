@@ -92,6 +92,18 @@ class DecoderLayer(nn.Module):
         return query + self.ffn(query)
 
 
+def unit_coordinates(coords: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+    """Grid cells ``(N, 2)`` [row, col] (centres at integers) -> ``(N, 2)`` in [0, 1] of the grid's extent."""
+    scale = coords.new_tensor([max(grid[0], 1), max(grid[1], 1)])
+    return (coords + 0.5) / scale
+
+
+def fourier_features(unit: torch.Tensor, freqs: torch.Tensor) -> torch.Tensor:
+    """``(N, 2)`` coordinates in [0, 1] -> ``(N, 4F)`` sin / cos at the ``F`` angular frequencies."""
+    angles = unit[..., None] * freqs  # (N, 2, F)
+    return torch.cat((angles.sin(), angles.cos()), dim=-1).flatten(1)
+
+
 class TokenInput(nn.Module):
     """Scene tokens ``(B, N, in_dim)`` -> bridge width, plus a modality embedding and a grid-position embedding.
 
@@ -116,10 +128,7 @@ class TokenInput(nn.Module):
 
     def encode_positions(self, coords: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
         """``coords (N, 2)`` [row, col] -> ``(N, dim)``."""
-        scale = coords.new_tensor([max(grid[0], 1), max(grid[1], 1)])
-        unit = (coords + 0.5) / scale  # (N, 2) in [0, 1]
-        angles = unit[..., None] * self.freqs  # (N, 2, F)
-        return self.position(torch.cat((angles.sin(), angles.cos()), dim=-1).flatten(1))
+        return self.position(fourier_features(unit_coordinates(coords, grid), self.freqs))
 
     def forward(self, scene) -> tuple[torch.Tensor, torch.Tensor]:
         """Returns ``(lidar (B, N_l, dim), camera (B, N_c, dim))``."""

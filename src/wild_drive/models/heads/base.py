@@ -34,24 +34,27 @@ def slot_targets(labels: Sequence[Mapping[str, str]], vocab: Mapping[str, Sequen
 
 
 class SlotHead(nn.Module):
-    """Base class of the ``slot_head`` kind: ``forward(tokens (B, N, C), mask (B, N), token_task (N,) | None)``
-    -> logits per slot. ``token_task`` (a task-grouped bridge's ``BridgeOutput.token_task``) lets a head read
-    each slot from its own task's tokens."""
+    """Base class of the ``slot_head`` kind: ``forward(tokens (B, N, C), mask (B, N), token_task (N,) | None,
+    positions (N, 3) | None)`` -> logits per slot. ``token_task`` (a task-grouped bridge's
+    ``BridgeOutput.token_task``) lets a head read each slot from its own task's tokens; ``positions``
+    (``SceneFeatures.token_positions``: grid [row, col] in [0, 1] and modality) say where each encoder token lies."""
 
     vocab: dict[str, tuple[str, ...]]
 
-    def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None) -> list[torch.Tensor]:  # pragma: no cover - abstract
+    def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
+                positions: torch.Tensor | None = None) -> list[torch.Tensor]:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def loss(self, tokens: torch.Tensor, mask: torch.Tensor, labels: Sequence[Mapping[str, str]],
-             token_task: torch.Tensor | None = None) -> torch.Tensor:
+             token_task: torch.Tensor | None = None, positions: torch.Tensor | None = None) -> torch.Tensor:
         """Mean over slots of the cross-entropy against the canonical labels."""
-        logits = self(tokens, mask, token_task)
+        logits = self(tokens, mask, token_task, positions)
         targets = slot_targets(labels, self.vocab).to(tokens.device)  # (B, S)
         return torch.stack([F.cross_entropy(z.float(), targets[:, i]) for i, z in enumerate(logits)]).mean()
 
     @torch.no_grad()
-    def predict(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None) -> list[dict[str, str]]:
+    def predict(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
+                positions: torch.Tensor | None = None) -> list[dict[str, str]]:
         """Canonical value per slot for each sample (diagnostics)."""
-        choice = torch.stack([z.argmax(-1) for z in self(tokens, mask, token_task)], dim=1).tolist()  # (B, S)
+        choice = torch.stack([z.argmax(-1) for z in self(tokens, mask, token_task, positions)], dim=1).tolist()  # (B, S)
         return [{slot: self.vocab[slot][k] for slot, k in zip(SLOTS, row)} for row in choice]
