@@ -6,7 +6,8 @@
 4. the test split evaluated, next to the in-run baselines        (``python -m wild_drive.eval``)
 
 Each step is the real command line, printed before it runs; steps whose output is already complete
-are skipped, so an interrupted demo continues where it stopped (training resumes from ``last.ckpt``).
+are skipped, so an interrupted demo continues where it stopped (training resumes from ``last.ckpt``);
+a complete world written with other settings (an older preset, another seed) stops it with the difference.
 """
 
 from __future__ import annotations
@@ -27,6 +28,30 @@ def _run(args: list[str]) -> None:
     print(f"[demo] done in {time.perf_counter() - start:.0f} s", flush=True)
 
 
+def stale_world(world: Path, preset: str, seed: int) -> str | None:
+    """Why a complete world in ``world`` is not the one ``preset`` and ``seed`` would write (None: it is).
+
+    Compares the seed, the splits and the ``world`` block of its ``world.json`` with the synth config
+    composed for the preset, so a data folder left by an older preset is not reused silently."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from wild_drive.config import config_dir
+
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("synth", overrides=[f"preset={preset}", f"out_dir={world}", f"seed={seed}"])
+    wanted = OmegaConf.to_container(cfg, resolve=True)
+    try:
+        written = json.loads((world / "world.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return f"{world / 'world.json'} is unreadable ({exc})"
+    have = {"seed": written.get("seed"), **{k: written.get("config", {}).get(k) for k in ("splits", "world")}}
+    for key in ("seed", "splits", "world"):
+        if have[key] != wanted[key]:
+            return f"{key} {have[key]!r} where preset {preset!r} with seed {seed} gives {wanted[key]!r}"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m wild_drive.demo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data-dir", default="data", help="where the world and the benchmark are written (default: data)")
@@ -41,7 +66,12 @@ def main(argv: list[str] | None = None) -> int:
     world, benchmark = data / f"synth-{args.preset}", data / "orc2p"
     total = time.perf_counter()
 
-    if not (world / ".complete").is_file():
+    if (world / ".complete").is_file():
+        reason = stale_world(world, args.preset, args.seed)
+        if reason:
+            parser.error(f"the world in {world} was written with other settings ({reason}); "
+                         f"delete {world} and {benchmark} (built from it), or pass another --data-dir")
+    else:
         _run([py, "-m", "wild_drive.synth", f"preset={args.preset}", f"out_dir={world}", f"seed={args.seed}"])
         (world / ".complete").touch()
     if not (benchmark / "metadata.json").is_file():

@@ -1,0 +1,27 @@
+"""``python -m wild_drive.demo`` does not reuse a world written with other settings."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from wild_drive.demo import main, stale_world
+
+
+def test_a_world_matches_its_own_preset_and_seed_only(tiny_world):
+    assert stale_world(tiny_world, "tiny", 0) is None
+    assert "seed" in stale_world(tiny_world, "tiny", 1)
+    assert "splits" in stale_world(tiny_world, "mini", 0)
+
+
+def test_demo_stops_on_a_stale_world_before_running_anything(tiny_world, tmp_path, capsys):
+    world = tmp_path / "synth-mini"
+    shutil.copytree(tiny_world, world)
+    (world / ".complete").touch()
+    with pytest.raises(SystemExit) as stop:
+        main(["--data-dir", str(tmp_path), "--run-dir", str(tmp_path / "run")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "was written with other settings" in err and "splits" in err and str(world) in err
+    assert not (tmp_path / "orc2p").exists() and not (tmp_path / "run").exists()
