@@ -1,7 +1,7 @@
 # @package _global_
 # The default benchmark: many short drives rather than a few long ones. Frames of one sequence share
 # its weather, light and terrain, so what generalises is the number of sequences. At the same cost
-# (816 frames, ~140 s): a probe on the encoders' tokens (slot heads, 300 steps) reached 40 % mean
+# (816 frames, 140-165 s): a probe on the encoders' tokens (slot heads, 300 steps) reached 40 % mean
 # validation slot accuracy with 12 x 18 s training sequences and 48 % with 48 x 6 s; the full
 # `make demo` gave 42.8 % test mean slot accuracy with 48 x 6 s and 48.1 % with 96 x 3 s at 2 Hz. With
 # these 192 x 3 s at 1 Hz (three frames a sequence) the slot head on the encoder tokens reads the
