@@ -103,3 +103,11 @@ def test_list_prints_one_line_per_kind():
     lines = dict(line.split(":", 1) for line in out.strip().splitlines())
     assert list(lines) == registry.kinds()
     assert "straight_line" in lines["planner"]
+
+
+def test_phase_settings_are_overridable_from_the_command_line():
+    cfg = _compose(["+experiment=wild_drive_tiny", "phase.settings.phase1.loss_weights.slots=3.0", "phase.settings.phase2.max_epochs=2"])
+    assert cfg.phase.settings.phase1.loss_weights.slots == 3.0
+    assert cfg.phase.settings.phase2.max_epochs == 2
+    assert cfg.phase.settings.phase1.optimizer.lr == 2.0e-3  # the experiment's own phase-1 settings stay
+    assert set(cfg.phase.settings) == {"phase1", "phase2"}

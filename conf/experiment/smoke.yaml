@@ -26,7 +26,7 @@ trainer:
   log_every_n_steps: 1
 phase:
   settings:
-    2:
+    phase2:
       max_epochs: 1
 callbacks:
   progress_bar: null

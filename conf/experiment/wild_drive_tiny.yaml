@@ -29,7 +29,7 @@ trainer:
   max_epochs: 11
 phase:
   settings:
-    1:
+    phase1:
       # everything trains from scratch at this size: a higher learning rate than LoRA fine-tuning
       optimizer: {lr: 2.0e-3, weight_decay: 0.01, warmup_steps: 20}
       # L_waypoint is a squared error in m^2 (~20 early on): at weight 1 its gradient swamps L_text in

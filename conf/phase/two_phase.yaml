@@ -6,11 +6,11 @@ phase1_train_routing: sampled
 # phase-1 epochs trained stacked ("all") before phase1_train_routing takes over (0: from the start)
 phase1_stacked_epochs: 0
 settings:
-  1:
+  phase1:
     max_epochs: ${trainer.max_epochs}
     optimizer: {lr: 3.0e-4, weight_decay: 0.01, warmup_steps: 20}
     loss_weights: {text: 1.0, waypoint: 1.0}
-  2:
+  phase2:
     max_epochs: 3
     optimizer: {lr: 1.0e-3, weight_decay: 0.0, warmup_steps: 5}
     loss_weights: {}
