@@ -97,6 +97,8 @@ class WildDrive(nn.Module):
         scene = self.encode(batch)
         losses: dict[str, torch.Tensor] = {}
         route_logits = route_assignment = None
+        # (N_l + N_c, 3) where each encoder token lies, for the heads that read the encoder tokens
+        positions = scene.token_positions() if self.slot_head is not None or self.scene_slot_head is not None else None
         if self.llm is not None:
             bridged = self.bridge(scene)
             out = self.llm(bridged.tokens, bridged.mask, list(batch.caption))
@@ -106,13 +108,11 @@ class WildDrive(nn.Module):
             read_tokens, read_mask, token_task, read_positions = bridged.tokens, bridged.mask, bridged.token_task, None
         else:
             context = pool_scene(scene)  # (B, D)
-            read_tokens, read_mask, token_task, read_positions = scene.fused_tokens, scene.fused_valid, None, scene.token_positions()
+            read_tokens, read_mask, token_task, read_positions = scene.fused_tokens, scene.fused_valid, None, positions
         if self.slot_head is not None:
             losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task, read_positions)
         if self.scene_slot_head is not None:
-            losses["scene_slots"] = self.scene_slot_head.loss(
-                scene.fused_tokens, scene.fused_valid, batch.labels, positions=scene.token_positions()
-            )
+            losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels, positions=positions)
         pred = self.planner(context)
         losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
         return StepOutput(pred, losses, route_logits, route_assignment)

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from wild_drive.batch import ACTIONS
+from wild_drive.data.corruptions.base import seeded_generator
 
 SIDE_SLOTS = ("free_space", "obstacle_direction", "action")
 _SWAP = {"left": "right", "right": "left"}
@@ -57,8 +58,7 @@ class Mirror:
     def __call__(self, sample: dict, *, seed: int) -> dict:
         from wild_drive.build.qa import render_caption
 
-        generator = torch.Generator().manual_seed(int(seed) & 0x7FFF_FFFF_FFFF_FFFF)
-        if float(torch.rand(1, generator=generator)) >= self.p:
+        if float(torch.rand(1, generator=seeded_generator(seed))) >= self.p:
             return sample
         out = dict(sample)
         out["image"] = sample["image"].flip(-1)  # (3, H, W)

@@ -21,6 +21,13 @@ SEVERITIES = (1, 2, 3, 4, 5)
 AVAILABILITY = ("lidar_only", "camera_only", "both")
 
 
+def seeded_generator(seed: int) -> "torch.Generator":
+    """The CPU generator every transform draws from: a sample's seed folded into torch's 63-bit seed range."""
+    import torch
+
+    return torch.Generator().manual_seed(int(seed) & 0x7FFF_FFFF_FFFF_FFFF)
+
+
 class Corruption:
     """Base class of the ``corruption`` kind; ``modality`` is "camera" or "lidar"."""
 
@@ -36,11 +43,8 @@ class Corruption:
         return table[self.severity - 1]
 
     def __call__(self, sample: dict, *, seed: int) -> dict:
-        import torch
-
         out = dict(sample)
-        generator = torch.Generator().manual_seed(int(seed) & 0x7FFF_FFFF_FFFF_FFFF)
-        return self.apply(out, generator)
+        return self.apply(out, seeded_generator(seed))
 
     def apply(self, sample: dict, generator: "torch.Generator") -> dict:
         raise NotImplementedError

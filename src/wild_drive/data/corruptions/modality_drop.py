@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import torch
 
-from wild_drive.data.corruptions.base import availability_label
+from wild_drive.data.corruptions.base import availability_label, seeded_generator
 
 
 class ModalityDrop:
@@ -25,7 +25,7 @@ class ModalityDrop:
         out = dict(sample)
         camera, lidar = bool(out.get("camera_present", True)), bool(out.get("lidar_present", True))
         if camera and lidar:
-            u = float(torch.rand(1, generator=torch.Generator().manual_seed(int(seed) & 0x7FFF_FFFF_FFFF_FFFF)))
+            u = float(torch.rand(1, generator=seeded_generator(seed)))
             if u < self.p_drop_camera:
                 camera = False
                 out["image"] = torch.zeros_like(out["image"])

@@ -98,6 +98,11 @@ def unit_coordinates(coords: torch.Tensor, grid: tuple[int, int]) -> torch.Tenso
     return (coords + 0.5) / scale
 
 
+def fourier_frequencies(count: int) -> torch.Tensor:
+    """``(count,)`` angular frequencies ``pi * 2^k`` of :func:`fourier_features`."""
+    return math.pi * 2.0 ** torch.arange(count, dtype=torch.float32)
+
+
 def fourier_features(unit: torch.Tensor, freqs: torch.Tensor) -> torch.Tensor:
     """``(N, 2)`` coordinates in [0, 1] -> ``(N, 4F)`` sin / cos at the ``F`` angular frequencies."""
     angles = unit[..., None] * freqs  # (N, 2, F)
@@ -115,7 +120,7 @@ class TokenInput(nn.Module):
         super().__init__()
         self.proj = nn.Linear(in_dim, dim)
         self.modality = nn.Embedding(2, dim)
-        self.register_buffer("freqs", math.pi * 2.0 ** torch.arange(frequencies, dtype=torch.float32), persistent=False)
+        self.register_buffer("freqs", fourier_frequencies(frequencies), persistent=False)
         self.position = nn.Linear(4 * frequencies, dim)
         self.norm = nn.LayerNorm(dim)
         # small embeddings at init (ViT's 0.02): nn.Embedding's N(0, 1) and the Fourier projection otherwise

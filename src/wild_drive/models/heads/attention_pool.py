@@ -13,14 +13,13 @@ but not where (translation equivariance), and a pooled average of them cannot sa
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 
 import torch
 from torch import nn
 
 from wild_drive.batch import SLOTS, TASKS
-from wild_drive.models.bridges.layers import fourier_features
+from wild_drive.models.bridges.layers import fourier_features, fourier_frequencies
 from wild_drive.models.heads.base import SlotHead
 from wild_drive.registry import register
 
@@ -47,7 +46,7 @@ class AttentionPoolSlotHead(SlotHead):
         self.register_buffer("slot_task", torch.tensor(slot_task), persistent=False)  # (S,) task of each slot
         self.position = None
         if positions:
-            self.register_buffer("freqs", math.pi * 2.0 ** torch.arange(frequencies, dtype=torch.float32), persistent=False)
+            self.register_buffer("freqs", fourier_frequencies(frequencies), persistent=False)
             self.position = nn.Linear(4 * frequencies + 1, in_dim)  # Fourier features of (row, col) + modality
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
