@@ -109,5 +109,5 @@ def test_phase_settings_are_overridable_from_the_command_line():
     cfg = _compose(["+experiment=wild_drive_tiny", "phase.settings.phase1.loss_weights.slots=3.0", "phase.settings.phase2.max_epochs=2"])
     assert cfg.phase.settings.phase1.loss_weights.slots == 3.0
     assert cfg.phase.settings.phase2.max_epochs == 2
-    assert cfg.phase.settings.phase1.optimizer.lr == 2.0e-3  # the experiment's own phase-1 settings stay
+    assert cfg.phase.settings.phase1.optimizer.lr == 1.0e-3  # the experiment's own phase-1 settings stay
     assert set(cfg.phase.settings) == {"phase1", "phase2"}

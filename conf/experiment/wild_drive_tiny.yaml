@@ -18,20 +18,24 @@ model_dim: 128
 # bridge passes it on (make demo, same recipe otherwise: mean slot accuracy 46.9 -> 49.4, weather 67.4 -> 80.6,
 # illumination 70.8 -> 91.0, FDE@10s 10.99 -> 11.23 m)
 scene_slot_head: {name: attention_pool}
-# Measured on `make demo` (192 x 3 s mini world, 48 test sequences; this recipe: 58.1 % mean slot accuracy,
-# FDE@10s 10.13 m) and not adopted: `+scene_slot_head.positions=true` 57.8 % / 12.80 m (its head on the
+# Measured on `make demo` (192 x 3 s mini world, 48 test sequences; this recipe, 16 epochs at lr 1e-3:
+# 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
+# earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
+# (57.2 % / 13.48 m with the tiled loss, 528 s of training instead of 749 s); 16 epochs at lr 2e-3: 56.5 % / 10.83 m)
+# and not adopted: `+scene_slot_head.positions=true` 57.8 % / 12.80 m (its head on the
 # encoder tokens reads availability 58 % and free space 67 % against 44 % / 60 % without, the captions do
 # not follow); `data.augmentations=[mirror]` 56.6 % / 12.57 m; `bridge.expert_windows=true` 55.9 % / 10.15 m;
-# `bridge.dim=128` 51.5 % / 13.29 m.
+# `bridge.dim=128` 51.5 % / 13.29 m; 16 epochs at lr 2e-3 with `+scene_slot_head.positions=true
+# bridge.compressed_tokens=4` 53.2 % / 10.62 m (each figure is one run; runs of one recipe differ by a few points).
 data:
   batch_size: 16
 trainer:
-  max_epochs: 11
+  max_epochs: 16
 phase:
   settings:
     phase1:
       # everything trains from scratch at this size: a higher learning rate than LoRA fine-tuning
-      optimizer: {lr: 2.0e-3, weight_decay: 0.01, warmup_steps: 20}
+      optimizer: {lr: 1.0e-3, weight_decay: 0.01, warmup_steps: 20}
       # L_waypoint is a squared error in m^2 (~20 early on): at weight 1 its gradient swamps L_text in
       # the shared LLM and the captions stall at the unigram plateau (text CE 3.3 after 60 steps, against
       # 0.7 without it). Adam keeps the planner's own step size.

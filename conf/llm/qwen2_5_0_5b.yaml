@@ -23,3 +23,6 @@ system_prompt: null
 instruction: null
 padding_side: right
 gradient_checkpointing: false
+# matmul dtype of the LM head in the text loss (models/llm/head_loss.py): auto = bf16 where the hardware
+# has it (CUDA, CPUs with AVX512-BF16 / AMX), else float32; float32 = exact F.cross_entropy.
+head_dtype: auto

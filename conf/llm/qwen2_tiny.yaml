@@ -21,3 +21,6 @@ questions: null
 system_prompt: Answer.
 instruction: "Scene:"
 padding_side: right
+# matmul dtype of the LM head in the text loss (models/llm/head_loss.py): auto = bf16 where the hardware
+# has it (CUDA, CPUs with AVX512-BF16 / AMX), else float32; float32 = exact F.cross_entropy.
+head_dtype: auto

@@ -74,13 +74,20 @@ def test_plan_state_is_the_hidden_state_at_the_planning_token(tiny, side):
     assert torch.cdist(out.plan_state, out.plan_state).fill_diagonal_(1.0).min() > 1e-3
 
 
-def test_loss_is_answer_token_cross_entropy(tiny):
-    """The cheap loss (logits only at answer tokens) equals Hugging Face's full-logits loss."""
+@pytest.mark.parametrize("head_dtype", ["float32", "bfloat16"])
+def test_loss_is_answer_token_cross_entropy(tiny, head_dtype):
+    """The cheap loss (the head at answer tokens only, in vocabulary tiles) equals Hugging Face's full-logits
+    loss: exactly in float32, to bf16 rounding in bfloat16."""
     from wild_drive.models.llm.splice import build_layout, splice
 
     embeds, mask = prefix(tiny)
+    tiny.head_dtype = head_dtype
+    try:
+        with torch.no_grad():
+            loss = tiny(embeds, mask, ANSWERS).loss
+    finally:
+        tiny.head_dtype = "auto"
     with torch.no_grad():
-        loss = tiny(embeds, mask, ANSWERS).loss
         layout = build_layout(
             before=[tiny.prompt_before] * 3, after=[tiny.prompt_after] * 3, prefix_mask=mask,
             answers=tiny._answer_ids(ANSWERS), plan_id=tiny.plan_token_id, pad_id=tiny.pad_token_id,
@@ -89,7 +96,10 @@ def test_loss_is_answer_token_cross_entropy(tiny):
             inputs_embeds=splice(tiny.embed(layout.input_ids), embeds, layout.prefix_positions),
             attention_mask=layout.attention_mask, position_ids=layout.position_ids, labels=layout.labels,
         ).loss
-    torch.testing.assert_close(loss, full)
+    if head_dtype == "float32":
+        torch.testing.assert_close(loss, full)
+    else:
+        assert abs(float(loss - full)) < 1e-3 * float(full)
     answer_tokens = sum(len(tiny.tokenizer.encode(a)) + 1 for a in ANSWERS)
     assert int((layout.labels != -100).sum()) == answer_tokens  # answer + <|im_end|>, nothing else
     assert abs(float(loss) - torch.log(torch.tensor(151936.0)).item()) < 1.5  # near-uniform at random init

@@ -11,10 +11,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from wild_drive.models.llm.base import LLMBackbone, LLMOutput
+from wild_drive.models.llm.head_loss import linear_cross_entropy, resolve_head_dtype
 from wild_drive.models.llm.lora import apply_lora
 from wild_drive.models.llm.prompt import (
     DEFAULT_INSTRUCTION,
@@ -33,7 +33,8 @@ class QwenBackbone(LLMBackbone):
     """Wraps ``model`` (``Qwen2ForCausalLM``) and its ``tokenizer``; adds ``<|plan|>`` and optional LoRA.
 
     ``lora``: ``None`` trains every weight; a mapping (``r``, ``alpha``, ``dropout``,
-    ``target_modules``) freezes the model and trains LoRA adapters. The planning token's input
+    ``target_modules``) freezes the model and trains LoRA adapters. ``head_dtype`` is the matmul dtype of
+    the LM head in the text loss (``auto``: bf16 where the hardware has it; ``float32``: exact). The planning token's input
     embedding is a separate parameter (``plan_embedding``), trainable in both cases, so LoRA runs
     never need the whole (vocabulary x hidden) embedding matrix to be trainable.
     """
@@ -50,8 +51,11 @@ class QwenBackbone(LLMBackbone):
         instruction: str | None = None,
         padding_side: str = "right",
         gradient_checkpointing: bool = False,
+        head_dtype: str = "auto",
     ) -> None:
         super().__init__()
+        resolve_head_dtype(head_dtype, torch.device("cpu"))  # an unknown name fails here, not at the first step
+        self.head_dtype = head_dtype
         self.tokenizer = tokenizer
         self.pretrained = bool(pretrained)
         self.padding_side = padding_side
@@ -121,10 +125,16 @@ class QwenBackbone(LLMBackbone):
         input_ids = layout.input_ids.to(device)
         embeds = splice(self.embed(input_ids), prefix_embeds, layout.prefix_positions)  # (B, L, hidden)
         hidden = self._decode(embeds, layout.attention_mask.to(device), layout.position_ids.to(device)).last_hidden_state
-        # Logits only where a target exists: the (vocabulary x hidden) head is most of the cost.
+        # The head only where a target exists, in vocabulary tiles (head_loss.py): the (vocabulary x hidden)
+        # head is most of the cost.
         rows, cols, targets = label_positions(layout.labels)
-        logits = self.causal_lm.lm_head(hidden[rows.to(device), cols.to(device)])  # (K, V)
-        loss = F.cross_entropy(logits.float(), targets.to(device))
+        head = self.causal_lm.lm_head
+        if head.bias is not None:
+            raise ValueError("QwenBackbone: the LM head has a bias, which linear_cross_entropy does not take")
+        loss = linear_cross_entropy(
+            hidden[rows.to(device), cols.to(device)], head.weight, targets.to(device),  # (K, hidden), (V, hidden)
+            compute_dtype=resolve_head_dtype(self.head_dtype, device),
+        )
         batch_index = torch.arange(hidden.shape[0], device=device)
         plan_state = hidden[batch_index, layout.plan_index.to(device)]  # (B, hidden)
         return LLMOutput(loss=loss, plan_state=plan_state)

@@ -121,6 +121,7 @@ class PretrainedQwen(QwenBackbone):
         instruction: str | None = None,
         padding_side: str = "right",
         gradient_checkpointing: bool = False,
+        head_dtype: str = "auto",
     ) -> None:
         if init == "pretrained":
             model, tokenizer = self._load(weights_dir, hf_cache_dir, dtype, load_in_4bit)
@@ -146,7 +147,7 @@ class PretrainedQwen(QwenBackbone):
         super().__init__(
             model=model, tokenizer=tokenizer, pretrained=init == "pretrained", lora=lora, questions=questions,
             system_prompt=system_prompt, instruction=instruction, padding_side=padding_side,
-            gradient_checkpointing=gradient_checkpointing,
+            gradient_checkpointing=gradient_checkpointing, head_dtype=head_dtype,
         )
 
     def _load(
@@ -199,6 +200,7 @@ class Qwen2Tiny(QwenBackbone):
         system_prompt: str | None = None,
         instruction: str | None = None,
         padding_side: str = "right",
+        head_dtype: str = "auto",
     ) -> None:
         from wild_drive.models.llm.qwen_tokenizer import build_qwen2_5_tokenizer
 
@@ -214,5 +216,5 @@ class Qwen2Tiny(QwenBackbone):
         super().__init__(
             model=_random_model(config, dtype, seed), tokenizer=build_qwen2_5_tokenizer(cache_dir), pretrained=False,
             lora=lora, questions=questions, system_prompt=system_prompt, instruction=instruction,
-            padding_side=padding_side,
+            padding_side=padding_side, head_dtype=head_dtype,
         )
