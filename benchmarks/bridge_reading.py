@@ -1,0 +1,144 @@
+"""How fast a fresh bridge learns the caption slots from frozen encoder tokens, with the LLM taken out.
+
+The camera / LiDAR encoders come from a phase-1 checkpoint and are frozen; their tokens for the training
+and test splits are computed once. Then either a fresh bridge plus the auxiliary slot head on its tokens
+(``--reader bridge``), or the slot head alone on the fused encoder tokens (``--reader encoders``, with
+``--positions`` the head adds each token's grid cell), trains for ``--steps`` steps and the per-slot test
+accuracy is printed next to the majority class. So what is measured is how much of each slot the encoders
+carry and how much of it a bridge passes on within a number of steps.
+
+MoRo-Former: ``--train-routing`` is the phase-1 training layout (``all``: stacked, ``sampled``: the
+default recipe's); ``--eval-layout fusion`` reads the test split the way a trained phase-2 router does on
+clean input (every routed query to the fusion expert; ``routing_share`` in the eval metrics), ``stacked``
+as phase 1's validation does.
+
+    .venv/bin/python benchmarks/bridge_reading.py --ckpt RUN/phase1/checkpoints/last.ckpt --data-dir DATA
+    .venv/bin/python benchmarks/bridge_reading.py --ckpt ... --data-dir DATA --reader encoders --positions
+    .venv/bin/python benchmarks/bridge_reading.py --ckpt ... --data-dir DATA bridge.compressed_tokens=4
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import time
+
+
+def encode_split(model, cfg, split: str) -> list:
+    """``[(SceneFeatures, labels)]`` per batch of ``split``, from the frozen encoders."""
+    import torch
+    from omegaconf import OmegaConf
+
+    from wild_drive.training.datamodule import ORC2PDataModule
+
+    data = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=0, test_split=split)
+    data.setup("test")
+    with torch.no_grad():
+        return [(model.encode(batch), list(batch.labels)) for batch in data.test_dataloader()]
+
+
+def always_fusion(bridge) -> None:
+    """A router that picks the fusion expert for every routed query (a phase-2 router on clean input)."""
+    import torch
+
+    from wild_drive.models.bridges.moroformer import FUSION_EXPERT
+
+    last = bridge.router_head[-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.zero_()
+        last.bias[FUSION_EXPERT] = 1.0
+    bridge.routing = "hard"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ckpt", required=True, help="a phase-1 checkpoint (its encoders are used, frozen)")
+    parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
+    parser.add_argument("--reader", choices=("bridge", "encoders"), default="bridge")
+    parser.add_argument("--positions", action="store_true", help="encoders reader: the head adds token positions")
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--train-routing", choices=("all", "sampled"), default="sampled")
+    parser.add_argument("--eval-layout", choices=("fusion", "stacked"), default="fusion")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml (+experiment=wild_drive_tiny applied first)")
+    args = parser.parse_args()
+
+    import torch
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from wild_drive import registry
+    from wild_drive.batch import SLOTS
+    from wild_drive.config import config_dir
+    from wild_drive.metrics.captions import majority_labels
+    from wild_drive.plugins import discover
+    from wild_drive.training.evaluate import load_module
+
+    discover(None)
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}", *args.overrides])
+    model = load_module(args.ckpt).model.eval()
+    start = time.perf_counter()
+    train, test = encode_split(model, cfg, "training"), encode_split(model, cfg, "testing")
+    print(f"encoded {sum(len(l) for _, l in train)} training / {sum(len(l) for _, l in test)} test samples "
+          f"({time.perf_counter() - start:.0f} s)")
+
+    torch.manual_seed(args.seed)
+    width = int(cfg.model_dim)
+    if args.reader == "bridge":
+        bridge = registry.build("bridge", cfg.bridge, in_dim=width, d_llm=width)
+        head = registry.build("slot_head", cfg.slot_head, in_dim=width)
+        params = [*bridge.parameters(), *head.parameters()]
+        routed = hasattr(bridge, "router_parameters")
+
+        def read(scene):
+            out = bridge(scene)
+            return out.tokens, out.mask, None
+    else:
+        head_cfg = {**OmegaConf.to_container(cfg.scene_slot_head or {"name": "attention_pool"}), "positions": args.positions}
+        head = registry.build("slot_head", head_cfg, in_dim=width)
+        params, bridge, routed = list(head.parameters()), None, False
+
+        def read(scene):
+            return scene.fused_tokens, scene.fused_valid, scene.token_positions() if args.positions else None
+
+    optimiser = torch.optim.AdamW(params, lr=args.lr, weight_decay=0.01)
+    if routed:
+        bridge.routing = args.train_routing
+    start = time.perf_counter()
+    for step in range(args.steps):
+        scene, labels = train[step % len(train)]
+        tokens, mask, positions = read(scene)
+        loss = head.loss(tokens, mask, labels, positions=positions)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        if (step + 1) % 100 == 0:
+            print(f"step {step + 1}: slot CE {loss.item():.3f} ({time.perf_counter() - start:.0f} s)", flush=True)
+
+    if bridge is not None:
+        bridge.eval()
+        if routed and args.eval_layout == "fusion":
+            always_fusion(bridge)
+        elif routed:
+            bridge.routing = "all"
+    correct, total = collections.Counter(), 0
+    with torch.no_grad():
+        for scene, labels in test:
+            tokens, mask, positions = read(scene)
+            for predicted, truth in zip(head.predict(tokens, mask, positions=positions), labels):
+                total += 1
+                correct.update(slot for slot in SLOTS if predicted[slot] == truth[slot])
+    majority = majority_labels(l for _, labels in train for l in labels)
+    majority_hits = collections.Counter(slot for _, labels in test for l in labels for slot in SLOTS if l[slot] == majority[slot])
+    print(f"test slot accuracy over {total} samples (reader {args.reader}), majority class in brackets:")
+    for slot in SLOTS:
+        print(f"  {slot:20s} {100 * correct[slot] / total:5.1f}  ({100 * majority_hits[slot] / total:5.1f})")
+    print(f"  {'mean':20s} {100 * sum(correct.values()) / total / len(SLOTS):5.1f}  "
+          f"({100 * sum(majority_hits.values()) / total / len(SLOTS):5.1f})")
+
+
+if __name__ == "__main__":
+    main()
