@@ -23,7 +23,7 @@ scene_slot_head: {name: attention_pool}
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
 # (57.2 % / 13.48 m with the tiled loss, 528 s of training instead of 749 s); 16 epochs at lr 2e-3: 56.5 % / 10.83 m)
 # and not adopted: `+scene_slot_head.positions=true` 56.7 % / 10.61 m on this recipe (availability 51.4 % against
-# the majority's 42.4, the only run whose captions move it; illumination 81.9, distance 67.4), 57.8 % / 12.80 m
+# the majority's 42.4; illumination 81.9, distance 67.4; with seed=1: 54.7 % / 12.21 m, availability 33.3), 57.8 % / 12.80 m
 # on the 11-epoch one (its head on the encoder tokens reads availability 58 % and free space 67 % against
 # 44 % / 60 % without, the captions do not follow); `data.augmentations=[mirror]` 56.6 % / 12.57 m; `bridge.expert_windows=true` 55.9 % / 10.15 m;
 # `bridge.dim=128` 51.5 % / 13.29 m; 16 epochs at lr 2e-3 with `+scene_slot_head.positions=true
