@@ -9,25 +9,14 @@
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import torch
 import torch.nn.functional as F
 
+from bench_llm import median_time
 from wild_drive.models.llm.head_loss import linear_cross_entropy
 
 QWEN2_5_VOCAB = 151936
-
-
-def seconds(step, repeats: int) -> float:
-    step()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        step()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -52,7 +41,7 @@ def main() -> None:
     print(f"K={args.rows} answer tokens, hidden {args.hidden}, vocabulary {args.vocab}, {torch.get_num_threads()} threads")
     for name, step in (("F.cross_entropy (full logits)", full), ("linear_cross_entropy float32", tiles(torch.float32)),
                        ("linear_cross_entropy bfloat16", tiles(torch.bfloat16))):
-        print(f"  {name:32s} {seconds(step, args.repeats):.3f} s per forward + backward")
+        print(f"  {name:32s} {median_time(step, args.repeats):.3f} s per forward + backward")
 
 
 if __name__ == "__main__":

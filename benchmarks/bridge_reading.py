@@ -20,7 +20,6 @@ as phase 1's validation does.
 from __future__ import annotations
 
 import argparse
-import collections
 import time
 
 
@@ -72,7 +71,7 @@ def main() -> None:
     from wild_drive import registry
     from wild_drive.batch import SLOTS
     from wild_drive.config import config_dir
-    from wild_drive.metrics.captions import majority_labels
+    from wild_drive.metrics.captions import majority_labels, slot_accuracy
     from wild_drive.plugins import discover
     from wild_drive.training.evaluate import load_module
 
@@ -124,21 +123,18 @@ def main() -> None:
             always_fusion(bridge)
         elif routed:
             bridge.routing = "all"
-    correct, total = collections.Counter(), 0
+    predicted, truth = [], []
     with torch.no_grad():
         for scene, labels in test:
             tokens, mask, positions = read(scene)
-            for predicted, truth in zip(head.predict(tokens, mask, positions=positions), labels):
-                total += 1
-                correct.update(slot for slot in SLOTS if predicted[slot] == truth[slot])
+            predicted.extend(head.predict(tokens, mask, positions=positions))
+            truth.extend(labels)
+    model_scores = slot_accuracy(predicted, truth)
     majority = majority_labels(l for _, labels in train for l in labels)
-    majority_hits = collections.Counter(slot for _, labels in test for l in labels for slot in SLOTS if l[slot] == majority[slot])
-    print(f"test slot accuracy over {total} samples (reader {args.reader}), majority class in brackets:")
-    for slot in SLOTS:
-        print(f"  {slot:20s} {100 * correct[slot] / total:5.1f}  ({100 * majority_hits[slot] / total:5.1f})")
-    print(f"  {'mean':20s} {100 * sum(correct.values()) / total / len(SLOTS):5.1f}  "
-          f"({100 * sum(majority_hits.values()) / total / len(SLOTS):5.1f})")
-
+    majority_scores = slot_accuracy([majority] * len(truth), truth)
+    print(f"test slot accuracy over {len(truth)} samples (reader {args.reader}), majority class in brackets:")
+    for slot in (*SLOTS, "mean"):
+        print(f"  {slot:20s} {100 * model_scores[slot]:5.1f}  ({100 * majority_scores[slot]:5.1f})")
 
 if __name__ == "__main__":
     main()

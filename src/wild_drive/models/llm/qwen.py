@@ -72,6 +72,8 @@ class QwenBackbone(LLMBackbone):
         if gradient_checkpointing:
             model.gradient_checkpointing_enable()
         self.model = apply_lora(model, lora) if lora is not None else model
+        if self.causal_lm.lm_head.bias is not None:
+            raise ValueError("QwenBackbone: the LM head has a bias, which linear_cross_entropy does not take")
         self.questions = question_list(questions)
         self.system_prompt = system_prompt if system_prompt is not None else DEFAULT_SYSTEM_PROMPT
         self.instruction = instruction if instruction is not None else DEFAULT_INSTRUCTION
@@ -129,8 +131,6 @@ class QwenBackbone(LLMBackbone):
         # head is most of the cost.
         rows, cols, targets = label_positions(layout.labels)
         head = self.causal_lm.lm_head
-        if head.bias is not None:
-            raise ValueError("QwenBackbone: the LM head has a bias, which linear_cross_entropy does not take")
         loss = linear_cross_entropy(
             hidden[rows.to(device), cols.to(device)], head.weight, targets.to(device),  # (K, hidden), (V, hidden)
             compute_dtype=resolve_head_dtype(self.head_dtype, device),
