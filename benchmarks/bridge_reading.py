@@ -10,7 +10,8 @@ carry and how much of it a bridge passes on within a number of steps.
 MoRo-Former: ``--train-routing`` is the phase-1 training layout (``all``: stacked, ``sampled``: the
 default recipe's); ``--eval-layout fusion`` reads the test split the way a trained phase-2 router does on
 clean input (every routed query to the fusion expert; ``routing_share`` in the eval metrics), ``stacked``
-as phase 1's validation does.
+as phase 1's validation does. ``--eval-split training`` reads the training split instead of the test one: a
+slot that a reader fits there but not on the test split is memorised, one it misses on both is not learned.
 
     .venv/bin/python benchmarks/bridge_reading.py --ckpt RUN/phase1/checkpoints/last.ckpt --data-dir DATA
     .venv/bin/python benchmarks/bridge_reading.py --ckpt ... --data-dir DATA --reader encoders --positions
@@ -60,6 +61,8 @@ def main() -> None:
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--train-routing", choices=("all", "sampled"), default="sampled")
     parser.add_argument("--eval-layout", choices=("fusion", "stacked"), default="fusion")
+    parser.add_argument("--eval-split", choices=("testing", "training"), default="testing",
+                        help="split the accuracy is read on (training: how well the reader fits)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml (+experiment=wild_drive_tiny applied first)")
     args = parser.parse_args()
@@ -80,8 +83,9 @@ def main() -> None:
         cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}", *args.overrides])
     model = load_module(args.ckpt).model.eval()
     start = time.perf_counter()
-    train, test = encode_split(model, cfg, "training"), encode_split(model, cfg, "testing")
-    print(f"encoded {sum(len(l) for _, l in train)} training / {sum(len(l) for _, l in test)} test samples "
+    train = encode_split(model, cfg, "training")
+    test = train if args.eval_split == "training" else encode_split(model, cfg, args.eval_split)
+    print(f"encoded {sum(len(l) for _, l in train)} training / {sum(len(l) for _, l in test)} {args.eval_split} samples "
           f"({time.perf_counter() - start:.0f} s)")
 
     torch.manual_seed(args.seed)
@@ -132,7 +136,8 @@ def main() -> None:
     model_scores = slot_accuracy(predicted, truth)
     majority = majority_labels(l for _, labels in train for l in labels)
     majority_scores = slot_accuracy([majority] * len(truth), truth)
-    print(f"test slot accuracy over {len(truth)} samples (reader {args.reader}), majority class in brackets:")
+    print(f"{args.eval_split} slot accuracy over {len(truth)} samples (reader {args.reader}), "
+          "majority class (of the training split) in brackets:")
     for slot in (*SLOTS, "mean"):
         print(f"  {slot:20s} {100 * model_scores[slot]:5.1f}  ({100 * majority_scores[slot]:5.1f})")
 

@@ -5,6 +5,8 @@ heads: 4
 tasks: [weather, drivable, terrain, obstacle, suggestion]
 queries_per_task: 8
 routed_tasks: [terrain, obstacle, suggestion]
+located_tasks: null              # tasks whose queries have reference points (null: the routed ones; not in the paper)
+query_positions: false          # true: located queries add the positional code of pi_l(r_i), pi_c(r_i) (not in the paper)
 fixed_expert: fusion
 expert_layers: 1
 router_layers: 1

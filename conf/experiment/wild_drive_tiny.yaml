@@ -27,7 +27,9 @@ scene_slot_head: {name: attention_pool}
 # on the 11-epoch one (its head on the encoder tokens reads availability 58 % and free space 67 % against
 # 44 % / 60 % without, the captions do not follow); `data.augmentations=[mirror]` 56.6 % / 12.57 m; `bridge.expert_windows=true` 55.9 % / 10.15 m;
 # `bridge.dim=128` 51.5 % / 13.29 m; 16 epochs at lr 2e-3 with `+scene_slot_head.positions=true
-# bridge.compressed_tokens=4` 53.2 % / 10.62 m (each figure is one run; runs of one recipe differ by a few points).
+# bridge.compressed_tokens=4` 53.2 % / 10.62 m; `bridge.located_tasks=[drivable,terrain,obstacle,suggestion]
+# bridge.expert_windows=true bridge.query_positions=true` 56.5 % / 12.39 m, availability 37.5 (each figure is one run;
+# runs of one recipe differ by a few points).
 data:
   batch_size: 16
 trainer:

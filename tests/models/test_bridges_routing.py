@@ -263,3 +263,64 @@ def test_token_task_names_the_task_of_each_output_token():
     out = bridge(random_scene(2, 16))
     assert out.token_task.shape == (out.tokens.shape[1],) == (3 * 3 * 2,)
     assert out.token_task.tolist() == [TASKS.index(t) for t in ("weather", "terrain", "obstacle") for _ in range(3 * 2)]
+
+
+def test_located_fixed_task_keeps_the_router_to_the_routed_queries_and_can_be_windowed():
+    """A fixed-expert task in located_tasks gets reference points (and, with expert_windows, windows) while the
+    router still scores only the routed queries, over the same eq.-3 windows as without it."""
+    torch.manual_seed(0)
+    tasks = ("weather", "drivable", "terrain")
+    plain = tiny_bridge(tasks=tasks, routed_tasks=("terrain",)).eval()
+    located = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"), expert_windows=True).eval()
+    located.load_state_dict(plain.state_dict())
+    scene = random_scene(2, 16, lidar_grid=(12, 12))
+    assert torch.equal(plain.router_mask(scene), located.router_mask(scene))
+    assert located.local_windows(scene).shape[1] == 2 * located.queries_per_task
+    with torch.no_grad():
+        assert torch.allclose(plain.route_and_decode(scene).route_logits, located.route_and_decode(scene).route_logits, atol=1e-6)
+    # the drivable queries (indices 4..7) now see only their windows: a LiDAR token outside all of them is invisible
+    local = located.local_windows(scene)[0, : located.queries_per_task, : scene.num_lidar]  # drivable (K, N_l)
+    outside = (~local.any(0)).nonzero().squeeze(1)
+    changed = scene.lidar_tokens.clone()
+    changed[:, outside] += 5.0 * torch.randn(2, len(outside), scene.lidar_tokens.shape[-1])
+    with torch.no_grad():
+        before = located.route_and_decode(scene).expert_outputs[:, LIDAR_EXPERT]
+        after = located.route_and_decode(replace(scene, lidar_tokens=changed)).expert_outputs[:, LIDAR_EXPERT]
+    drivable = slice(located.queries_per_task, 2 * located.queries_per_task)
+    weather = slice(0, located.queries_per_task)
+    assert torch.allclose(before[:, drivable], after[:, drivable], atol=1e-6)
+    assert not torch.allclose(before[:, weather], after[:, weather])
+    with pytest.raises(ValueError, match="terrain"):
+        tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable",))
+
+
+def test_query_positions_add_the_code_of_each_located_querys_projections():
+    torch.manual_seed(0)
+    tasks = ("weather", "drivable", "terrain")
+    bridge = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"), query_positions=True).eval()
+    scene = random_scene(2, 16, lidar_grid=(12, 12))
+    projections = bridge.project_references(scene)
+    codes = bridge.query_position_codes(scene, projections)  # (B, Q, C)
+    k = bridge.queries_per_task
+    assert torch.equal(codes[:, :k], torch.zeros_like(codes[:, :k]))  # weather has no points
+    bev, cam, visible = projections
+    assert visible.all()
+    expected = (bridge.inputs.encode_positions(bev.reshape(-1, 2), scene.lidar_grid)
+                + bridge.inputs.encode_positions(cam.reshape(-1, 2), scene.camera_grid)).view(2, 2 * k, -1)
+    assert torch.allclose(codes[:, k:], expected, atol=1e-6)
+    # the same learned query at two different points decodes differently only with query_positions
+    with torch.no_grad():
+        bridge.queries[k + 1].copy_(bridge.queries[k])
+        out = bridge.route_and_decode(scene).expert_outputs
+        assert not torch.allclose(out[:, :, k], out[:, :, k + 1], atol=1e-4)
+        bridge.query_positions = False
+        out = bridge.route_and_decode(scene).expert_outputs
+        assert torch.allclose(out[:, :, k], out[:, :, k + 1], atol=1e-5)
+    # no LiDAR encoder: pi_l does not exist and adds nothing; a point behind the camera adds no camera code
+    bev_nan = torch.full_like(bev, float("nan"))
+    behind = visible.clone()
+    behind[:, 0] = False
+    codes = bridge.query_position_codes(scene, (bev_nan, cam, behind))
+    camera_only = bridge.inputs.encode_positions(cam.reshape(-1, 2), scene.camera_grid).view(2, 2 * k, -1)
+    assert torch.allclose(codes[:, k + 1:], camera_only[:, 1:], atol=1e-6)
+    assert torch.equal(codes[:, k], torch.zeros_like(codes[:, k]))

@@ -9,9 +9,15 @@ Router (routed tasks only): each query has a fixed 3D reference point on a grid 
 projected onto the BEV and camera grids through the sample's calibration; masked cross-attention over
 the fused tokens inside the eq.-3 windows, then an MLP on that and four availability flags gives
 ``p_i = [p_l, p_c, p_lc]`` (eq. 2). Tasks not routed use a fixed expert.
-With ``expert_windows`` (not in the paper, off by default) the routed queries' expert cross-attention is
-restricted to the same windows (each expert to its own modality's part), so a routed task can only decode
+With ``expert_windows`` (not in the paper, off by default) the located queries' expert cross-attention is
+restricted to the same windows (each expert to its own modality's part), so such a task can only decode
 what lies around its reference points; the other tasks keep the whole sequence.
+
+Two options beyond the paper, off by default: ``located_tasks`` (default: the routed tasks) are the tasks
+whose queries carry reference points (a task may be located and still use a fixed expert, e.g. the
+drivable area); with ``query_positions`` each located query adds the positional code of its projections
+``pi_l(r_i)`` and ``pi_c(r_i)``, the same :meth:`TokenInput.encode_positions` code its keys carry, so a
+query can find the tokens around its point without a window (DETR-style anchors).
 
 ``routing`` (an attribute, settable at any time):
 
@@ -97,6 +103,8 @@ class MoRoFormer(Bridge):
         tasks: Sequence[str] = TASKS,
         queries_per_task: int = 64,
         routed_tasks: Sequence[str] = ("terrain", "obstacle", "suggestion"),
+        located_tasks: Sequence[str] | None = None,
+        query_positions: bool = False,
         fixed_expert: str | Mapping[str, str] = "fusion",
         expert_layers: int = 2,
         router_layers: int = 1,
@@ -124,6 +132,15 @@ class MoRoFormer(Bridge):
             if task not in routed_tasks and fixed.get(task) not in EXPERTS:
                 raise ValueError(f"moroformer: task {task!r} is not routed and needs fixed_expert in {EXPERTS}, got {fixed.get(task)!r}")
         self.routed_tasks = tuple(t for t in self.tasks if t in routed_tasks)
+        located = self.routed_tasks if located_tasks is None else tuple(located_tasks)
+        unlocated = sorted(set(self.routed_tasks) - set(located))
+        if unlocated or sorted(set(located) - set(self.tasks)):
+            raise ValueError(
+                f"moroformer: located_tasks {list(located)} must be among tasks {self.tasks} and include every "
+                f"routed task (missing {unlocated}): a routed query needs a reference point"
+            )
+        self.located_tasks = tuple(t for t in self.tasks if t in located)
+        self.query_positions = bool(query_positions)
         self.in_dim, self.d_llm, self.dim = int(in_dim), int(d_llm), int(dim)
         self.queries_per_task, self.compressed_tokens = int(queries_per_task), int(compressed_tokens)
         self.window_lidar, self.window_camera = float(window_lidar), float(window_camera)
@@ -155,6 +172,7 @@ class MoRoFormer(Bridge):
 
         task_of_query = torch.arange(num_tasks).repeat_interleave(k)  # (Q,)
         routed = torch.tensor([self.tasks[t] in self.routed_tasks for t in task_of_query.tolist()])
+        located_q = torch.tensor([self.tasks[t] in self.located_tasks for t in task_of_query.tolist()])
         fixed_assignment = torch.tensor([
             -1 if self.tasks[t] in self.routed_tasks else EXPERTS.index(fixed[self.tasks[t]]) for t in task_of_query.tolist()
         ])
@@ -162,7 +180,10 @@ class MoRoFormer(Bridge):
         self.register_buffer("task_of_query", task_of_query, persistent=False)
         self.register_buffer("routed_query_index", routed.nonzero().squeeze(1), persistent=False)  # (Q_r,)
         self.register_buffer("fixed_assignment", fixed_assignment, persistent=False)
-        self.register_buffer("reference_points", grid.repeat(len(self.routed_tasks), 1), persistent=False)  # (Q_r, 3)
+        self.register_buffer("located_query_index", located_q.nonzero().squeeze(1), persistent=False)  # (Q_loc,)
+        # where each routed query sits among the located ones
+        self.register_buffer("routed_in_located", routed[located_q].nonzero().squeeze(1), persistent=False)  # (Q_r,)
+        self.register_buffer("reference_points", grid.repeat(len(self.located_tasks), 1), persistent=False)  # (Q_loc, 3)
         self.register_buffer("self_mask", task_of_query[:, None] == task_of_query[None, :], persistent=False)  # (Q, Q)
         token_task = torch.tensor([TASKS.index(t) if t in TASKS else -1 for t in self.tasks])
         self.register_buffer("token_task", token_task.repeat_interleave(len(EXPERTS) * self.compressed_tokens), persistent=False)  # (N,)
@@ -185,21 +206,46 @@ class MoRoFormer(Bridge):
         """Eq. 1: ``(Q, C)`` queries plus their task's group embedding."""
         return self.queries + self.group_embed[self.task_of_query]
 
-    def router_mask(self, scene) -> torch.Tensor:
-        """Eq. 3 for the routed queries of every sample, AND the tokens' validity: ``(B, Q_r, N_l + N_c)``."""
-        points = self.reference_points[None].expand(scene.batch_size, -1, -1).to(scene.cam_K.dtype)  # (B, Q_r, 3)
+    def project_references(self, scene) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """pi_l and pi_c of the located queries' points: BEV ``(B, Q_loc, 2)``, camera ``(B, Q_loc, 2)``, in front ``(B, Q_loc)``."""
+        points = self.reference_points[None].expand(scene.batch_size, -1, -1).to(scene.cam_K.dtype)  # (B, Q_loc, 3)
         camera_centres, visible = scene.project_to_camera(points)
+        return scene.project_to_bev(points), camera_centres, visible
+
+    def local_windows(self, scene, projections=None) -> torch.Tensor:
+        """Eq. 3 for the located queries of every sample, AND the tokens' validity: ``(B, Q_loc, N_l + N_c)``."""
+        bev, camera_centres, visible = self.project_references(scene) if projections is None else projections
         mask = local_mask(
-            bev_centres=scene.project_to_bev(points), lidar_coords=scene.lidar_coords, window_lidar=self.window_lidar,
+            bev_centres=bev, lidar_coords=scene.lidar_coords, window_lidar=self.window_lidar,
             camera_centres=camera_centres, camera_visible=visible, camera_coords=scene.camera_coords,
             window_camera=self.window_camera,
         )
         return mask & scene.fused_valid[:, None]
 
+    def router_mask(self, scene) -> torch.Tensor:
+        """Eq. 3 for the routed queries: ``(B, Q_r, N_l + N_c)``."""
+        return self.local_windows(scene)[:, self.routed_in_located]
+
+    def query_position_codes(self, scene, projections) -> torch.Tensor:
+        """``query_positions``: ``(B, Q, C)``, zero for queries without a point, else the code of pi_l(r_i) plus that of
+        pi_c(r_i) (a projection that does not exist, or lies behind the camera, adds nothing)."""
+        bev, camera_centres, visible = projections  # (B, Q_loc, 2) x2, (B, Q_loc)
+        batch, num_located = visible.shape
+        codes = []
+        for centres, grid, keep in ((bev, scene.lidar_grid, None), (camera_centres, scene.camera_grid, visible)):
+            flat = centres.reshape(-1, 2)
+            ok = torch.isfinite(flat).all(-1) if keep is None else torch.isfinite(flat).all(-1) & keep.reshape(-1)
+            code = self.inputs.encode_positions(flat.nan_to_num(0.0).to(self.queries.dtype), grid)  # (B*Q_loc, C)
+            codes.append(code * ok[:, None].to(code.dtype))
+        located = (codes[0] + codes[1]).view(batch, num_located, self.dim)
+        full = located.new_zeros(batch, self.num_queries, self.dim)
+        full[:, self.located_query_index] = located
+        return full
+
     def expert_masks(self, scene, local: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """Key masks of the three experts: ``(B, N_l)``, ``(B, N_c)``, ``(B, N_l + N_c)`` validity, or with
-        ``expert_windows`` ``(B, Q, N_m)`` where each routed query sees only its eq.-3 window ``local (B, Q_r, N_l + N_c)``
-        of that expert's modality (tasks not routed keep the whole sequence)."""
+        ``expert_windows`` ``(B, Q, N_m)`` where each located query sees only its eq.-3 window ``local (B, Q_loc, N_l + N_c)``
+        of that expert's modality (tasks without points keep the whole sequence)."""
         valids = (scene.lidar_valid, scene.camera_valid, scene.fused_valid)
         if not self.expert_windows:
             return valids
@@ -207,7 +253,7 @@ class MoRoFormer(Bridge):
         masks = []
         for valid, window in zip(valids, (local[..., :n_l], local[..., n_l:], local)):
             full = valid[:, None].expand(-1, self.num_queries, -1).clone()  # (B, Q, N_m)
-            full[:, self.routed_query_index] = window
+            full[:, self.located_query_index] = window
             masks.append(full)
         return tuple(masks)
 
@@ -228,7 +274,10 @@ class MoRoFormer(Bridge):
         lidar, camera = self.inputs(scene)  # (B, N_l, C), (B, N_c, C)
         fused = torch.cat((lidar, camera), dim=1)  # (B, N_l + N_c, C)
         queries = self.grouped_queries()[None].expand(batch, -1, -1)  # (B, Q, C)
-        local = self.router_mask(scene)  # (B, Q_r, N_l + N_c)
+        projections = self.project_references(scene)
+        if self.query_positions:
+            queries = queries + self.query_position_codes(scene, projections)
+        local = self.local_windows(scene, projections)  # (B, Q_loc, N_l + N_c)
 
         outputs = []
         for expert, context, valid in zip(self.experts, (lidar, camera, fused), self.expert_masks(scene, local)):
@@ -238,7 +287,7 @@ class MoRoFormer(Bridge):
             outputs.append(hidden)
         expert_outputs = torch.stack(outputs, dim=1)  # (B, 3, Q, C)
 
-        logits = self.route(scene, queries[:, self.routed_query_index], fused, local)  # (B, Q_r, 3)
+        logits = self.route(scene, queries[:, self.routed_query_index], fused, local[:, self.routed_in_located])  # (B, Q_r, 3)
         available = expert_availability(scene.lidar_present, scene.camera_present)  # (B, 3)
         choosable = logits.masked_fill(~available[:, None], float("-inf")) if self.mask_unavailable_experts else logits
         choice = choosable.argmax(-1)  # (B, Q_r)
