@@ -18,7 +18,9 @@ model_dim: 128
 # bridge passes it on (make demo, same recipe otherwise: mean slot accuracy 46.9 -> 49.4, weather 67.4 -> 80.6,
 # illumination 70.8 -> 91.0, FDE@10s 10.99 -> 11.23 m)
 scene_slot_head: {name: attention_pool}
-# Measured on `make demo` (192 x 3 s mini world, 48 test sequences; this recipe, 16 epochs at lr 1e-3:
+# Measured on `make demo` (384 x 3 s mini world, 48 test sequences; this recipe: 59.1 / 59.2 % mean slot
+# accuracy with seeds 0 / 1, FDE@10s 10.09 / 10.29 m, terrain 79.9 / 47.2 % against 29.2 % for the majority).
+# The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
 # (57.2 % / 13.48 m with the tiled loss, 528 s of training instead of 749 s); 16 epochs at lr 2e-3: 56.5 % / 10.83 m)
@@ -33,7 +35,7 @@ scene_slot_head: {name: attention_pool}
 data:
   batch_size: 16
 trainer:
-  max_epochs: 16
+  max_epochs: 8   # 8 x 72 = 576 phase-1 steps on the mini world's 1152 training frames (384 sequences)
 phase:
   settings:
     phase1:
