@@ -19,7 +19,8 @@ model_dim: 128
 # illumination 70.8 -> 91.0, FDE@10s 10.99 -> 11.23 m)
 scene_slot_head: {name: attention_pool}
 # Measured on `make demo` (384 x 3 s mini world, 48 test sequences; this recipe: 59.1 / 59.2 % mean slot
-# accuracy with seeds 0 / 1, FDE@10s 10.09 / 10.29 m, terrain 79.9 / 47.2 % against 29.2 % for the majority).
+# accuracy with seeds 0 / 1, FDE@10s 10.09 / 10.29 m, terrain 79.9 / 47.2 % against 29.2 % for the majority;
+# not adopted there: `+scene_slot_head.positions=true` 57.9 % / 10.13 m, availability 42.4 = the majority).
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
