@@ -232,9 +232,11 @@ class MoRoFormer(Bridge):
         bev, camera_centres, visible = projections  # (B, Q_loc, 2) x2, (B, Q_loc)
         batch, num_located = visible.shape
         codes = []
-        for centres, grid, keep in ((bev, scene.lidar_grid, None), (camera_centres, scene.camera_grid, visible)):
+        for centres, grid, in_front in ((bev, scene.lidar_grid, None), (camera_centres, scene.camera_grid, visible)):
             flat = centres.reshape(-1, 2)
-            ok = torch.isfinite(flat).all(-1) if keep is None else torch.isfinite(flat).all(-1) & keep.reshape(-1)
+            ok = torch.isfinite(flat).all(-1)  # (B*Q_loc,)
+            if in_front is not None:
+                ok = ok & in_front.reshape(-1)
             code = self.inputs.encode_positions(flat.nan_to_num(0.0).to(self.queries.dtype), grid)  # (B*Q_loc, C)
             codes.append(code * ok[:, None].to(code.dtype))
         located = (codes[0] + codes[1]).view(batch, num_located, self.dim)
