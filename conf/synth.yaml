@@ -30,6 +30,7 @@ world:
   write_pcd: false         # lidar_data_car_cord/*.pcd (ASCII, large)
   write_car_bin: false     # lidar_data_car_cord_bin/*.bin
   write_dense_depth: false # dense_depth/*.png (uint16, metres x 256)
+  write_gt_image: true     # gt_image/<ts>_fillcolor.png (road / non-road / sky, the free-space ground truth)
   speeds: {easy: 6.0, moderate: 4.0, hard: 2.2}
   lateral_accel: 1.5
   stop_gap_m: 7.0

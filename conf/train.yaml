@@ -24,6 +24,8 @@ seed: 0
 model_dim: 128
 # Optional second slot head on the fused encoder tokens F'_lc (loss `scene_slots`), e.g. {name: attention_pool}.
 scene_slot_head: null
+# Optional free-space head on the encoder cells (loss `freespace`; needs gt_image masks), e.g. {name: cells}.
+freespace_head: null
 # Run the test split with the best checkpoint after fitting.
 test: true
 # Resume: a checkpoint path, or `last` for the newest checkpoint of this run directory.

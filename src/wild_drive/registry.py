@@ -26,6 +26,7 @@ KINDS: dict[str, str] = {
     "llm": "wild_drive.models.llm.base:LLMBackbone",
     "planner": "wild_drive.models.planners.base:Planner",
     "slot_head": "wild_drive.models.heads.base:SlotHead",
+    "freespace_head": "wild_drive.models.heads.freespace:FreespaceHead",
     "corruption": "wild_drive.data.corruptions.base:Corruption",
     "annotator": "wild_drive.data.annotators.base:Annotator",
 }

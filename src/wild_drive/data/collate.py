@@ -5,7 +5,8 @@ zero-padded to the largest cloud (at least one slot, so an all-LiDAR-dropped bat
 (B, 1, 4) with an all-False mask). With ``max_points`` a larger cloud is randomly subsampled,
 seeded by ``seed`` and the samples' timestamps, so a batch is reproducible. ``extras`` carries
 ``availability`` (B,) long, the router's phase-2 target ([lidar-only, camera-only, both] = 0, 1, 2;
--1 where neither modality is present).
+-1 where neither modality is present) and, when a sample has a free-space mask, ``freespace`` (B, H, W)
+float (zeros where a sample has none) with ``freespace_present`` (B,) bool.
 """
 
 from __future__ import annotations
@@ -50,6 +51,12 @@ def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int
     points, points_mask = pad_points([s["points"] for s in samples], max_points, generator)
     camera = [bool(s["camera_present"]) for s in samples]
     lidar = [bool(s["lidar_present"]) for s in samples]
+    extras = {"availability": torch.tensor([_availability(c, l) for c, l in zip(camera, lidar)], dtype=torch.long)}
+    masks = [s.get("freespace") for s in samples]
+    if any(m is not None for m in masks):
+        blank = torch.zeros(samples[0]["image"].shape[-2:])
+        extras["freespace"] = torch.stack([blank if m is None else m for m in masks])  # (B, H, W)
+        extras["freespace_present"] = torch.tensor([m is not None for m in masks])
     return Batch(
         image=torch.stack([s["image"] for s in samples]),                # (B, 3, H, W)
         points=points,                                                   # (B, N, 4)
@@ -68,7 +75,7 @@ def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int
         timestamp=[int(s["timestamp"]) for s in samples],
         weather=[s["weather"] for s in samples],
         illumination=[s["illumination"] for s in samples],
-        extras={"availability": torch.tensor([_availability(c, l) for c, l in zip(camera, lidar)], dtype=torch.long)},
+        extras=extras,
     )
 
 

@@ -10,9 +10,10 @@ ring in the vehicle frame (the ring stays for the beam corruptions; ``collate`` 
 ``cam_K`` (3, 3) scaled to the returned image size; ``cam_RT`` (4, 4) vehicle -> camera;
 ``waypoints`` (T, 2), ``waypoint_mask`` (T,), ``velocity`` (2,), ``action`` (long index into
 ACTIONS); ``caption``, ``labels``, ``weather``, ``illumination``, ``sequence``, ``timestamp``;
-``camera_present`` / ``lidar_present`` bools. Transforms (corruptions, ``ModalityDrop``) run in
-order as ``t(sample, seed=s)`` with ``s`` derived from (``seed``, epoch, index): deterministic for a
-seed, different per epoch after ``set_epoch``.
+``camera_present`` / ``lidar_present`` bools; ``freespace`` (H, W) float, the road fraction of each pixel
+of the returned image (``gt_image/<ts>_fillcolor.png``; None for a frame without one). Transforms
+(corruptions, ``ModalityDrop``) run in order as ``t(sample, seed=s)`` with ``s`` derived from (``seed``,
+epoch, index): deterministic for a seed, different per epoch after ``set_epoch``.
 """
 
 from __future__ import annotations
@@ -90,6 +91,14 @@ def resize_image(image: torch.Tensor, cam_K: np.ndarray, size_hw: tuple[int, int
     return image.clamp(0, 1), scale @ cam_K
 
 
+def resize_mask(mask: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor:
+    """(H0, W0) bool -> (H, W) float: the fraction of each output pixel that the mask covers."""
+    mask = mask.float()
+    if tuple(mask.shape) == tuple(size_hw):
+        return mask
+    return F.interpolate(mask[None, None], size=size_hw, mode="area")[0, 0]
+
+
 class ORC2PDataset(torch.utils.data.Dataset):
     def __init__(
         self,
@@ -132,8 +141,10 @@ class ORC2PDataset(torch.utils.data.Dataset):
         calib = frame.calib
         image = torch.from_numpy(np.array(frame.image(), copy=True)).permute(2, 0, 1).float() / 255.0  # (3, H, W)
         image, cam_K = resize_image(image, calib.cam_K, self.image_size)
+        road = frame.freespace()  # (H0, W0) bool or None
         sample = {
             "image": image,
+            "freespace": None if road is None else resize_mask(torch.from_numpy(road), tuple(image.shape[-2:])),
             "points": torch.from_numpy(frame.points()).float(),  # (N, 5) x, y, z, intensity, ring
             "cam_K": torch.as_tensor(cam_K, dtype=torch.float32),
             "cam_RT": torch.as_tensor(calib.cam_RT, dtype=torch.float32),

@@ -1,8 +1,9 @@
 """Pinhole camera render: one ray per pixel cast against terrain and primitives, shaded by the
 illumination, hazed / fogged by depth, then rain streaks or snow flakes and sensor noise.
 
-Returns the image together with the per-pixel z-depth and obstacle index (ground truth for tests
-and for ``dense_depth``).
+Returns the image together with the per-pixel z-depth, obstacle index and surface class (ground truth
+for tests, ``dense_depth`` and ``gt_image``: road is the track's surface that no obstacle hides and
+that is not impassable).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ class CameraFrame:
     image: np.ndarray      # (H, W, 3) uint8
     depth: np.ndarray      # (H, W) float32 camera z in metres, 0 where sky
     obstacle: np.ndarray   # (H, W) int32 obstacle index, -1 for terrain / sky
+    surface: np.ndarray    # (H, W) uint8 road / non-road / sky (``wild_drive.data.orad3d.freespace`` classes)
 
 
 def hash_noise(ix: np.ndarray, iy: np.ndarray, seed: int = 0) -> np.ndarray:
@@ -116,7 +118,22 @@ def render(*, hf: HeightField, parts: Parts, calib: Calibration, pose: np.ndarra
     cam = dirs_v @ calib.cam_RT[:3, :3].T
     depth = np.where(ok, hit.t * cam[:, 2], 0.0).reshape(height, width)
     obstacle = np.where(objects, parts.obstacle[np.maximum(hit.part, 0)], -1).reshape(height, width)
-    return CameraFrame((image * 255 + 0.5).astype(np.uint8), depth.astype(np.float32), obstacle.astype(np.int32))
+    surface = surface_classes(p, terrain, ok, hf, half_width).reshape(height, width)
+    return CameraFrame((image * 255 + 0.5).astype(np.uint8), depth.astype(np.float32), obstacle.astype(np.int32), surface)
+
+
+def surface_classes(p: np.ndarray, terrain: np.ndarray, hit: np.ndarray, hf: HeightField, half_width: float) -> np.ndarray:
+    """(N,) uint8 per ray: ``ROAD`` where it meets the track surface (not an impassable patch), ``SKY`` where it
+    meets nothing, else ``NON_ROAD`` (off-track ground, obstacles, vegetation)."""
+    from wild_drive.data.orad3d.freespace import NON_ROAD, ROAD, SKY
+
+    out = np.full(len(p), NON_ROAD, dtype=np.uint8)
+    out[~hit] = SKY
+    q = p[terrain]
+    on_track = np.abs(hf.lookup("track_d", q[:, 0], q[:, 1])) <= half_width
+    on_track &= hf.lookup("severity", q[:, 0], q[:, 1]) < 2.0  # impassable patches are not road
+    out[np.flatnonzero(terrain)[on_track]] = ROAD
+    return out
 
 
 def _precipitation(image: np.ndarray, weather: str, gain: float, rng: np.random.Generator) -> np.ndarray:

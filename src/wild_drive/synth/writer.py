@@ -2,7 +2,8 @@
 
 Per frame: ``image_data/<ts>.png``, ``lidar_data/<ts>.bin`` (raw LiDAR frame), ``calib/<ts>.txt``,
 ``local_path/<ts>.json``, ``scene_data/<ts>.txt``, ``labels/<ts>.json``; optionally
-``lidar_data_car_cord/<ts>.pcd``, ``lidar_data_car_cord_bin/<ts>.bin`` and ``dense_depth/<ts>.png``.
+``lidar_data_car_cord/<ts>.pcd``, ``lidar_data_car_cord_bin/<ts>.bin``, ``dense_depth/<ts>.png`` and
+``gt_image/<ts>_fillcolor.png`` (the free-space ground truth, on by default).
 Per sequence: ``poses.txt`` at 10 Hz for every tick, which runs ``pose_tail_s`` past the last
 frame so that every frame has its future (frames may be every ``frame_stride``-th tick).
 """
@@ -16,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from wild_drive.data.orad3d.calib import write_calibration
+from wild_drive.data.orad3d.freespace import fillcolor
 from wild_drive.data.orad3d.pointcloud import write_bin, write_pcd
 from wild_drive.data.orad3d.poses import write_poses
 
@@ -68,7 +70,7 @@ def write_sequence(spec: SequenceSpec, cfg, root: Path, progress: Callable[[int]
     out = Path(root) / spec.split / spec.name
     folders = ["image_data", "lidar_data", "calib", "local_path", "scene_data", "labels"]
     folders += ["lidar_data_car_cord"] * bool(cfg.write_pcd) + ["lidar_data_car_cord_bin"] * bool(cfg.write_car_bin)
-    folders += ["dense_depth"] * bool(cfg.write_dense_depth)
+    folders += ["dense_depth"] * bool(cfg.write_dense_depth) + ["gt_image"] * bool(cfg.write_gt_image)
     for f in folders:
         (out / f).mkdir(parents=True, exist_ok=True)
     rel = relative_poses(seq.ego.pose)
@@ -96,6 +98,8 @@ def write_sequence(spec: SequenceSpec, cfg, root: Path, progress: Callable[[int]
             from PIL import Image
 
             Image.fromarray(depth).save(out / "dense_depth" / f"{ts}.png")
+        if cfg.write_gt_image:
+            _png(out / "gt_image" / f"{ts}_fillcolor.png", fillcolor(frame.camera.surface))
         n_points.append(len(frame.lidar.points_raw))
         if progress is not None:
             progress(1)

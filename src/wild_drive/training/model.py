@@ -52,6 +52,7 @@ class WildDrive(nn.Module):
         model_dim: int,
         slot_head: Any = None,
         scene_slot_head: Any = None,
+        freespace_head: Any = None,
     ) -> None:
         super().__init__()
         self.camera_encoder = _maybe_build("camera_encoder", camera_encoder)
@@ -75,6 +76,8 @@ class WildDrive(nn.Module):
         self.slot_head = _maybe_build("slot_head", slot_head, in_dim=context_dim)
         # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge)
         self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, in_dim=model_dim)
+        # optional L_freespace: the road fraction of each encoder cell (batches with a gt_image mask)
+        self.freespace_head = _maybe_build("freespace_head", freespace_head, in_dim=model_dim)
 
     # ---------------------------------------------------------------- pieces
     def encode(self, batch: Batch):
@@ -113,6 +116,10 @@ class WildDrive(nn.Module):
             losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task, read_positions)
         if self.scene_slot_head is not None:
             losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels, positions=positions)
+        if self.freespace_head is not None:
+            freespace = self.freespace_head.loss(scene, batch)
+            if freespace is not None:
+                losses["freespace"] = freespace
         pred = self.planner(context)
         losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
         return StepOutput(pred, losses, route_logits, route_assignment)

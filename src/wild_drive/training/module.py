@@ -2,8 +2,9 @@
 
 Phase 1: every MoRo-Former query goes through every expert, outputs stacked, no sensor drop;
 ``L_total = w_text * L_text + w_waypoint * L_waypoint`` (+ ``w_slots * L_slots`` when the experiment has a
-``slot_head`` and ``w_scene_slots * L_scene_slots`` with a ``scene_slot_head`` on the fused encoder tokens:
-auxiliary terms that are not in the paper); trainable: LLM adapters (or the whole tiny
+``slot_head``, ``w_scene_slots * L_scene_slots`` with a ``scene_slot_head`` on the fused encoder tokens and
+``w_freespace * L_freespace`` with a ``freespace_head`` on the encoder cells: auxiliary terms that are not in
+the paper); trainable: LLM adapters (or the whole tiny
 LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained.
 Phase 2: everything frozen but the router; camera or LiDAR dropped with p = 1/3 each (data side);
 ``L_route = CE(p_i, y)`` with y the availability label ([LiDAR-only, camera-only, both] = 0, 1, 2).
@@ -62,7 +63,7 @@ class WildDriveModule(L.LightningModule):
         if phase == 2 and not self.model.routed:
             raise ValueError("phase 2 trains the MoRo-Former router; this bridge has none (run phase 1 only)")
         self.phase = phase
-        self.loss_weights = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, **(loss_weights or {})}
+        self.loss_weights = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0, **(loss_weights or {})}
         self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, **(optimizer or {})}
         self.max_new_tokens = max_new_tokens
         # Phase 1 evaluates with every expert stacked ("all"); its training steps default to
@@ -93,6 +94,8 @@ class WildDriveModule(L.LightningModule):
             groups["slot_head"] = list(m.slot_head.parameters())
         if m.scene_slot_head is not None:
             groups["scene_slot_head"] = list(m.scene_slot_head.parameters())
+        if m.freespace_head is not None:
+            groups["freespace_head"] = list(m.freespace_head.parameters())
         return groups
 
     def _set_trainable(self) -> None:

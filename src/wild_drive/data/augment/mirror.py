@@ -1,8 +1,8 @@
 """``mirror``: the scene reflected left <-> right, sensors, calibration, trajectory and answers together.
 
 The vehicle frame is X right, Y forward, Z up, so the reflection is ``x -> -x``: the LiDAR points, the
-waypoints and the velocity change the sign of x; the image is flipped horizontally and the calibration
-follows so that the flipped image still shows the reflected points where they project
+waypoints and the velocity change the sign of x; the image (and its free-space mask) is flipped horizontally
+and the calibration follows so that the flipped image still shows the reflected points where they project
 (:func:`mirror_calibration`); the slots that name a side swap it (:func:`mirror_labels`: free space,
 obstacle direction, action) and the caption is rendered again from the swapped labels. Weather, light,
 terrain, obstacle class and distance do not change. Not in the paper: an augmentation for small
@@ -62,6 +62,8 @@ class Mirror:
             return sample
         out = dict(sample)
         out["image"] = sample["image"].flip(-1)  # (3, H, W)
+        if sample.get("freespace") is not None:
+            out["freespace"] = sample["freespace"].flip(-1)  # (H, W)
         points = sample["points"].clone()  # (N, 5) x, y, z, intensity, ring
         points[:, 0] = -points[:, 0]
         out["points"] = points

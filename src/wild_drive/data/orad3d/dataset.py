@@ -33,6 +33,7 @@ FILE_KINDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "labels": ("labels", (".json",)),
     "dense_depth": ("dense_depth", (".png",)),
     "sparse_depth": ("sparse_depth", (".png",)),
+    "gt_image": ("gt_image", ("_fillcolor.png",)),  # the stamp is the name before the suffix
 }
 _STAMP_KINDS = ("image", "lidar")
 _FALLBACK_STAMP_KINDS = ("lidar_car_bin", "lidar_car_pcd")
@@ -57,9 +58,10 @@ class Sequence:
         for file in directory.iterdir():
             if file.name.startswith(".") or not file.is_file():
                 continue
-            if suffixes and file.suffix.lower() not in suffixes:
+            suffix = next((x for x in suffixes if file.name.lower().endswith(x)), None)
+            if suffixes and suffix is None:
                 continue
-            stem = file.name.split(".")[0]
+            stem = file.name[: -len(suffix)] if suffix and not suffix.startswith(".") else file.name.split(".")[0]
             if not stem.isdigit():
                 raise LayoutError(file, "file name is not a millisecond timestamp")
             ts = int(stem)

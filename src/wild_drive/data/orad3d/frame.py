@@ -103,6 +103,26 @@ class Frame:
             raise ImageError(path, f"image is {w}x{h} but cam_K's principal point ({cx:.1f}, {cy:.1f}) lies outside it")
         return arr
 
+    def freespace(self) -> np.ndarray | None:
+        """``(H, W)`` bool road mask of ``gt_image/<ts>_fillcolor.png``, None when the frame has none."""
+        from PIL import Image
+
+        from .freespace import road_mask
+
+        path = self.paths.get("gt_image")
+        if path is None:
+            return None
+        try:
+            with Image.open(path) as im:
+                rgb = np.asarray(im.convert("RGB"), dtype=np.uint8)
+        except OSError as exc:
+            raise ImageError(path, f"unreadable free-space mask ({exc})") from None
+        h, w = rgb.shape[:2]
+        expected = self.sequence.image_size()
+        if (w, h) != expected:
+            raise ImageError(path, f"free-space mask is {w}x{h}, the sequence's images are {expected[0]}x{expected[1]}")
+        return road_mask(rgb)
+
     def project(self, xyz_vehicle: np.ndarray):
         """(N, 3) vehicle frame -> uv (N, 2) pixels, depth (N,) camera z, valid (N,) bool."""
         return project_points(xyz_vehicle, self.calib, self.sequence.image_size())

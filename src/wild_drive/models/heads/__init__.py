@@ -1,3 +1,3 @@
-"""Auxiliary heads on the tokens the LLM reads (registry kind ``slot_head``)."""
+"""Auxiliary heads: caption slots from a token sequence (kind ``slot_head``), free space per encoder cell (``freespace_head``)."""
 
-BUILTIN_MODULES = ("wild_drive.models.heads.attention_pool",)
+BUILTIN_MODULES = ("wild_drive.models.heads.attention_pool", "wild_drive.models.heads.freespace")

@@ -1,0 +1,75 @@
+"""``freespace_head`` in the model: the smoke experiment with ``freespace_head={name: cells}`` adds
+``L_freespace`` on batches with a ``gt_image`` mask, trains the head, and its gradient reaches both encoders."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from wild_drive.config import config_dir
+from wild_drive.training.module import WildDriveModule
+from wild_drive.training.run import component_config
+
+
+def _components(cache_dir, *overrides):
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent",
+                                          *overrides])
+    return component_config(cfg)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """A tiny model: intra-op threads only add overhead (as in tests/models/test_bridges_routing.py)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def module(tmp_path_factory):
+    torch.manual_seed(0)
+    return WildDriveModule(components=_components(tmp_path_factory.mktemp("cache"), "freespace_head={name: cells}"), phase=1)
+
+
+@pytest.fixture(scope="module")
+def batch(tiny_orc2p):
+    from wild_drive.data.collate import collate
+    from wild_drive.data.dataset import ORC2PDataset
+
+    dataset = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl")
+    return collate([dataset[0], dataset[len(dataset) - 1]])
+
+
+def test_freespace_head_is_off_by_default(tmp_path):
+    assert _components(tmp_path)["freespace_head"] is None
+
+
+def test_freespace_loss_trains_the_head_and_both_encoders(module, batch):
+    assert batch.extras["freespace_present"].all()
+    model = module.model
+    model.set_routing("all")
+    assert "freespace_head" in module.trainable_modules()
+    losses = model(batch).losses
+    assert "freespace" in losses and torch.isfinite(losses["freespace"])
+    model.zero_grad()
+    losses["freespace"].backward()
+
+    def reached(part) -> bool:
+        return any(p.grad is not None and p.grad.abs().sum() > 0 for p in part.parameters())
+
+    assert reached(model.freespace_head) and reached(model.camera_encoder) and reached(model.lidar_encoder)
+    assert not reached(model.planner)
+    model.zero_grad()
+
+
+def test_no_mask_no_freespace_loss(module, batch):
+    from dataclasses import replace
+
+    unmasked = replace(batch, extras={"availability": batch.extras["availability"]})
+    module.model.set_routing("all")
+    with torch.no_grad():
+        losses = module.model(unmasked).losses
+    assert "freespace" not in losses and "waypoint" in losses
