@@ -15,13 +15,7 @@ from wild_drive.models.bridges.moroformer import (
 TASKS3 = ("terrain", "obstacle", "suggestion")
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """These models are tiny: intra-op threads only add overhead (5x slower on a busy 2-core machine)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/models/conftest.py
 
 
 def tiny_bridge(**overrides) -> MoRoFormer:

@@ -23,13 +23,7 @@ def _builtins():
     discover(None)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """The head is tiny: intra-op threads only add overhead (as in test_bridges_routing)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/models/conftest.py
 
 
 def pinhole(batch: int, height: int, width: int, focal: float):

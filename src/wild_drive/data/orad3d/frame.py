@@ -94,10 +94,7 @@ class Frame:
                 arr = np.asarray(im, dtype=np.uint8)
         except OSError as exc:
             raise ImageError(path, f"unreadable image ({exc})") from None
-        h, w = arr.shape[:2]
-        expected = self.sequence.image_size()
-        if (w, h) != expected:
-            raise ImageError(path, f"image is {w}x{h}, the sequence's images are {expected[0]}x{expected[1]}")
+        h, w = self._check_size(path, arr, "image")
         cx, cy = self.calib.cam_K[0, 2], self.calib.cam_K[1, 2]
         if not (0 < cx < w and 0 < cy < h):
             raise ImageError(path, f"image is {w}x{h} but cam_K's principal point ({cx:.1f}, {cy:.1f}) lies outside it")
@@ -117,11 +114,16 @@ class Frame:
                 rgb = np.asarray(im.convert("RGB"), dtype=np.uint8)
         except OSError as exc:
             raise ImageError(path, f"unreadable free-space mask ({exc})") from None
-        h, w = rgb.shape[:2]
+        self._check_size(path, rgb, "free-space mask")
+        return road_mask(rgb)
+
+    def _check_size(self, path: Path, array: np.ndarray, what: str) -> tuple[int, int]:
+        """(H, W) of ``array``; an :class:`ImageError` when it differs from the sequence's image size."""
+        h, w = array.shape[:2]
         expected = self.sequence.image_size()
         if (w, h) != expected:
-            raise ImageError(path, f"free-space mask is {w}x{h}, the sequence's images are {expected[0]}x{expected[1]}")
-        return road_mask(rgb)
+            raise ImageError(path, f"{what} is {w}x{h}, the sequence's images are {expected[0]}x{expected[1]}")
+        return h, w
 
     def project(self, xyz_vehicle: np.ndarray):
         """(N, 3) vehicle frame -> uv (N, 2) pixels, depth (N,) camera z, valid (N,) bool."""

@@ -1,0 +1,68 @@
+"""Where a trained model loses a caption slot: its own slot heads, before and after the bridge.
+
+A phase-1 checkpoint of an experiment with both auxiliary heads (``wild_drive_tiny``) is read as trained:
+``scene_slot_head`` on the fused encoder tokens and ``slot_head`` on the bridge's tokens (what the LLM reads),
+each slot's accuracy on ``--split`` beside the training split's majority class. A slot the first head answers
+above the majority and the second does not is lost in the bridge; one both miss, in the encoders. The bridge
+runs in ``--layout fusion`` (every routed query to the fusion expert, as a phase-2 router on clean input) or
+``stacked`` (phase 1's layout).
+
+    .venv/bin/python benchmarks/head_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from bridge_reading import always_fusion, encode_split
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ckpt", required=True, help="a phase-1 checkpoint with slot_head and scene_slot_head")
+    parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
+    parser.add_argument("--split", choices=("testing", "validation", "training"), default="testing")
+    parser.add_argument("--layout", choices=("fusion", "stacked"), default="fusion")
+    args = parser.parse_args()
+
+    import torch
+    from hydra import compose, initialize_config_dir
+
+    from wild_drive.batch import SLOTS
+    from wild_drive.config import config_dir
+    from wild_drive.metrics.captions import majority_labels, slot_accuracy
+    from wild_drive.plugins import discover
+    from wild_drive.training.evaluate import load_module
+
+    discover(None)
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}"])
+    model = load_module(args.ckpt).model.eval()
+    if model.slot_head is None or model.scene_slot_head is None or model.llm is None:
+        raise SystemExit(f"{args.ckpt}: the model needs an LLM, a slot_head and a scene_slot_head to be read here")
+    if model.routed and args.layout == "fusion":
+        always_fusion(model.bridge)
+    else:
+        model.set_routing("all")
+
+    encoded = encode_split(model, cfg, args.split)
+    majority = majority_labels(label for _, labels in encode_split(model, cfg, "training") for label in labels)
+    encoder_side, bridge_side, truth = [], [], []
+    with torch.no_grad():
+        for scene, labels in encoded:
+            encoder_side += model.scene_slot_head.predict(scene.fused_tokens, scene.fused_valid,
+                                                          positions=scene.token_positions())
+            bridged = model.bridge(scene)
+            bridge_side += model.slot_head.predict(bridged.tokens, bridged.mask, bridged.token_task)
+            truth += labels
+    rows = {"encoder tokens": slot_accuracy(encoder_side, truth),  # scene_slot_head
+            f"bridge tokens, {args.layout}": slot_accuracy(bridge_side, truth),  # slot_head
+            "majority class": slot_accuracy([majority] * len(truth), truth)}
+    print(f"{args.split} slot accuracy over {len(truth)} samples:")
+    print(f"  {'slot':20s} " + " ".join(f"{name[:24]:>24s}" for name in rows))
+    for slot in (*SLOTS, "mean"):
+        print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:24.1f}" for scores in rows.values()))
+
+
+if __name__ == "__main__":
+    main()
