@@ -4,8 +4,8 @@ Fresh camera / LiDAR encoders of an experiment (``+experiment=wild_drive_tiny`` 
 slot head with token positions on their fused tokens (``attention_pool``, ``positions=true``) train on the
 training split with the slot loss only (``--freespace W`` adds ``W * L_freespace`` of the ``cells`` free-space
 head, which needs ``gt_image`` masks); every ``--every`` steps the per-slot accuracy on ``--eval-split`` is
-printed next to the training split's majority class. What a slot reaches here bounds what the captions of
-the full model can reach on it with these encoders and this many scenes.
+printed next to the training split's majority class: how much of a slot these encoders learn from this
+many scenes when the slot loss reaches them directly.
 
     .venv/bin/python benchmarks/slot_ceiling.py --data-dir DATA --steps 800 --every 200
     .venv/bin/python benchmarks/slot_ceiling.py --data-dir DATA --steps 800 --every 200 --freespace 1.0
@@ -53,8 +53,8 @@ def main() -> None:
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
         cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}", *args.overrides])
     torch.manual_seed(args.seed)
-    camera = registry.build("camera_encoder", cfg.camera_encoder) if cfg.camera_encoder.get("name") else None
-    lidar = registry.build("lidar_encoder", cfg.lidar_encoder) if cfg.lidar_encoder.get("name") else None
+    camera = registry.build("camera_encoder", cfg.camera_encoder) if (cfg.camera_encoder or {}).get("name") else None
+    lidar = registry.build("lidar_encoder", cfg.lidar_encoder) if (cfg.lidar_encoder or {}).get("name") else None
     width = int(cfg.model_dim)
     head = registry.build("slot_head", {"name": "attention_pool", "positions": True}, in_dim=width)
     freespace = registry.build("freespace_head", {"name": "cells"}, in_dim=width) if args.freespace else None

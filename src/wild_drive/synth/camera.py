@@ -119,7 +119,8 @@ def render(*, hf: HeightField, parts: Parts, calib: Calibration, pose: np.ndarra
     depth = np.where(ok, hit.t * cam[:, 2], 0.0).reshape(height, width)
     obstacle = np.where(objects, parts.obstacle[np.maximum(hit.part, 0)], -1).reshape(height, width)
     surface = surface_classes(p, terrain, ok, hf, half_width).reshape(height, width)
-    return CameraFrame((image * 255 + 0.5).astype(np.uint8), depth.astype(np.float32), obstacle.astype(np.int32), surface)
+    return CameraFrame((image * 255 + 0.5).astype(np.uint8), depth.astype(np.float32), obstacle.astype(np.int32),
+                       surface)
 
 
 def surface_classes(p: np.ndarray, terrain: np.ndarray, hit: np.ndarray, hf: HeightField, half_width: float) -> np.ndarray:

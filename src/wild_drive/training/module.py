@@ -63,7 +63,8 @@ class WildDriveModule(L.LightningModule):
         if phase == 2 and not self.model.routed:
             raise ValueError("phase 2 trains the MoRo-Former router; this bridge has none (run phase 1 only)")
         self.phase = phase
-        self.loss_weights = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0, **(loss_weights or {})}
+        defaults = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0}
+        self.loss_weights = {**defaults, **(loss_weights or {})}
         self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, **(optimizer or {})}
         self.max_new_tokens = max_new_tokens
         # Phase 1 evaluates with every expert stacked ("all"); its training steps default to
