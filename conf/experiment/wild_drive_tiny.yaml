@@ -22,7 +22,8 @@ scene_slot_head: {name: attention_pool}
 # accuracy with seeds 0 / 1, FDE@10s 10.09 / 10.29 m, terrain 79.9 / 47.2 % against 29.2 % for the majority;
 # not adopted there: `+scene_slot_head.positions=true` 57.9 % / 10.13 m, availability 42.4 = the majority;
 # `+freespace_head={name: cells}` (L_freespace on the gt_image masks) 60.9 % / 10.12 m, with `bridge.dim=128`
-# 57.6 % / 10.36 m, with `bridge.expert_layers=2` 62.3 % / 10.29 m: in all three the captions answer
+# 57.6 % / 10.36 m, with `bridge.expert_layers=2` 62.3 % / 10.29 m (and `phase.settings.phase1.loss_weights.slots=3.0`:
+# 64.1 % / 10.19 m, terrain 83.3): in all four the captions answer
 # availability, free space, direction and distance with the majority, although with the free-space head the
 # slot head on the encoder tokens reads them above it, e.g. availability 57.6 %, direction 60.4 %).
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
