@@ -62,7 +62,7 @@ def main() -> None:
 
     start = time.perf_counter()
     data_args = OmegaConf.to_container(cfg.data, resolve=True)
-    train_data = ORC2PDataModule(**data_args, seed=args.seed)
+    train_data = ORC2PDataModule(**data_args, seed=args.seed, freespace=freespace is not None)
     train_data.setup("fit")
     train = list(train_data.train_dataloader())  # one epoch's batches, kept in memory
     eval_data = ORC2PDataModule(**data_args, seed=args.seed, test_split=args.eval_split)

@@ -193,13 +193,48 @@ def three_records(tiny_orc2p, tmp_path) -> tuple[Path, Path, list[dict]]:
     return out, root, records
 
 
+def test_masks_are_read_only_when_asked(three_records):
+    """Without ``freespace=True`` the dataset leaves gt_image alone: no mask, and a corrupt one is not opened."""
+    from wild_drive.data.dataset import ORC2PDataset
+
+    manifest, root, records = three_records
+    path = root / "training" / records[0]["sequence"] / "gt_image" / f"{records[0]['timestamp']}_fillcolor.png"
+    path.write_bytes(b"not a png")
+    assert ORC2PDataset(manifest, root=root)[0]["freespace"] is None
+    with pytest.raises(ImageError, match=path.name):
+        ORC2PDataset(manifest, root=root, freespace=True)[0]
+
+
+def test_training_reads_masks_only_for_a_freespace_head(monkeypatch, tmp_path):
+    """``train`` asks the datamodule for masks in phase 1 of a run with ``freespace_head``, never otherwise."""
+    from omegaconf import OmegaConf
+
+    from wild_drive.training import datamodule, run
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def record(self, *args, **kwargs):
+        seen.append(kwargs.get("freespace"))
+        raise Stop
+
+    monkeypatch.setattr(datamodule.ORC2PDataModule, "__init__", record)
+    base = {"data": {"manifest_dir": str(tmp_path)}, "seed": 0, "phase": {"settings": {"phase1": {}, "phase2": {}}}}
+    for head, phase in ((None, 1), ({"name": "cells"}, 1), ({"name": "cells"}, 2)):
+        with pytest.raises(Stop):
+            run.run_phase(OmegaConf.create({**base, "freespace_head": head}), phase, tmp_path, None)
+    assert seen == [False, True, False]
+
+
 def test_collate_marks_the_samples_without_a_mask(three_records):
     from wild_drive.data.collate import collate
     from wild_drive.data.dataset import ORC2PDataset
 
     manifest, root, records = three_records
     (root / "training" / records[1]["sequence"] / "gt_image" / f"{records[1]['timestamp']}_fillcolor.png").unlink()
-    dataset = ORC2PDataset(manifest, root=root)
+    dataset = ORC2PDataset(manifest, root=root, freespace=True)
     samples = [dataset[i] for i in range(3)]
     assert samples[1]["freespace"] is None
     expected = dataset.frame(records[0]).freespace()
@@ -221,8 +256,8 @@ def test_resized_mask_is_the_road_fraction_per_pixel(three_records, size):
     from wild_drive.data.dataset import ORC2PDataset
 
     manifest, root, records = three_records
-    full = torch.from_numpy(ORC2PDataset(manifest, root=root).frame(records[0]).freespace()).float()  # (72, 128)
-    sample = ORC2PDataset(manifest, root=root, image_size=size)[0]
+    full = torch.from_numpy(ORC2PDataset(manifest, root=root, freespace=True).frame(records[0]).freespace()).float()  # (72, 128)
+    sample = ORC2PDataset(manifest, root=root, image_size=size, freespace=True)[0]
     fraction = sample["freespace"]
     assert fraction.shape == sample["image"].shape[-2:] == size
     assert fraction.min() >= 0 and fraction.max() <= 1
@@ -237,7 +272,7 @@ def test_mirror_flips_the_mask_with_the_image(tiny_orc2p):
     from wild_drive.data.augment.mirror import Mirror
     from wild_drive.data.dataset import ORC2PDataset
 
-    sample = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl")[0]
+    sample = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl", freespace=True)[0]
     mask = sample["freespace"]
     assert mask is not None and not torch.equal(mask, mask.flip(-1))  # asymmetric, so the flip shows
     out = Mirror(p=1.0)(sample, seed=0)

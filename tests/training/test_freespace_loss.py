@@ -39,7 +39,7 @@ def batch(tiny_orc2p):
     from wild_drive.data.collate import collate
     from wild_drive.data.dataset import ORC2PDataset
 
-    dataset = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl")
+    dataset = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl", freespace=True)
     return collate([dataset[0], dataset[len(dataset) - 1]])
 
 

@@ -11,7 +11,8 @@ ring in the vehicle frame (the ring stays for the beam corruptions; ``collate`` 
 ``waypoints`` (T, 2), ``waypoint_mask`` (T,), ``velocity`` (2,), ``action`` (long index into
 ACTIONS); ``caption``, ``labels``, ``weather``, ``illumination``, ``sequence``, ``timestamp``;
 ``camera_present`` / ``lidar_present`` bools; ``freespace`` (H, W) float, the road fraction of each pixel
-of the returned image (``gt_image/<ts>_fillcolor.png``; None for a frame without one). Transforms
+of the returned image (``gt_image/<ts>_fillcolor.png``; read only with ``freespace=True``, else None, and None
+for a frame without one). Transforms
 (corruptions, ``ModalityDrop``) run in order as ``t(sample, seed=s)`` with ``s`` derived from (``seed``,
 epoch, index): deterministic for a seed, different per epoch after ``set_epoch``.
 """
@@ -108,8 +109,10 @@ class ORC2PDataset(torch.utils.data.Dataset):
         image_size: tuple[int, int] | None = None,
         root: str | Path | None = None,
         seed: int = 0,
+        freespace: bool = False,
     ) -> None:
         self.manifest_path = Path(manifest_path)
+        self.freespace = bool(freespace)  # read the gt_image masks (only a free-space head needs them)
         self.records = read_manifest(self.manifest_path)
         self.root = Path(root) if root is not None else manifest_root(self.manifest_path)
         self.transforms = build_transforms(transforms)
@@ -141,7 +144,7 @@ class ORC2PDataset(torch.utils.data.Dataset):
         calib = frame.calib
         image = torch.from_numpy(np.array(frame.image(), copy=True)).permute(2, 0, 1).float() / 255.0  # (3, H, W)
         image, cam_K = resize_image(image, calib.cam_K, self.image_size)
-        road = frame.freespace()  # (H0, W0) bool or None
+        road = frame.freespace() if self.freespace else None  # (H0, W0) bool or None
         sample = {
             "image": image,
             "freespace": None if road is None else resize_mask(torch.from_numpy(road), tuple(image.shape[-2:])),

@@ -34,6 +34,7 @@ class ORC2PDataModule(L.LightningDataModule):
         test_split: str = "testing",
         image_size: tuple[int, int] | None = None,
         augmentations: list[Any] | None = None,
+        freespace: bool = False,
     ) -> None:
         super().__init__()
         self.manifest_dir = Path(manifest_dir)
@@ -41,6 +42,7 @@ class ORC2PDataModule(L.LightningDataModule):
         self.max_points, self.modality_drop, self.corruption = max_points, modality_drop, corruption
         self.test_split, self.image_size = test_split, image_size
         self.augmentations = list(augmentations or [])
+        self.freespace = freespace  # load the gt_image masks (a free-space head trains on them)
         self.datasets: dict[str, Any] = {}
 
     def manifest(self, split: str) -> Path:
@@ -68,7 +70,8 @@ class ORC2PDataModule(L.LightningDataModule):
             from wild_drive.data.dataset import ORC2PDataset
 
             self.datasets[split] = ORC2PDataset(
-                self.manifest(split), transforms=self._transforms(split), seed=self.seed, image_size=self.image_size
+                self.manifest(split), transforms=self._transforms(split), seed=self.seed, image_size=self.image_size,
+                freespace=self.freespace,
             )
         return self.datasets[split]
 

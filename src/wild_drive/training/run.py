@@ -63,7 +63,8 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     from wild_drive.training.report import summarize
 
     settings = cfg.phase.settings[f"phase{phase}"]  # named keys, so `phase.settings.phase1.max_epochs=N` overrides
-    datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed), modality_drop=phase == 2)
+    datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed),
+                                 modality_drop=phase == 2, freespace=phase == 1 and cfg.get("freespace_head") is not None)
     module = WildDriveModule(
         components=component_config(cfg),
         phase=phase,
