@@ -5,7 +5,9 @@ A phase-1 checkpoint of an experiment with both auxiliary heads (``wild_drive_ti
 each slot's accuracy on ``--split`` beside the training split's majority class. A slot the first head answers
 above the majority and the second does not is lost in the bridge; one both miss, in the encoders. The bridge
 runs in ``--layout fusion`` (every routed query to the fusion expert, as a phase-2 router on clean input) or
-``stacked`` (phase 1's layout).
+``stacked`` (phase 1's layout). For a MoRo-Former it also prints each task's query collapse
+(:func:`wild_drive.models.bridges.diagnostics.query_collapse` of the fusion expert's decoded queries: 1 = the
+task's queries vary together, so the task reads one pooled view of the scene).
 
     .venv/bin/python benchmarks/head_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA
 """
@@ -31,6 +33,8 @@ def main() -> None:
     from wild_drive.batch import SLOTS
     from wild_drive.config import config_dir
     from wild_drive.metrics.captions import majority_labels, slot_accuracy
+    from wild_drive.models.bridges.diagnostics import query_collapse
+    from wild_drive.models.bridges.moroformer import FUSION_EXPERT
     from wild_drive.plugins import discover
     from wild_drive.training.evaluate import load_module
 
@@ -47,9 +51,11 @@ def main() -> None:
 
     encoded = encode_split(model, cfg, args.split)
     majority = majority_labels(label for _, labels in encode_split(model, cfg, "training") for label in labels)
-    encoder_side, bridge_side, truth = [], [], []
+    encoder_side, bridge_side, truth, decoded = [], [], [], []
     with torch.no_grad():
         for scene, labels in encoded:
+            if model.routed:
+                decoded.append(model.bridge.route_and_decode(scene).expert_outputs[:, FUSION_EXPERT])  # (B, Q, C)
             encoder_side += model.scene_slot_head.predict(scene.fused_tokens, scene.fused_valid,
                                                           positions=scene.token_positions())
             bridged = model.bridge(scene)
@@ -62,6 +68,10 @@ def main() -> None:
     print(f"  {'slot':20s} " + " ".join(f"{name[:24]:>24s}" for name in rows))
     for slot in (*SLOTS, "mean"):
         print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:24.1f}" for scores in rows.values()))
+    if decoded:
+        collapse = query_collapse(torch.cat(decoded), model.bridge.task_of_query)
+        print("query collapse of the fusion expert (1 = a task's queries vary together): "
+              + ", ".join(f"{task} {float(value):.3f}" for task, value in zip(model.bridge.tasks, collapse)))
 
 
 if __name__ == "__main__":

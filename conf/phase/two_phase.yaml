@@ -3,8 +3,11 @@ phases: [1, 2]
 # MoRo-Former's routing in phase-1 training steps: "sampled" (stacked or single-expert layouts, so the
 # frozen LLM of phase 2 can read routed tokens) or "all" (the paper's literal phase 1).
 phase1_train_routing: sampled
-# phase-1 epochs trained stacked ("all") before phase1_train_routing takes over (0: from the start)
+# phase-1 epochs trained stacked ("all") after the encoder warm-up, before phase1_train_routing takes over (0: none)
 phase1_stacked_epochs: 0
+# phase-1 epochs at the start in which only the heads on the encoder tokens (scene_slot_head, freespace_head) train
+# the encoders; the bridge, LLM and planner wait (not in the paper; 0: none). They count in max_epochs.
+phase1_encoder_epochs: 0
 settings:
   phase1:
     max_epochs: ${trainer.max_epochs}

@@ -74,8 +74,19 @@ def test_eval_writes_every_slot(smoke_run: Path, tiny_orc2p: Path, tmp_path: Pat
 
 
 def test_resume_gives_the_parameters_of_an_uninterrupted_run(tiny_orc2p: Path, tmp_path: Path):
-    common = ["+experiment=smoke", "phase=phase1", "test=false", "trainer.max_epochs=2", f"paths.data_dir={tiny_orc2p}"]
+    """Interrupted after the first epoch, which is the encoder warm-up (``phase1_encoder_epochs``): the resumed run
+    goes on with the full losses and ends with the uninterrupted run's parameters."""
+    import csv
+
+    common = ["+experiment=smoke", "phase=phase1", "test=false", "trainer.max_epochs=2", "phase.phase1_encoder_epochs=1",
+              f"paths.data_dir={tiny_orc2p}"]
     _run("wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'straight'}")
+    (metrics_file,) = (tmp_path / "straight" / "phase1").rglob("metrics.csv")
+    logged = {}  # epoch -> the training losses logged in it
+    for row in csv.DictReader(metrics_file.open()):
+        logged.setdefault(int(row["epoch"]), set()).update(k for k, v in row.items() if k.startswith("train/loss_") and v)
+    assert logged[0] == {"train/loss_scene_slots"}  # the warm-up: only the head on the encoder tokens
+    assert {"train/loss_text", "train/loss_waypoint", "train/loss_slots", "train/loss_scene_slots"} <= logged[1]
     interrupted = _run(
         "wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'resumed'}",
         "+callbacks.interrupt._target_=wild_drive.training.callbacks.InterruptAtEpoch", "+callbacks.interrupt.epoch=1",

@@ -28,6 +28,10 @@ class StepOutput:
     route_assignment: torch.Tensor | None = None
 
 
+ENCODER_WARMUP_NEEDS = ("the encoder warm-up (phase1_encoder_epochs) needs a scene_slot_head or a freespace_head "
+                        "(its only losses)")
+
+
 def pool_scene(scene) -> torch.Tensor:
     """(B, D) masked mean of the valid fused tokens: the classical planners' context."""
     tokens, valid = scene.fused_tokens, scene.fused_valid.float()  # (B, N, D), (B, N)
@@ -114,15 +118,36 @@ class WildDrive(nn.Module):
             read_tokens, read_mask, token_task, read_positions = scene.fused_tokens, scene.fused_valid, None, positions
         if self.slot_head is not None:
             losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task, read_positions)
+        losses.update(self.encoder_head_losses(scene, batch, positions))
+        pred = self.planner(context)
+        losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
+        return StepOutput(pred, losses, route_logits, route_assignment)
+
+    @property
+    def has_encoder_heads(self) -> bool:
+        """Whether a head reads the encoder tokens directly (what the encoder warm-up trains)."""
+        return self.scene_slot_head is not None or self.freespace_head is not None
+
+    def encoder_head_losses(self, scene, batch: Batch, positions: torch.Tensor | None) -> dict[str, torch.Tensor]:
+        """The losses of the heads that read the encoder tokens directly: ``L_scene_slots``, ``L_freespace``."""
+        losses: dict[str, torch.Tensor] = {}
         if self.scene_slot_head is not None:
-            losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels, positions=positions)
+            losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels,
+                                                              positions=positions)
         if self.freespace_head is not None:
             freespace = self.freespace_head.loss(scene, batch)
             if freespace is not None:
                 losses["freespace"] = freespace
-        pred = self.planner(context)
-        losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
-        return StepOutput(pred, losses, route_logits, route_assignment)
+        return losses
+
+    def encoder_losses(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """The encoder warm-up of phase 1 (``phase1_encoder_epochs``): only :meth:`encoder_head_losses`; neither the
+        bridge, the LLM nor the planner runs."""
+        if not self.has_encoder_heads:
+            raise ValueError(ENCODER_WARMUP_NEEDS)
+        scene = self.encode(batch)
+        positions = scene.token_positions() if self.scene_slot_head is not None else None  # (N_l + N_c, 3)
+        return self.encoder_head_losses(scene, batch, positions)
 
     def route(self, batch: Batch):
         """Router logits only (phase 2): (B, Q, 3) over [LiDAR, camera, fusion]."""

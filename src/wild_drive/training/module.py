@@ -6,6 +6,9 @@ Phase 1: every MoRo-Former query goes through every expert, outputs stacked, no 
 ``w_freespace * L_freespace`` with a ``freespace_head`` on the encoder cells: auxiliary terms that are not in
 the paper); trainable: LLM adapters (or the whole tiny
 LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained.
+With ``phase1_encoder_epochs`` the first epochs of phase 1 are an encoder warm-up (not in the paper): only
+those encoder-token losses are computed (:meth:`WildDrive.encoder_losses`), so the bridge first meets
+encoder tokens that already say where things are.
 Phase 2: everything frozen but the router; camera or LiDAR dropped with p = 1/3 each (data side);
 ``L_route = CE(p_i, y)`` with y the availability label ([LiDAR-only, camera-only, both] = 0, 1, 2).
 """
@@ -21,7 +24,7 @@ import torch
 from torch.nn import functional as F
 
 from wild_drive.batch import Batch
-from wild_drive.training.model import WildDrive
+from wild_drive.training.model import ENCODER_WARMUP_NEEDS, WildDrive
 
 
 def availability_targets(batch: Batch) -> torch.Tensor:
@@ -54,6 +57,7 @@ class WildDriveModule(L.LightningModule):
         max_new_tokens: int = 96,
         phase1_train_routing: str = "sampled",
         phase1_stacked_epochs: int = 0,
+        phase1_encoder_epochs: int = 0,
     ) -> None:
         super().__init__()
         if phase not in (1, 2):
@@ -73,6 +77,12 @@ class WildDriveModule(L.LightningModule):
         self.routing = {"train": phase1_train_routing if phase == 1 else "hard", "eval": "all" if phase == 1 else "hard"}
         # the first epochs of phase 1 may train stacked ("all") before the sampled layouts start
         self.phase1_stacked_epochs = int(phase1_stacked_epochs) if phase == 1 else 0
+        # and before them an encoder warm-up: only the heads on the encoder tokens train the encoders
+        self.phase1_encoder_epochs = int(phase1_encoder_epochs) if phase == 1 else 0
+        if self.phase1_encoder_epochs < 0:
+            raise ValueError(f"phase1_encoder_epochs must be >= 0, got {phase1_encoder_epochs}")
+        if self.phase1_encoder_epochs and not self.model.has_encoder_heads:
+            raise ValueError(ENCODER_WARMUP_NEEDS)
         self.model.set_routing(self.routing["eval"])
         self._set_trainable()
         self.test_records: list[dict[str, Any]] = []
@@ -144,8 +154,13 @@ class WildDriveModule(L.LightningModule):
 
     # ---------------------------------------------------------------- steps
     def train_routing(self) -> str:
-        """The bridge's routing in this epoch's training steps."""
-        return "all" if self.current_epoch < self.phase1_stacked_epochs else self.routing["train"]
+        """The bridge's routing in this epoch's training steps (the stacked epochs count after the warm-up)."""
+        stacked = self.current_epoch < self.phase1_encoder_epochs + self.phase1_stacked_epochs
+        return "all" if stacked else self.routing["train"]
+
+    def encoder_warmup(self) -> bool:
+        """Whether this epoch's training steps are the encoder warm-up (``phase1_encoder_epochs``)."""
+        return self.current_epoch < self.phase1_encoder_epochs
 
     def _losses(self, batch: Batch, stage: str) -> torch.Tensor:
         size = batch.size
@@ -155,9 +170,10 @@ class WildDriveModule(L.LightningModule):
             loss, accuracy = route_loss(bridged.route_logits, availability_targets(batch))
             self.log(f"{stage}/route_acc", accuracy, batch_size=size, prog_bar=True)
         else:
-            out = self.model(batch)
-            loss = sum(self.loss_weights[k] * v for k, v in out.losses.items())
-            for key, value in out.losses.items():
+            warmup = stage == "train" and self.encoder_warmup()
+            losses = self.model.encoder_losses(batch) if warmup else self.model(batch).losses
+            loss = sum(self.loss_weights[k] * v for k, v in losses.items())
+            for key, value in losses.items():
                 self.log(f"{stage}/loss_{key}", value, batch_size=size)
         self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
         return loss

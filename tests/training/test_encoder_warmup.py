@@ -1,0 +1,106 @@
+"""``phase1_encoder_epochs``: the first phase-1 epochs train only the encoders through the heads on their tokens
+(``L_scene_slots``, ``L_freespace``); the bridge, LLM, planner and the bridge-token slot head get no gradient."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from wild_drive.config import config_dir
+from wild_drive.training.module import WildDriveModule
+from wild_drive.training.run import component_config
+
+
+def _components(cache_dir, *overrides):
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent",
+                                          *overrides])
+    return component_config(cfg)
+
+
+def _at_epoch(module, epoch: int):
+    import lightning as L
+
+    if module._trainer is None:
+        module.trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                                   enable_model_summary=False)
+    module.trainer.fit_loop.epoch_progress.current.completed = epoch  # what Lightning's current_epoch reads
+    return module
+
+
+@pytest.fixture(scope="module")
+def module(tmp_path_factory):
+    torch.manual_seed(0)
+    components = _components(tmp_path_factory.mktemp("cache"), "freespace_head={name: cells}")
+    built = WildDriveModule(components=components, phase=1, phase1_encoder_epochs=2)
+    logged: list[str] = []
+    built.log = lambda name, *args, **kwargs: logged.append(name)  # no fit loop here: keep what it would log
+    built.logged = logged
+    return built
+
+
+@pytest.fixture(scope="module")
+def batch(tiny_orc2p):
+    from wild_drive.data.collate import collate
+    from wild_drive.data.dataset import ORC2PDataset
+
+    dataset = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl", freespace=True)
+    return collate([dataset[0], dataset[len(dataset) - 1]])
+
+
+def _reached(part) -> bool:
+    return any(p.grad is not None and p.grad.abs().sum() > 0 for p in part.parameters())
+
+
+def test_warmup_epochs_then_the_full_losses(module):
+    seen = [(epoch, _at_epoch(module, epoch).encoder_warmup()) for epoch in range(4)]
+    assert seen == [(0, True), (1, True), (2, False), (3, False)]
+    _at_epoch(module, 0)
+
+
+def test_warmup_step_trains_only_the_encoders_and_their_heads(module, batch):
+    model = _at_epoch(module, 1).model
+    module.logged.clear()
+    model.zero_grad()
+    loss = module.training_step(batch, 0)
+    loss.backward()
+    assert set(module.logged) == {"train/loss_scene_slots", "train/loss_freespace", "train/loss"}
+    for part in (model.camera_encoder, model.lidar_encoder, model.scene_slot_head, model.freespace_head):
+        assert _reached(part)
+    for part in (model.bridge, model.llm, model.planner, model.slot_head):
+        assert not _reached(part)
+    model.zero_grad()
+
+
+def test_after_the_warmup_every_loss_trains(module, batch):
+    model = _at_epoch(module, 2).model
+    module.logged.clear()
+    model.zero_grad()
+    module.training_step(batch, 0).backward()
+    assert {"train/loss_text", "train/loss_waypoint", "train/loss_slots"} <= set(module.logged)
+    for part in (model.bridge, model.llm, model.planner, model.slot_head):
+        assert _reached(part)
+    model.zero_grad()
+
+
+def test_validation_in_the_warmup_reads_the_whole_model(module, batch):
+    _at_epoch(module, 0)
+    module.logged.clear()
+    with torch.no_grad():
+        module.validation_step(batch, 0)
+    assert "val/loss_text" in module.logged and "val/loss_waypoint" in module.logged
+
+
+def test_phase_two_has_no_warmup(tmp_path):
+    phase2 = WildDriveModule(components=_components(tmp_path), phase=2, phase1_encoder_epochs=2)
+    assert not _at_epoch(phase2, 0).encoder_warmup()
+
+
+def test_warmup_needs_a_head_on_the_encoder_tokens(tmp_path, batch):
+    components = _components(tmp_path, "scene_slot_head=null")
+    with pytest.raises(ValueError, match="needs a scene_slot_head or a freespace_head"):
+        WildDriveModule(components=components, phase=1, phase1_encoder_epochs=1)
+    WildDriveModule(components=components, phase=1)  # without the warm-up the heads are optional
+    with pytest.raises(ValueError, match="needs a scene_slot_head or a freespace_head"):
+        WildDriveModule(components=components, phase=1).model.encoder_losses(batch)
