@@ -31,8 +31,9 @@ scene_slot_head: {name: attention_pool}
 # training 850 s), with seed=1 50.5 % / 9.57 m (terrain, difficulty at the majority), local slots at the majority;
 # adding `bridge.located_tasks=[drivable,terrain,obstacle,suggestion] bridge.expert_windows=true`: 61.8 % / 11.53 m;
 # queries, group embeddings and compression seeds drawn at std 1 instead of 0.02 (not kept): 43.3 % / 10.19 m, every
-# slot at the majority. benchmarks/head_reading.py: the queries of a task vary together (query collapse 1.000 on every task of the default run, 0.94-0.99 with std-1 queries;
-# 0.55-0.63 for the located tasks with expert_windows, whose bridge tokens still read the local slots at the majority).
+# slot at the majority. benchmarks/head_reading.py: the queries of a task vary together (query collapse 1.000 on
+# every task of the default run, 0.94-0.99 with std-1 queries; 0.55-0.63 for the located tasks with expert_windows,
+# whose bridge tokens still read the local slots at the majority).
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
