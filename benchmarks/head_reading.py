@@ -54,11 +54,14 @@ def main() -> None:
     encoder_side, bridge_side, truth, decoded = [], [], [], []
     with torch.no_grad():
         for scene, labels in encoded:
-            if model.routed:
-                decoded.append(model.bridge.route_and_decode(scene).expert_outputs[:, FUSION_EXPERT])  # (B, Q, C)
             encoder_side += model.scene_slot_head.predict(scene.fused_tokens, scene.fused_valid,
                                                           positions=scene.token_positions())
-            bridged = model.bridge(scene)
+            if model.routed:  # decode once: the collapse reads the queries, the slot head the tokens made of them
+                routed = model.bridge.route_and_decode(scene)
+                decoded.append(routed.expert_outputs[:, FUSION_EXPERT])  # (B, Q, C)
+                bridged = model.bridge.output(routed)
+            else:
+                bridged = model.bridge(scene)
             bridge_side += model.slot_head.predict(bridged.tokens, bridged.mask, bridged.token_task)
             truth += labels
     rows = {"encoder tokens": slot_accuracy(encoder_side, truth),  # scene_slot_head

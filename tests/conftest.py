@@ -1,4 +1,4 @@
-"""Shared fixtures. ``tiny_world``: a synthetic ORAD-3D root written once per test session."""
+"""Shared fixtures. ``tiny_world``: a synthetic ORAD-3D root written once per test session; ``one_thread``."""
 
 from __future__ import annotations
 
@@ -43,3 +43,14 @@ def orfd_sample() -> Path:
     if not ORFD_SAMPLE.is_dir():
         pytest.fail(f"the real ORFD sample is missing at {ORFD_SAMPLE} (it ships in ../shared)")
     return ORFD_SAMPLE
+
+
+@pytest.fixture
+def one_thread():
+    """Tiny models: intra-op threads only add overhead (5x slower on a busy 2-core machine)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -15,7 +15,7 @@ from wild_drive.models.bridges.moroformer import (
 TASKS3 = ("terrain", "obstacle", "suggestion")
 
 
-pytestmark = pytest.mark.usefixtures("one_thread")  # tests/models/conftest.py
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def tiny_bridge(**overrides) -> MoRoFormer:
@@ -318,3 +318,14 @@ def test_query_positions_add_the_code_of_each_located_querys_projections():
     camera_only = bridge.inputs.encode_positions(cam.reshape(-1, 2), scene.camera_grid).view(2, 2 * k, -1)
     assert torch.allclose(codes[:, k + 1:], camera_only[:, 1:], atol=1e-6)
     assert torch.equal(codes[:, k], torch.zeros_like(codes[:, k]))
+
+
+def test_output_of_decoded_queries_is_the_forward_pass():
+    """``output(route_and_decode(scene))`` is what ``forward`` returns (head_reading decodes once and reads both)."""
+    torch.manual_seed(0)
+    bridge = tiny_bridge(routing="all").eval()
+    scene = random_scene(2, 16)
+    with torch.no_grad():
+        whole, split = bridge(scene), bridge.output(bridge.route_and_decode(scene))
+    assert torch.equal(whole.tokens, split.tokens) and torch.equal(whole.mask, split.mask)
+    assert torch.equal(whole.route_logits, split.route_logits)

@@ -23,7 +23,7 @@ def _builtins():
     discover(None)
 
 
-pytestmark = pytest.mark.usefixtures("one_thread")  # tests/models/conftest.py
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def pinhole(batch: int, height: int, width: int, focal: float):

@@ -19,13 +19,7 @@ def _components(cache_dir, *overrides):
     return component_config(cfg)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """A tiny model: intra-op threads only add overhead (as in tests/models/test_bridges_routing.py)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 @pytest.fixture(scope="module")

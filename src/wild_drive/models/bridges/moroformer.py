@@ -344,7 +344,10 @@ class MoRoFormer(Bridge):
         return compressed.reshape(batch, num_tasks * e * s, self.dim), token_mask
 
     def forward(self, scene) -> BridgeOutput:
-        routed = self.route_and_decode(scene)
+        return self.output(self.route_and_decode(scene))
+
+    def output(self, routed: RoutedQueries) -> BridgeOutput:
+        """Compression and the eq.-5 MLP of decoded queries (:meth:`route_and_decode`): the LLM's tokens."""
         compressed, mask = self.compress_branches(routed)  # (B, N, C), (B, N)
         tokens = self.to_llm(self.out_norm(compressed)) * mask[..., None].to(compressed.dtype)  # (B, N, d_llm)
         return BridgeOutput(
