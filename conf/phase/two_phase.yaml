@@ -8,6 +8,8 @@ phase1_stacked_epochs: 0
 # phase-1 epochs at the start in which only the heads on the encoder tokens (scene_slot_head, freespace_head) train
 # the encoders; the bridge, LLM and planner wait (not in the paper; 0: none). They count in max_epochs.
 phase1_encoder_epochs: 0
+# keep the encoders as the warm-up left them for the rest of phase 1 (no gradient, eval mode; not in the paper)
+phase1_freeze_encoders: false
 settings:
   phase1:
     max_epochs: ${trainer.max_epochs}

@@ -104,3 +104,30 @@ def test_warmup_needs_a_head_on_the_encoder_tokens(tmp_path, batch):
     WildDriveModule(components=components, phase=1)  # without the warm-up the heads are optional
     with pytest.raises(ValueError, match="needs a scene_slot_head or a freespace_head"):
         WildDriveModule(components=components, phase=1).model.encoder_losses(batch)
+
+
+def test_encoders_stay_as_the_warmup_left_them(tmp_path, batch):
+    torch.manual_seed(0)
+    components = _components(tmp_path, "freespace_head={name: cells}")
+    frozen = WildDriveModule(components=components, phase=1, phase1_encoder_epochs=1, phase1_freeze_encoders=True)
+    frozen.log = lambda *args, **kwargs: None
+    model = frozen.model
+    encoders = (model.camera_encoder, model.lidar_encoder)
+    for epoch, fixed in ((0, False), (1, True), (0, False)):  # back to 0: a resume into the warm-up trains them again
+        _at_epoch(frozen, epoch).on_train_epoch_start()
+        frozen.train()
+        assert frozen.encoders_fixed() == fixed
+        assert all(e.training != fixed for e in encoders) and model.bridge.training
+        model.zero_grad()
+        frozen.training_step(batch, 0).backward()
+        assert all(_reached(e) != fixed for e in encoders)
+        if fixed:  # everything else still trains on the fixed encoder tokens
+            for part in (model.bridge, model.llm, model.planner, model.slot_head, model.scene_slot_head):
+                assert _reached(part)
+
+
+def test_fixed_encoders_need_a_warmup(tmp_path):
+    with pytest.raises(ValueError, match="phase1_freeze_encoders .* needs phase1_encoder_epochs >= 1"):
+        WildDriveModule(components=_components(tmp_path), phase=1, phase1_freeze_encoders=True)
+    phase2 = WildDriveModule(components=_components(tmp_path), phase=2, phase1_freeze_encoders=True)
+    assert not _at_epoch(phase2, 3).encoders_fixed()  # phase 2 freezes all but the router anyway

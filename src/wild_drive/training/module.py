@@ -8,7 +8,8 @@ the paper); trainable: LLM adapters (or the whole tiny
 LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained.
 With ``phase1_encoder_epochs`` the first epochs of phase 1 are an encoder warm-up (not in the paper): only
 those encoder-token losses are computed (:meth:`WildDrive.encoder_losses`), so the bridge first meets
-encoder tokens that already say where things are.
+encoder tokens that already say where things are; with ``phase1_freeze_encoders`` the encoders then stay as the
+warm-up left them (no gradient, eval mode), so the bridge learns to read tokens that do not move under it.
 Phase 2: everything frozen but the router; camera or LiDAR dropped with p = 1/3 each (data side);
 ``L_route = CE(p_i, y)`` with y the availability label ([LiDAR-only, camera-only, both] = 0, 1, 2).
 """
@@ -58,6 +59,7 @@ class WildDriveModule(L.LightningModule):
         phase1_train_routing: str = "sampled",
         phase1_stacked_epochs: int = 0,
         phase1_encoder_epochs: int = 0,
+        phase1_freeze_encoders: bool = False,
     ) -> None:
         super().__init__()
         if phase not in (1, 2):
@@ -83,11 +85,24 @@ class WildDriveModule(L.LightningModule):
             raise ValueError(f"phase1_encoder_epochs must be >= 0, got {phase1_encoder_epochs}")
         if self.phase1_encoder_epochs and not self.model.has_encoder_heads:
             raise ValueError(ENCODER_WARMUP_NEEDS)
+        # and after it the encoders may stay fixed: the rest of phase 1 trains on the warmed-up encoder tokens
+        self.phase1_freeze_encoders = bool(phase1_freeze_encoders) and phase == 1
+        if self.phase1_freeze_encoders and not self.phase1_encoder_epochs:
+            raise ValueError("phase1_freeze_encoders keeps the encoders as the warm-up left them: it needs "
+                             "phase1_encoder_epochs >= 1 (fixed random encoders would carry nothing)")
         self.model.set_routing(self.routing["eval"])
         self._set_trainable()
         self.test_records: list[dict[str, Any]] = []
 
     # ---------------------------------------------------------------- parameters
+    def encoders(self) -> list[torch.nn.Module]:
+        """The encoders phase 1 trains (the frozen pretrained camera encoder is not one of them)."""
+        m = self.model
+        trained = [m.lidar_encoder]
+        if not getattr(m.camera_encoder, "frozen", False):
+            trained.append(m.camera_encoder)
+        return [e for e in trained if e is not None]
+
     def trainable_modules(self) -> dict[str, list[torch.nn.Parameter]]:
         m = self.model
         if self.phase == 2:
@@ -95,8 +110,8 @@ class WildDriveModule(L.LightningModule):
         groups: dict[str, list[torch.nn.Parameter]] = {"planner": list(m.planner.parameters())}
         if m.lidar_encoder is not None:
             groups["lidar_encoder"] = list(m.lidar_encoder.parameters())
-        if m.camera_encoder is not None and not getattr(m.camera_encoder, "frozen", False):
-            groups["camera_encoder"] = [p for p in m.camera_encoder.parameters()]
+        if m.camera_encoder in self.encoders():
+            groups["camera_encoder"] = list(m.camera_encoder.parameters())
         if m.bridge is not None:
             groups["bridge"] = list(m.bridge.parameters())
         if m.llm is not None:
@@ -120,13 +135,19 @@ class WildDriveModule(L.LightningModule):
         """Modules kept in eval mode while training (no dropout, no BatchNorm statistics updates)."""
         if self.phase == 2:  # only the router trains, and deterministically: everything in eval mode
             return [self.model]
-        return [self.model.camera_encoder] if getattr(self.model.camera_encoder, "frozen", False) else []
+        frozen = [self.model.camera_encoder] if getattr(self.model.camera_encoder, "frozen", False) else []
+        return frozen + (self.encoders() if self.encoders_fixed() else [])
 
     def train(self, mode: bool = True):
         super().train(mode)
         for module in self.frozen_modules():
             module.eval()
         return self
+
+    def on_train_epoch_start(self) -> None:
+        # the encoders' gradient follows the epoch (also on resume); frozen_modules() gives their mode
+        for encoder in self.encoders():
+            encoder.requires_grad_(not self.encoders_fixed())
 
     def on_train_batch_start(self, batch: Batch, batch_idx: int) -> None:
         # Lightning may restore per-module modes itself (after validation, on resume): re-assert ours.
@@ -161,6 +182,10 @@ class WildDriveModule(L.LightningModule):
     def encoder_warmup(self) -> bool:
         """Whether this epoch's training steps are the encoder warm-up (``phase1_encoder_epochs``)."""
         return self.current_epoch < self.phase1_encoder_epochs
+
+    def encoders_fixed(self) -> bool:
+        """Whether this epoch trains on encoders kept as the warm-up left them (``phase1_freeze_encoders``)."""
+        return self.phase1_freeze_encoders and not self.encoder_warmup()
 
     def _losses(self, batch: Batch, stage: str) -> torch.Tensor:
         size = batch.size

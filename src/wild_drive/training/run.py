@@ -74,6 +74,7 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
         phase1_train_routing=str(cfg.phase.get("phase1_train_routing", "sampled")),
         phase1_stacked_epochs=int(cfg.phase.get("phase1_stacked_epochs", 0)),
         phase1_encoder_epochs=int(cfg.phase.get("phase1_encoder_epochs", 0)),
+        phase1_freeze_encoders=bool(cfg.phase.get("phase1_freeze_encoders", False)),
     )
     resume = _resume_checkpoint(cfg.ckpt_path, phase_dir)
     if init_from and resume is None:
