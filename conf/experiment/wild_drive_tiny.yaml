@@ -34,6 +34,13 @@ scene_slot_head: {name: attention_pool}
 # slot at the majority. benchmarks/head_reading.py: the queries of a task vary together (query collapse 1.000 on
 # every task of the default run, 0.94-0.99 with std-1 queries; 0.55-0.63 for the located tasks with expert_windows,
 # whose bridge tokens still read the local slots at the majority).
+# Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
+# trainer.max_epochs=12` with the free-space head, two expert layers and slot weight 3), seeds 0 / 1 / 2: 66.5 / 58.8 /
+# 60.0 %, FDE@10s 10.93 / 10.06 / 10.14 m, availability 50.0 / 48.6 / 38.9 (majority 42.4), training 929 / 855 s
+# (seed 2 shared the cores); 4 + 7 epochs: 55.8 % / 12.40 m. Not adopted: within the seeds' spread, and over the
+# budget. Its slot head on the bridge tokens reads 66.9 / 66.9 / 66.7 % mean (head_reading.py, phase 1): the
+# captions' spread comes from the LLM reading those tokens (seed 1: terrain 81.9 % on the tokens, 34.0 % in the
+# captions; seed 2: weather 96.5 -> 74.3 %).
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m

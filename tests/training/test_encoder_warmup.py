@@ -113,17 +113,26 @@ def test_encoders_stay_as_the_warmup_left_them(tmp_path, batch):
     frozen.log = lambda *args, **kwargs: None
     model = frozen.model
     encoders = (model.camera_encoder, model.lidar_encoder)
+    # the optimiser holds every phase-1 parameter (as configure_optimizers builds it, before any epoch starts)
+    optimiser = torch.optim.AdamW([p for p in frozen.parameters() if p.requires_grad], lr=1e-3, weight_decay=0.01,
+                                  fused=True)
     for epoch, fixed in ((0, False), (1, True), (0, False)):  # back to 0: a resume into the warm-up trains them again
         _at_epoch(frozen, epoch).on_train_epoch_start()
         frozen.train()
         assert frozen.encoders_fixed() == fixed
         assert all(e.training != fixed for e in encoders) and model.bridge.training
-        model.zero_grad()
+        before = {name: p.detach().clone() for name, p in frozen.named_parameters()}
+        optimiser.zero_grad(set_to_none=True)
         frozen.training_step(batch, 0).backward()
+        optimiser.step()
         assert all(_reached(e) != fixed for e in encoders)
+        moved = {name for name, p in frozen.named_parameters() if not torch.equal(p, before[name])}
+        encoder_moved = {n for n in moved if n.startswith(("model.camera_encoder.", "model.lidar_encoder."))}
+        assert bool(encoder_moved) != fixed  # weight decay leaves fixed encoders alone too
         if fixed:  # everything else still trains on the fixed encoder tokens
             for part in (model.bridge, model.llm, model.planner, model.slot_head, model.scene_slot_head):
                 assert _reached(part)
+            assert any(n.startswith("model.bridge.") for n in moved)
 
 
 def test_fixed_encoders_need_a_warmup(tmp_path):
