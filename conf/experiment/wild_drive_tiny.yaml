@@ -40,7 +40,8 @@ scene_slot_head: {name: attention_pool}
 # (seed 2 shared the cores); 4 + 7 epochs: 55.8 % / 12.40 m. Not adopted: within the seeds' spread, and over the
 # budget. Its slot head on the bridge tokens reads 66.9 / 66.9 / 66.7 % mean (head_reading.py, phase 1): the
 # captions' spread comes from the LLM reading those tokens (seed 1: terrain 81.9 % on the tokens, 34.0 % in the
-# captions; seed 2: weather 96.5 -> 74.3 %).
+# captions; seed 2: weather 96.5 -> 74.3 %); benchmarks/caption_reading.py (the LLM's teacher-forced reading of those
+# tokens): terrain 33.3 % (seed 1), weather 75.0 % (seed 2), the same as the greedy captions: lost in reading.
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m

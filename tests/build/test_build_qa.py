@@ -83,3 +83,27 @@ def test_text_that_misses_a_task_names_it():
 
 def test_every_task_has_a_question():
     assert all(qa.question(t).endswith("?") for t in TASKS)
+
+
+@pytest.mark.parametrize("slot", SLOTS)
+def test_caption_prefix_ends_at_the_slot_and_its_punctuation(slot):
+    spec = qa.default_spec()
+    prefixes = set()
+    for value in VOCAB[slot]:
+        labels = with_value(slot, value)
+        prefix = qa.caption_prefix(labels, slot)
+        caption = qa.render_caption(labels)
+        assert caption.startswith(prefix)
+        rest = caption[len(prefix):]
+        assert rest == "" or rest[0].isspace()  # the value's closing punctuation is in the prefix
+        assert prefix.rstrip(",.").endswith(value.replace("_", spec.underscore_as))
+        parsed = qa.parse_caption(prefix, strict=False)  # every later slot is missing from it
+        assert all(parsed[later] is None for later in SLOTS[SLOTS.index(slot) + 1:])
+        prefixes.add(prefix)
+    # "front" and "front left" (and every other pair) are told apart: no prefix is the start of another
+    assert not any(a != b and b.startswith(a) for a in prefixes for b in prefixes)
+
+
+def test_caption_prefix_of_an_unknown_slot_is_named():
+    with pytest.raises(qa.QAError, match="unknown slot 'colour'"):
+        qa.caption_prefix(BASE, "colour")

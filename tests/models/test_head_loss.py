@@ -92,3 +92,11 @@ def test_auto_head_dtype_follows_the_hardware(monkeypatch):
     assert resolve_head_dtype("auto", torch.device("cpu")) is torch.float32
     monkeypatch.setattr(head_loss, "bf16_is_fast", lambda device: True)
     assert resolve_head_dtype("auto", torch.device("cpu")) is torch.bfloat16
+
+
+def test_token_log_probs_equal_the_full_log_softmax():
+    hidden, weight, targets = problem(scale=3.0)
+    expected = F.log_softmax(hidden @ weight.t(), dim=-1).gather(1, targets[:, None]).squeeze(1)
+    result = head_loss.token_log_probs(hidden, weight, targets, vocab_chunk=CHUNK)
+    torch.testing.assert_close(result, expected.detach(), rtol=1e-5, atol=1e-5)
+    assert not result.requires_grad

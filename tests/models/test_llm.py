@@ -211,3 +211,31 @@ def test_built_by_name_from_its_config(cache_dir):
         pretrained = OmegaConf.to_container(OmegaConf.load(f"{config_dir()}/llm/{name}.yaml"))  # unresolved
         assert pretrained["name"] == name and pretrained["lora"]["r"] == 16 and pretrained["lora"]["alpha"] == 16
         assert pretrained["weights_dir"].endswith(registry.get("llm", name).model_id.split("/")[-1])
+
+
+def reference_log_likelihood(llm, embeds, mask, text):
+    """log p(text | prompt, bridge tokens) of one sample, built without the splice code (fp32 full logits)."""
+    ids = llm.tokenizer.encode(text, add_special_tokens=False)
+    parts = [llm.embed(torch.tensor(llm.prompt_before)[None])[0], embeds[mask],
+             llm.embed(torch.tensor(llm.prompt_after + ids)[None])[0]]
+    hidden = llm.causal_lm.model(inputs_embeds=torch.cat(parts)[None]).last_hidden_state[0]  # (L, hidden)
+    log_probs = torch.log_softmax(llm.causal_lm.lm_head(hidden).float(), dim=-1)  # (L, V)
+    sources = torch.arange(hidden.shape[0] - len(ids) - 1, hidden.shape[0] - 1)  # the states that predict the text
+    return log_probs[sources, torch.tensor(ids)].sum()
+
+
+def test_text_log_likelihood_scores_each_answer_alone(tiny):
+    embeds, mask = prefix(tiny)
+    with torch.no_grad():
+        scores = tiny.text_log_likelihood(embeds, mask, ANSWERS)  # (3,), padded rows of different lengths
+        for i, answer in enumerate(ANSWERS):  # sample 1 has masked bridge tokens
+            torch.testing.assert_close(scores[i], reference_log_likelihood(tiny, embeds[i], mask[i], answer),
+                                       rtol=1e-4, atol=1e-4)
+        # with the closing end-of-turn token: what the text loss averages, for one sample
+        closed = tiny.text_log_likelihood(embeds[:1], mask[:1], ANSWERS[:1], end=True)
+        tokens = len(tiny.tokenizer.encode(ANSWERS[0], add_special_tokens=False)) + 1
+        loss = tiny(embeds[:1], mask[:1], ANSWERS[:1]).loss
+    assert closed[0] < scores[0]  # one more token, of probability below 1
+    torch.testing.assert_close(-closed[0] / tokens, loss.float(), rtol=2e-2, atol=2e-2)  # the loss's head may be bf16
+    with pytest.raises(ValueError, match="empty text"):
+        tiny.text_log_likelihood(embeds[:1], mask[:1], [""])

@@ -94,8 +94,8 @@ def question(task: str, spec: QASpec | None = None) -> str:
     return spec.questions[task]
 
 
-def render_answer(task: str, labels: Mapping[str, str], spec: QASpec | None = None) -> str:
-    spec = spec or default_spec()
+def _answer_values(task: str, labels: Mapping[str, str], spec: QASpec) -> dict[str, str]:
+    """The spelled-out values of ``task``'s slots (checked against the vocabulary)."""
     values = {}
     for slot in spec.task_slots(task):
         if slot not in labels:
@@ -104,12 +104,36 @@ def render_answer(task: str, labels: Mapping[str, str], spec: QASpec | None = No
         if value not in spec.vocab[slot]:
             raise QAError(f"{slot}: {value!r} is not in its vocabulary {spec.vocab[slot]}", field=slot)
         values[slot] = value.replace("_", spec.underscore_as)
-    return spec.answers[task].format(**values)
+    return values
+
+
+def render_answer(task: str, labels: Mapping[str, str], spec: QASpec | None = None) -> str:
+    spec = spec or default_spec()
+    return spec.answers[task].format(**_answer_values(task, labels, spec))
 
 
 def render_caption(labels: Mapping[str, str], spec: QASpec | None = None) -> str:
     spec = spec or default_spec()
     return spec.separator.join(render_answer(task, labels, spec) for task in TASKS)
+
+
+def caption_prefix(labels: Mapping[str, str], slot: str, spec: QASpec | None = None) -> str:
+    """The start of ``render_caption(labels)`` up to and including ``slot``'s value and the punctuation that closes
+    it (so "front" and "front left" are told apart): what a causal LM has read when it has written that slot
+    (teacher-forced slot reading, ``benchmarks/caption_reading.py``)."""
+    spec = spec or default_spec()
+    task = next((t for t in TASKS if slot in spec.task_slots(t)), None)
+    if task is None:
+        raise QAError(f"unknown slot {slot!r}; slots are {SLOTS}", field=slot)
+    earlier = [render_answer(t, labels, spec) for t in TASKS[: TASKS.index(task)]]
+    partial, closing = "", None
+    for literal, name, _, _ in string.Formatter().parse(spec.answers[task]):
+        if closing is not None:  # the literal after the slot: keep its leading punctuation
+            partial += re.match(r"\S*", literal).group(0).replace("{", "{{").replace("}", "}}")
+            break
+        partial += literal.replace("{", "{{").replace("}", "}}") + (f"{{{name}}}" if name else "")
+        closing = "" if name == slot else None
+    return spec.separator.join([*earlier, partial.format(**_answer_values(task, labels, spec))])
 
 
 def canonical(slot: str, text: str, spec: QASpec | None = None) -> str:

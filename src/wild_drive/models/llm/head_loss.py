@@ -115,6 +115,15 @@ def linear_cross_entropy(
         raise ValueError(f"linear_cross_entropy: vocab_chunk must be positive, got {vocab_chunk}")
     if torch.is_grad_enabled() and (hidden.requires_grad or weight.requires_grad):
         return _LinearCrossEntropy.apply(hidden, weight, targets, compute_dtype, int(vocab_chunk))
-    h, w = hidden.to(compute_dtype), weight.to(compute_dtype)
-    lse, target_logit = _log_normaliser(h, w, targets, int(vocab_chunk))
-    return (lse - target_logit).mean()
+    return -token_log_probs(hidden, weight, targets, compute_dtype=compute_dtype, vocab_chunk=vocab_chunk).mean()
+
+
+@torch.no_grad()
+def token_log_probs(
+    hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor, *,
+    compute_dtype: torch.dtype = torch.float32, vocab_chunk: int = 1024,
+) -> torch.Tensor:
+    """``(K,)`` fp32 log-probability of each target under ``log_softmax(hidden (K, H) @ weight (V, H).T)``, in tiles
+    (no (K, V) logits held; no gradient)."""
+    lse, target_logit = _log_normaliser(hidden.to(compute_dtype), weight.to(compute_dtype), targets, int(vocab_chunk))
+    return target_logit - lse

@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from wild_drive.models.llm.base import LLMBackbone, LLMOutput
-from wild_drive.models.llm.head_loss import linear_cross_entropy, resolve_head_dtype
+from wild_drive.models.llm.head_loss import linear_cross_entropy, resolve_head_dtype, token_log_probs
 from wild_drive.models.llm.lora import apply_lora
 from wild_drive.models.llm.prompt import (
     DEFAULT_INSTRUCTION,
@@ -116,28 +116,49 @@ class QwenBackbone(LLMBackbone):
 
     # -- the contract -----------------------------------------------------------------------------
     def forward(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, answers: Sequence[str]) -> LLMOutput:
+        hidden, layout, (rows, cols, targets) = self._teacher_forced(prefix_embeds, prefix_mask, self._answer_ids(answers),
+                                                                     plan=True)
+        # The head only where a target exists, in vocabulary tiles (head_loss.py): the (vocabulary x hidden)
+        # head is most of the cost.
+        loss = linear_cross_entropy(
+            hidden[rows, cols], self.causal_lm.lm_head.weight, targets,  # (K, hidden), (V, hidden)
+            compute_dtype=resolve_head_dtype(self.head_dtype, hidden.device),
+        )
+        batch_index = torch.arange(hidden.shape[0], device=hidden.device)
+        plan_state = hidden[batch_index, layout.plan_index.to(hidden.device)]  # (B, hidden)
+        return LLMOutput(loss=loss, plan_state=plan_state)
+
+    @torch.no_grad()
+    def text_log_likelihood(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, texts: Sequence[str], *,
+                            end: bool = False) -> torch.Tensor:
+        """(B,) fp32 summed log-probability of each answer text (teacher-forced, exact fp32 head), after the prompt
+        and the bridge tokens; ``end``: with the end-of-turn token that closes an answer. Scoring candidate
+        answers with it reads what the LLM believes without decoding (``benchmarks/caption_reading.py``)."""
+        ids = self.tokenizer(list(texts), add_special_tokens=False)["input_ids"]
+        ids = [row + [self.end_token_id] for row in ids] if end else ids
+        if not all(ids):
+            raise ValueError("text_log_likelihood: an empty text has nothing to score")
+        hidden, _, (rows, cols, targets) = self._teacher_forced(prefix_embeds, prefix_mask, ids, plan=False)
+        log_probs = token_log_probs(hidden[rows, cols], self.causal_lm.lm_head.weight, targets)  # (K,)
+        return torch.zeros(hidden.shape[0], device=hidden.device).index_add_(0, rows, log_probs)
+
+    def _teacher_forced(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, answer_ids: list[list[int]], *,
+                        plan: bool):
+        """Prompt + bridge tokens + answer ids (+ ``<|plan|>``) through the decoder: the (B, L, hidden) last hidden
+        states, the layout and, on the device, the (rows, source columns, target ids) of the answer tokens."""
         before, after = self._prefix_parts(prefix_embeds, prefix_mask)
-        if len(answers) != prefix_embeds.shape[0]:
-            raise ValueError(f"{len(answers)} answers for a batch of {prefix_embeds.shape[0]}")
+        if len(answer_ids) != prefix_embeds.shape[0]:
+            raise ValueError(f"{len(answer_ids)} answers for a batch of {prefix_embeds.shape[0]}")
         device = prefix_embeds.device
         layout = build_layout(
-            before=before, after=after, prefix_mask=prefix_mask, answers=self._answer_ids(answers),
-            plan_id=self.plan_token_id, pad_id=self.pad_token_id, padding_side=self.padding_side,
+            before=before, after=after, prefix_mask=prefix_mask, answers=answer_ids,
+            plan_id=self.plan_token_id if plan else None, pad_id=self.pad_token_id, padding_side=self.padding_side,
         )
         input_ids = layout.input_ids.to(device)
         embeds = splice(self.embed(input_ids), prefix_embeds, layout.prefix_positions)  # (B, L, hidden)
         hidden = self._decode(embeds, layout.attention_mask.to(device), layout.position_ids.to(device)).last_hidden_state
-        # The head only where a target exists, in vocabulary tiles (head_loss.py): the (vocabulary x hidden)
-        # head is most of the cost.
-        rows, cols, targets = label_positions(layout.labels)
-        head = self.causal_lm.lm_head
-        loss = linear_cross_entropy(
-            hidden[rows.to(device), cols.to(device)], head.weight, targets.to(device),  # (K, hidden), (V, hidden)
-            compute_dtype=resolve_head_dtype(self.head_dtype, device),
-        )
-        batch_index = torch.arange(hidden.shape[0], device=device)
-        plan_state = hidden[batch_index, layout.plan_index.to(device)]  # (B, hidden)
-        return LLMOutput(loss=loss, plan_state=plan_state)
+        targets = tuple(t.to(device) for t in label_positions(layout.labels))
+        return hidden, layout, targets
 
     @torch.no_grad()
     def generate(
