@@ -5,6 +5,9 @@ model_checkpoint:
   filename: "epoch{epoch:03d}-step{step:06d}"
   auto_insert_metric_name: false
   save_last: true
+  # last.ckpt is overwritten, never versioned: a run folder moved or copied elsewhere and resumed with
+  # ckpt_path=last would otherwise write last-v1.ckpt, and the next resume would read the stale last.ckpt
+  enable_version_counter: false
   save_top_k: 1
   monitor: val/loss
   mode: min

@@ -69,3 +69,25 @@ def test_phase_one_may_start_stacked_then_sample(components):
         seen.append((module.current_epoch, module.train_routing()))
     assert seen == [(0, "all"), (1, "all"), (2, "sampled"), (3, "sampled")]
     assert WildDriveModule(components=components, phase=2, phase1_stacked_epochs=2).train_routing() == "hard"
+
+
+@pytest.mark.parametrize("precision", ["32-true", "bf16-mixed"])
+def test_a_clipped_step_runs_in_each_precision(components, tiny_orc2p, precision):
+    # bf16-mixed is what the 0.5B / 3B experiments train in; Lightning refuses gradient clipping with a fused
+    # optimiser there, so the module must not build one
+    import lightning as L
+    import torch
+
+    from wild_drive.training.datamodule import ORC2PDataModule
+
+    module = WildDriveModule(components=components, phase=1)
+    data = ORC2PDataModule(manifest_dir=str(tiny_orc2p / "orc2p"), batch_size=2)
+    trainer = L.Trainer(max_steps=1, limit_val_batches=0, precision=precision, gradient_clip_val=1.0, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
+    before = module.model.planner.state_dict()
+    before = {k: v.clone() for k, v in before.items()}
+    trainer.fit(module, datamodule=data)
+    assert trainer.global_step == 1
+    assert any(not torch.equal(v, module.model.planner.state_dict()[k]) for k, v in before.items())
+    fused = trainer.optimizers[0].defaults["fused"]
+    assert fused == (precision == "32-true")

@@ -158,8 +158,10 @@ class WildDriveModule(L.LightningModule):
         params = [p for p in self.parameters() if p.requires_grad]
         cfg = self.optimizer_cfg
         # fused AdamW: one kernel over all parameters (the optimiser step ~4x faster than the default on the CPU,
-        # measured on the tiny model whose 152k-row embedding dominates the update)
-        fused = all(p.is_floating_point() and p.device.type in ("cpu", "cuda") for p in params)
+        # measured on the tiny model whose 152k-row embedding dominates the update); not under mixed precision
+        # with gradient clipping, which Lightning refuses for an optimiser that unscales inside its step
+        fused = all(p.is_floating_point() and p.device.type in ("cpu", "cuda") for p in params) and not (
+            "mixed" in str(self.trainer.precision) and (self.trainer.gradient_clip_val or 0) > 0)
         optimiser = torch.optim.AdamW(params, lr=cfg["lr"], weight_decay=cfg["weight_decay"], fused=fused)
         total = max(int(self.trainer.estimated_stepping_batches), 1)
         warmup = min(int(cfg["warmup_steps"]), max(total // 10, 1))
