@@ -42,6 +42,8 @@ scene_slot_head: {name: attention_pool}
 # captions' spread comes from the LLM reading those tokens (seed 1: terrain 81.9 % on the tokens, 34.0 % in the
 # captions; seed 2: weather 96.5 -> 74.3 %); benchmarks/caption_reading.py (the LLM's teacher-forced reading of those
 # tokens): terrain 33.3 % (seed 1), weather 75.0 % (seed 2), the same as the greedy captions: lost in reading.
+# Seed 1 resumed for 4 more epochs (trainer.max_epochs=16, phase 1 only): terrain 34.0 -> 71.5 %, mean 58.1 -> 63.6 %,
+# FDE@10s 9.57 -> 8.06 m (phase-1 checkpoints, stacked layout): the LLM's reading is limited by the step budget.
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
