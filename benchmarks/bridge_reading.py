@@ -24,6 +24,25 @@ import argparse
 import time
 
 
+def checkpoint_parser(doc: str, ckpt_help: str) -> argparse.ArgumentParser:
+    """The arguments of the scripts that read a trained checkpoint on a split (head_reading, caption_reading)."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--ckpt", required=True, help=ckpt_help)
+    parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
+    parser.add_argument("--split", choices=("testing", "validation", "training"), default="testing")
+    return parser
+
+
+def tiny_config(data_dir: str, *overrides: str):
+    """``conf/train.yaml`` with ``+experiment=wild_drive_tiny`` on ``data_dir`` (its data settings, heads)."""
+    from hydra import compose, initialize_config_dir
+
+    from wild_drive.config import config_dir
+
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        return compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={data_dir}", *overrides])
+
+
 def encode_split(model, cfg, split: str) -> list:
     """``[(SceneFeatures, labels)]`` per batch of ``split``, from the frozen encoders."""
     import torch
@@ -68,19 +87,16 @@ def main() -> None:
     args = parser.parse_args()
 
     import torch
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from wild_drive import registry
     from wild_drive.batch import SLOTS
-    from wild_drive.config import config_dir
     from wild_drive.metrics.captions import majority_labels, slot_accuracy
     from wild_drive.plugins import discover
     from wild_drive.training.evaluate import load_module
 
     discover(None)
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}", *args.overrides])
+    cfg = tiny_config(args.data_dir, *args.overrides)
     model = load_module(args.ckpt).model.eval()
     start = time.perf_counter()
     train = encode_split(model, cfg, "training")

@@ -14,24 +14,20 @@ so slots that follow from them (the obstacle's direction and distance after "Obs
 
 from __future__ import annotations
 
-import argparse
 import time
+
+from bridge_reading import checkpoint_parser, tiny_config
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ckpt", required=True, help="a checkpoint of an experiment with an LLM")
-    parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
-    parser.add_argument("--split", choices=("testing", "validation", "training"), default="testing")
+    parser = checkpoint_parser(__doc__, "a checkpoint of an experiment with an LLM")
     args = parser.parse_args()
 
     import torch
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from wild_drive.batch import SLOTS
     from wild_drive.build.qa import caption_prefix, default_spec, parse_caption
-    from wild_drive.config import config_dir
     from wild_drive.metrics.captions import majority_labels, slot_accuracy
     from wild_drive.plugins import discover
     from wild_drive.training.datamodule import ORC2PDataModule
@@ -39,8 +35,7 @@ def main() -> None:
     from wild_drive.training.report import read_manifest_labels
 
     discover(None)
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}"])
+    cfg = tiny_config(args.data_dir)
     module = load_module(args.ckpt).eval()
     model, spec = module.model, default_spec()
     if model.llm is None:

@@ -14,24 +14,17 @@ task's queries vary together, so the task reads one pooled view of the scene).
 
 from __future__ import annotations
 
-import argparse
-
-from bridge_reading import always_fusion, encode_split
+from bridge_reading import always_fusion, checkpoint_parser, encode_split, tiny_config
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ckpt", required=True, help="a phase-1 checkpoint with slot_head and scene_slot_head")
-    parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
-    parser.add_argument("--split", choices=("testing", "validation", "training"), default="testing")
+    parser = checkpoint_parser(__doc__, "a phase-1 checkpoint with slot_head and scene_slot_head")
     parser.add_argument("--layout", choices=("fusion", "stacked"), default="fusion")
     args = parser.parse_args()
 
     import torch
-    from hydra import compose, initialize_config_dir
 
     from wild_drive.batch import SLOTS
-    from wild_drive.config import config_dir
     from wild_drive.metrics.captions import majority_labels, slot_accuracy
     from wild_drive.models.bridges.diagnostics import query_collapse
     from wild_drive.models.bridges.moroformer import FUSION_EXPERT
@@ -39,8 +32,7 @@ def main() -> None:
     from wild_drive.training.evaluate import load_module
 
     discover(None)
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}"])
+    cfg = tiny_config(args.data_dir)
     model = load_module(args.ckpt).model.eval()
     if model.slot_head is None or model.scene_slot_head is None or model.llm is None:
         raise SystemExit(f"{args.ckpt}: the model needs an LLM, a slot_head and a scene_slot_head to be read here")
