@@ -140,3 +140,7 @@ def test_fixed_encoders_need_a_warmup(tmp_path):
         WildDriveModule(components=_components(tmp_path), phase=1, phase1_freeze_encoders=True)
     phase2 = WildDriveModule(components=_components(tmp_path), phase=2, phase1_freeze_encoders=True)
     assert not _at_epoch(phase2, 3).encoders_fixed()  # phase 2 freezes all but the router anyway
+    phase2.on_train_epoch_start()
+    assert {n for n, p in phase2.named_parameters() if p.requires_grad} == {
+        n for n, p in phase2.named_parameters() if n.startswith("model.bridge.") and p.requires_grad}
+    assert not any(p.requires_grad for e in phase2.encoders() for p in e.parameters())

@@ -145,7 +145,10 @@ class WildDriveModule(L.LightningModule):
         return self
 
     def on_train_epoch_start(self) -> None:
-        # the encoders' gradient follows the epoch (also on resume); frozen_modules() gives their mode
+        # with phase1_freeze_encoders the encoders' gradient follows the epoch (also on resume); frozen_modules()
+        # gives their mode. Nothing else changes what trains (phase 2 keeps its router alone).
+        if not self.phase1_freeze_encoders:
+            return
         for encoder in self.encoders():
             encoder.requires_grad_(not self.encoders_fixed())
 
