@@ -14,6 +14,8 @@ import statistics
 import time
 from collections import defaultdict
 
+from bridge_reading import tiny_config
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -23,16 +25,13 @@ def main() -> None:
     args = parser.parse_args()
 
     import torch
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from wild_drive.config import config_dir
     from wild_drive.training.datamodule import ORC2PDataModule
     from wild_drive.training.module import WildDriveModule
     from wild_drive.training.run import component_config
 
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}", *args.overrides])
+    cfg = tiny_config(args.data_dir, *args.overrides)
     torch.manual_seed(0)
     module = WildDriveModule(components=component_config(cfg), phase=1,
                              loss_weights=OmegaConf.to_container(cfg.phase.settings.phase1.loss_weights, resolve=True))
