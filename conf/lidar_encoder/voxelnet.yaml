@@ -8,3 +8,5 @@ max_points_per_voxel: 32
 max_voxels: 60000
 vfe_widths: [32, 64]
 bev_widths: [64, 64, 128, 128]
+# dtype of the BEV CNN (models/precision.py): auto = bf16 autocast where the hardware is fast at it, float32 = exact
+bev_dtype: auto

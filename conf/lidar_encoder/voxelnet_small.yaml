@@ -7,3 +7,5 @@ max_points_per_voxel: 16
 max_voxels: 20000
 vfe_widths: [16, 32]
 bev_widths: [32, 64, 64]  # full-resolution stage, then one stride-2 stage per entry
+# dtype of the BEV CNN (models/precision.py): auto = bf16 autocast where the hardware is fast at it, float32 = exact
+bev_dtype: auto

@@ -134,3 +134,41 @@ def test_metric_to_bev_agrees_with_voxel_cells():
     rows_cols = encoder.metric_to_bev(xy)
     expected = torch.stack(((xy[:, 1] + 8) // 2, (xy[:, 0] + 24) // 2), dim=1)  # 2 m cells
     assert torch.equal(rows_cols.round(), expected)
+
+
+def test_scatter_max_matches_scatter_reduce_and_gives_ties_the_whole_gradient():
+    from wild_drive.models.encoders.voxelnet import scatter_max
+
+    g = torch.Generator().manual_seed(0)
+    values = torch.rand(50, 4, generator=g).requires_grad_()  # distinct values: no ties
+    index = torch.randint(0, 7, (50,), generator=g)
+    index[:2] = 8  # group 8 is hit, groups 9 and up stay empty
+    upstream = torch.randn(12, 4, generator=g)
+    reference = values.new_zeros(12, 4).scatter_reduce(0, index[:, None].expand(-1, 4), values, reduce="amax", include_self=True)
+    expected = torch.autograd.grad(reference, values, upstream)[0]
+    out = scatter_max(values, index, 12)
+    torch.testing.assert_close(out, reference)
+    assert torch.equal(out[9:], torch.zeros(3, 4))
+    torch.testing.assert_close(torch.autograd.grad(out, values, upstream)[0], expected)
+    # a tie (a duplicated point): both copies get the group's whole gradient
+    tied = torch.tensor([[0.5], [0.5], [0.2]], requires_grad=True)
+    grad = torch.autograd.grad(scatter_max(tied, torch.tensor([0, 0, 0]), 1), tied, torch.tensor([[3.0]]))[0]
+    assert grad.flatten().tolist() == [3.0, 3.0, 0.0]
+
+
+def test_voxelnet_bev_dtype_bf16_runs_the_bev_cnn_in_bf16_close_to_float32():
+    torch.manual_seed(0)
+    exact = registry.build("lidar_encoder", {"name": "voxelnet", **SMALL, "bev_dtype": "float32"}, out_dim=16).eval()
+    fast = registry.build("lidar_encoder", {"name": "voxelnet", **SMALL, "bev_dtype": "bfloat16"}, out_dim=16).eval()
+    fast.load_state_dict(exact.state_dict())
+    seen = {}
+    for name, encoder in (("float32", exact), ("bfloat16", fast)):
+        encoder.bev[0][0].register_forward_hook(lambda m, i, o, n=name: seen.__setitem__(n, o.dtype))
+    points, mask = cloud(2, 3000)
+    with torch.no_grad():
+        reference, out = exact(points, mask), fast(points, mask)
+    assert seen == {"float32": torch.float32, "bfloat16": torch.bfloat16}
+    assert out.dtype == torch.float32
+    assert float((out - reference).norm() / reference.norm()) < 2e-2
+    with pytest.raises(ValueError, match="lidar_encoder.bev_dtype"):
+        registry.build("lidar_encoder", {"name": "voxelnet", **SMALL, "bev_dtype": "half"}, out_dim=16)

@@ -6,6 +6,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from wild_drive.models import precision
 from wild_drive.models.llm import head_loss
 from wild_drive.models.llm.head_loss import linear_cross_entropy, resolve_head_dtype
 
@@ -88,9 +89,9 @@ def test_bad_inputs_are_named():
 def test_auto_head_dtype_follows_the_hardware(monkeypatch):
     assert resolve_head_dtype("float32", torch.device("cpu")) is torch.float32
     assert resolve_head_dtype("bfloat16", torch.device("cpu")) is torch.bfloat16
-    monkeypatch.setattr(head_loss, "bf16_is_fast", lambda device: False)
+    monkeypatch.setattr(precision, "bf16_is_fast", lambda device: False)
     assert resolve_head_dtype("auto", torch.device("cpu")) is torch.float32
-    monkeypatch.setattr(head_loss, "bf16_is_fast", lambda device: True)
+    monkeypatch.setattr(precision, "bf16_is_fast", lambda device: True)
     assert resolve_head_dtype("auto", torch.device("cpu")) is torch.bfloat16
 
 

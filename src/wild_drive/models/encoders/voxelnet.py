@@ -19,6 +19,7 @@ from torch import nn
 
 from wild_drive.models.encoders.base import LidarEncoder
 from wild_drive.models.encoders.voxelize import Voxels, grid_size, voxelize
+from wild_drive.models.precision import resolve_compute_dtype
 from wild_drive.registry import register
 
 
@@ -38,10 +39,30 @@ class VFELayer(nn.Module):
         return torch.cat((point, pooled[point_voxel]), dim=1)  # (P, C)
 
 
+class _ScatterMax(torch.autograd.Function):
+    """``scatter_reduce(amax)`` whose backward is one gather and one comparison: the gradient of a group's max
+    goes to the values equal to it. torch's own backward splits it evenly among ties (counting them with a
+    second scatter); here each tie gets all of it. Ties are the post-ReLU zeros, where the ReLU passes no
+    gradient anyway, and exact duplicates of a point. Measured on the tiny default's phase-1 step
+    (``benchmarks/bench_train_step.py``): the three VoxelNet poolings' backward 80 -> 25 ms."""
+
+    @staticmethod
+    def forward(ctx, values, index, size):
+        out = values.new_zeros(size, values.shape[1])
+        out = out.scatter_reduce(0, index.unsqueeze(1).expand_as(values), values, reduce="amax", include_self=True)
+        ctx.save_for_backward(values, index, out)
+        return out
+
+    @staticmethod
+    def backward(ctx, grad_out):
+        values, index, out = ctx.saved_tensors
+        winner = values == out.index_select(0, index)  # (P, C)
+        return grad_out.index_select(0, index) * winner, None, None
+
+
 def scatter_max(values: torch.Tensor, index: torch.Tensor, size: int) -> torch.Tensor:
     """Per-group max of non-negative ``values (P, C)`` into ``(size, C)`` (empty groups stay 0)."""
-    out = values.new_zeros(size, values.shape[1])
-    return out.scatter_reduce(0, index.unsqueeze(1).expand_as(values), values, reduce="amax", include_self=True)
+    return _ScatterMax.apply(values, index, int(size))
 
 
 def _conv(c_in: int, c_out: int, kernel: int, stride: int) -> nn.Sequential:
@@ -64,6 +85,7 @@ class VoxelNetEncoder(LidarEncoder):
         max_voxels: int = 40000,
         vfe_widths: list[int] | tuple[int, ...] = (32, 64),
         bev_widths: list[int] | tuple[int, ...] = (64, 64, 128),
+        bev_dtype: str = "auto",
     ) -> None:
         super().__init__()
         if len(point_cloud_range) != 6 or len(voxel_size) != 3:
@@ -72,6 +94,8 @@ class VoxelNetEncoder(LidarEncoder):
             )
         if len(bev_widths) < 1:
             raise ValueError("voxelnet: bev_widths needs at least one entry (the full-resolution stage)")
+        resolve_compute_dtype(bev_dtype, torch.device("cpu"), option="lidar_encoder.bev_dtype")  # fails here if unknown
+        self.bev_dtype = bev_dtype
         self.out_dim = int(out_dim)
         self.point_cloud_range = tuple(float(v) for v in point_cloud_range)  # type: ignore[assignment]
         self.voxel_size = tuple(float(v) for v in voxel_size)
@@ -139,5 +163,14 @@ class VoxelNetEncoder(LidarEncoder):
         pad_y, pad_x = (-ny) % self.bev_stride, (-nx) % self.bev_stride
         if pad_y or pad_x:
             bev = nn.functional.pad(bev, (0, pad_x, 0, pad_y))
-        bev = self.proj(self.bev(bev))  # (B, D, H_l, W_l)
+        bev = self.bev_cnn(bev)  # (B, D, H_l, W_l)
         return bev.permute(0, 2, 3, 1).contiguous()  # (B, H_l, W_l, D)
+
+    def bev_cnn(self, bev: torch.Tensor) -> torch.Tensor:
+        """The strided 2D CNN and projection, ``(B, C0, ny, nx) -> (B, D, H_l, W_l)`` in the input's dtype, under
+        bf16 autocast when ``bev_dtype`` resolves to bf16 (its convolutions' forward + backward on the tiny
+        default's batch of 16: 110 -> 45 ms on a 2-core CPU with AMX)."""
+        bf16 = resolve_compute_dtype(self.bev_dtype, bev.device, option="lidar_encoder.bev_dtype") is torch.bfloat16
+        with torch.autocast(device_type=bev.device.type, dtype=torch.bfloat16, enabled=bf16):
+            out = self.proj(self.bev(bev))
+        return out.to(bev.dtype)

@@ -5,14 +5,17 @@ a training step, and passing over them (log-softmax, its backward, the two head 
 the tiny default's step on the CPU. Here the head is evaluated in vocabulary tiles of ``vocab_chunk``
 rows of ``weight``, small enough to stay in cache:
 
-1. each row's log-sum-exp, online over the tiles (running max and sum), and its target logit;
+1. each row's log-sum-exp from per-tile maxima and sums, and its target logit;
 2. when gradients are wanted, each tile again: ``softmax - onehot`` times ``weight`` / ``hidden``
-   accumulates ``d loss / d hidden`` and ``d loss / d weight`` (fp32), so ``backward`` only scales them.
+   accumulates ``d loss / d hidden`` and ``d loss / d weight`` (fp32), so ``backward`` only scales them
+   (not at all for the usual upstream gradient of 1).
 
-The matmuls run in ``compute_dtype`` (``head_dtype``: bf16 where the hardware has it, see
-:func:`resolve_head_dtype`; every reduction is fp32). In bf16 the logits carry bf16 rounding, as
-they do under mixed-precision training with an autocast LM head. ``float32`` gives
-``F.cross_entropy``'s value and gradients to float rounding (tested).
+The matmuls, and the elementwise passes over each ``(K, chunk)`` tile (done in place on its logits), run
+in ``compute_dtype`` (``head_dtype``: bf16 where the hardware has it, see :func:`resolve_head_dtype`);
+sums accumulate in fp32 and everything per row is fp32. In bf16 the logits carry bf16 rounding, as they
+do under mixed-precision training with an autocast LM head, and a tile's sum is rounded to bf16 (2^-9
+relative, ~0.004 at most on a log-sum-exp). ``float32`` gives ``F.cross_entropy``'s value and gradients
+to float rounding (tested).
 
 Measured on a 2-core CPU with AMX, K=768 answer tokens (a batch of 16 captions), hidden 128
 (``python benchmarks/bench_head_loss.py``): forward + backward 0.94 s with the full logits and
@@ -24,26 +27,12 @@ from __future__ import annotations
 
 import torch
 
-HEAD_DTYPES = ("auto", "float32", "bfloat16")
-
-
-def bf16_is_fast(device: torch.device) -> bool:
-    """Whether bf16 matmuls have hardware support on ``device`` (CUDA bf16, or a CPU with AVX512-BF16 / AMX)."""
-    if device.type == "cuda":
-        return bool(torch.cuda.is_bf16_supported())
-    if device.type == "cpu":
-        probes = (getattr(torch.cpu, "_is_avx512_bf16_supported", None), getattr(torch.cpu, "_is_amx_tile_supported", None))
-        return any(bool(probe()) for probe in probes if probe is not None)
-    return False
+from wild_drive.models.precision import resolve_compute_dtype
 
 
 def resolve_head_dtype(name: str, device: torch.device) -> torch.dtype:
-    """``head_dtype`` -> the matmul dtype: ``auto`` is bf16 where :func:`bf16_is_fast`, else fp32."""
-    if name not in HEAD_DTYPES:
-        raise ValueError(f"llm.head_dtype must be one of {HEAD_DTYPES}, got {name!r}")
-    if name == "auto":
-        return torch.bfloat16 if bf16_is_fast(device) else torch.float32
-    return getattr(torch, name)
+    """``head_dtype`` -> the matmul dtype: ``auto`` is bf16 where the hardware is fast at it, else fp32."""
+    return resolve_compute_dtype(name, device, option="llm.head_dtype")
 
 
 def _tiles(vocab: int, chunk: int) -> range:
@@ -51,21 +40,25 @@ def _tiles(vocab: int, chunk: int) -> range:
 
 
 def _log_normaliser(hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor, chunk: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Pass 1: ``(K,)`` log-sum-exp and ``(K,)`` target logit, both fp32, from tiles of ``weight`` (compute dtype)."""
+    """Pass 1: ``(K,)`` log-sum-exp and ``(K,)`` target logit, both fp32, from tiles of ``weight`` (compute dtype).
+
+    Per tile, in place on its logits in the compute dtype: the row max, ``exp(logits - max)`` and its sum (fp32
+    accumulation, rounded to the compute dtype: a relative error of 2^-9 in bf16, below the logits' own
+    rounding); the ``(K, tiles)`` partial maxima and sums are combined once at the end."""
     rows = hidden.shape[0]
-    running_max = torch.full((rows,), float("-inf"), device=hidden.device)
-    running_sum = torch.zeros(rows, device=hidden.device)
-    target_logit = torch.zeros(rows, device=hidden.device)
+    target_logit = torch.zeros(rows, dtype=hidden.dtype, device=hidden.device)
+    maxima, sums = [], []
     for start in _tiles(weight.shape[0], chunk):
-        logits = (hidden @ weight[start:start + chunk].t()).float()  # (K, chunk)
-        new_max = torch.maximum(running_max, logits.max(dim=-1).values)
-        running_sum = running_sum * (running_max - new_max).exp() + (logits - new_max[:, None]).exp_().sum(dim=-1)
-        running_max = new_max
+        logits = hidden @ weight[start:start + chunk].t()  # (K, chunk), compute dtype
         local = targets - start
         inside = (local >= 0) & (local < logits.shape[1])  # rows whose target lies in this tile (no host sync)
         picked = logits.gather(1, local.clamp(0, logits.shape[1] - 1)[:, None]).squeeze(1)
-        target_logit = torch.where(inside, picked, target_logit)
-    return running_max + running_sum.log(), target_logit
+        target_logit = torch.where(inside, picked, target_logit)  # the tile's own rounding, before the in-place exp
+        tile_max = logits.amax(dim=-1)
+        sums.append(logits.sub_(tile_max[:, None]).exp_().sum(dim=-1))  # fp32 accumulator, compute-dtype result
+        maxima.append(tile_max)
+    partial = torch.stack(maxima, dim=-1).float() + torch.stack(sums, dim=-1).float().log()  # (K, tiles)
+    return torch.logsumexp(partial, dim=-1), target_logit.float()
 
 
 class _LinearCrossEntropy(torch.autograd.Function):
@@ -74,30 +67,40 @@ class _LinearCrossEntropy(torch.autograd.Function):
         h, w = hidden.detach().to(compute_dtype), weight.detach().to(compute_dtype)  # (K, H), (V, H)
         lse, target_logit = _log_normaliser(h, w, targets, chunk)
         rows = hidden.shape[0]
+        # softmax = exp(logits - shift) * fix per row: the shift is lse in the compute dtype, so each tile's
+        # exp runs in place on its logits; fix = exp(shift - lse) (fp32, ~1) and 1 / K (the mean) scale the
+        # (K, H) factors instead of the (K, chunk) tiles
+        shift = lse.to(compute_dtype)
+        fix = (shift.float() - lse).exp_() / rows  # (K,)
+        h_fixed = (h.float() * fix[:, None]).to(compute_dtype)  # (K, H)
         grad_hidden = torch.zeros(hidden.shape, dtype=torch.float32, device=hidden.device)
-        grad_weight = torch.zeros(weight.shape, dtype=torch.float32, device=weight.device) if ctx.needs_input_grad[1] else None
+        grad_weight = torch.empty(weight.shape, dtype=torch.float32, device=weight.device) if ctx.needs_input_grad[1] else None
         for start in _tiles(w.shape[0], chunk):
             tile = w[start:start + chunk]
-            probs = (h @ tile.t()).float().sub_(lse[:, None]).exp_().to(compute_dtype)  # (K, chunk) softmax
-            grad_hidden += (probs @ tile).float()
+            probs = (h @ tile.t()).sub_(shift[:, None]).exp_()  # (K, chunk), softmax / fix
+            grad_hidden += probs @ tile
             if grad_weight is not None:
-                grad_weight[start:start + chunk] = (probs.t() @ h).float()
+                grad_weight[start:start + chunk] = probs.t() @ h_fixed  # every row is written
+        grad_hidden *= fix[:, None]
         # the one-hot part of softmax - onehot, exactly
-        grad_hidden -= weight.detach()[targets].float()
+        grad_hidden -= weight.detach()[targets].float() / rows
         if grad_weight is not None:
-            grad_weight.index_add_(0, targets, -hidden.detach().float())
+            grad_weight.index_add_(0, targets, hidden.detach().float(), alpha=-1.0 / rows)
         ctx.save_for_backward(grad_hidden, grad_weight if grad_weight is not None else torch.empty(0))
         ctx.has_weight_grad = grad_weight is not None
         ctx.dtypes = (hidden.dtype, weight.dtype)
-        return (lse - target_logit).sum() / rows
+        return (lse - target_logit).mean()
 
     @staticmethod
     def backward(ctx, grad_output):
         grad_hidden, grad_weight = ctx.saved_tensors
-        scale = grad_output.float() / grad_hidden.shape[0]
-        hidden_grad = (grad_hidden * scale).to(ctx.dtypes[0])
-        weight_grad = (grad_weight * scale).to(ctx.dtypes[1]) if ctx.has_weight_grad else None
-        return hidden_grad, weight_grad, None, None, None
+        unit = bool(grad_output == 1)  # the usual case (loss weight 1): no pass over the (V, H) gradient
+
+        def scaled(grad: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+            return (grad if unit else grad * grad_output.float()).to(dtype)
+
+        weight_grad = scaled(grad_weight, ctx.dtypes[1]) if ctx.has_weight_grad else None
+        return scaled(grad_hidden, ctx.dtypes[0]), weight_grad, None, None, None
 
 
 def linear_cross_entropy(
