@@ -25,22 +25,16 @@ def main() -> None:
     args = parser.parse_args()
 
     import torch
-    from omegaconf import OmegaConf
 
-    from wild_drive.training.datamodule import ORC2PDataModule
-    from wild_drive.training.module import WildDriveModule
-    from wild_drive.training.run import component_config
+    from wild_drive.training.run import build_phase
 
     cfg = tiny_config(args.data_dir, *args.overrides)
     torch.manual_seed(0)
-    module = WildDriveModule(components=component_config(cfg), phase=1,
-                             loss_weights=OmegaConf.to_container(cfg.phase.settings.phase1.loss_weights, resolve=True))
+    module, data = build_phase(cfg, 1)
     module.log = lambda *a, **k: None  # no trainer here
     module.train()
-    data = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=0,
-                           freespace=cfg.get("freespace_head") is not None)
     data.setup("fit")
-    optimiser = torch.optim.AdamW([p for p in module.parameters() if p.requires_grad], lr=1e-3, fused=True)
+    optimiser = torch.optim.AdamW([p for p in module.parameters() if p.requires_grad], lr=module.optimizer_cfg["lr"], fused=True)
 
     parts = {"camera encoder": module.model.camera_encoder, "LiDAR encoder": module.model.lidar_encoder,
              "bridge": module.model.bridge, "LLM": module.model.llm, "planner": module.model.planner}

@@ -54,3 +54,22 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="session")
+def smoke_components(tmp_path_factory: pytest.TempPathFactory):
+    """``smoke_components(*overrides)``: the component configs of ``+experiment=smoke`` with Hydra overrides."""
+    from hydra import compose, initialize_config_dir
+
+    from wild_drive.config import config_dir
+    from wild_drive.training.run import component_config
+
+    cache_dir = tmp_path_factory.mktemp("cache")
+
+    def build(*overrides: str) -> dict:
+        with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+            cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent",
+                                              *overrides])
+        return component_config(cfg)
+
+    return build

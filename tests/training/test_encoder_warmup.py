@@ -5,18 +5,8 @@ from __future__ import annotations
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
-from wild_drive.config import config_dir
 from wild_drive.training.module import WildDriveModule
-from wild_drive.training.run import component_config
-
-
-def _components(cache_dir, *overrides):
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent",
-                                          *overrides])
-    return component_config(cfg)
 
 
 def _at_epoch(module, epoch: int):
@@ -30,9 +20,9 @@ def _at_epoch(module, epoch: int):
 
 
 @pytest.fixture(scope="module")
-def module(tmp_path_factory):
+def module(smoke_components):
     torch.manual_seed(0)
-    components = _components(tmp_path_factory.mktemp("cache"), "freespace_head={name: cells}")
+    components = smoke_components("freespace_head={name: cells}")
     built = WildDriveModule(components=components, phase=1, phase1_encoder_epochs=2)
     logged: list[str] = []
     built.log = lambda name, *args, **kwargs: logged.append(name)  # no fit loop here: keep what it would log
@@ -92,13 +82,13 @@ def test_validation_in_the_warmup_reads_the_whole_model(module, batch):
     assert "val/loss_text" in module.logged and "val/loss_waypoint" in module.logged
 
 
-def test_phase_two_has_no_warmup(tmp_path):
-    phase2 = WildDriveModule(components=_components(tmp_path), phase=2, phase1_encoder_epochs=2)
+def test_phase_two_has_no_warmup(smoke_components):
+    phase2 = WildDriveModule(components=smoke_components(), phase=2, phase1_encoder_epochs=2)
     assert not _at_epoch(phase2, 0).encoder_warmup()
 
 
-def test_warmup_needs_a_head_on_the_encoder_tokens(tmp_path, batch):
-    components = _components(tmp_path, "scene_slot_head=null")
+def test_warmup_needs_a_head_on_the_encoder_tokens(smoke_components, batch):
+    components = smoke_components("scene_slot_head=null")
     with pytest.raises(ValueError, match="needs a scene_slot_head or a freespace_head"):
         WildDriveModule(components=components, phase=1, phase1_encoder_epochs=1)
     WildDriveModule(components=components, phase=1)  # without the warm-up the heads are optional
@@ -106,9 +96,9 @@ def test_warmup_needs_a_head_on_the_encoder_tokens(tmp_path, batch):
         WildDriveModule(components=components, phase=1).model.encoder_losses(batch)
 
 
-def test_encoders_stay_as_the_warmup_left_them(tmp_path, batch):
+def test_encoders_stay_as_the_warmup_left_them(smoke_components, batch):
     torch.manual_seed(0)
-    components = _components(tmp_path, "freespace_head={name: cells}")
+    components = smoke_components("freespace_head={name: cells}")
     frozen = WildDriveModule(components=components, phase=1, phase1_encoder_epochs=1, phase1_freeze_encoders=True)
     frozen.log = lambda *args, **kwargs: None
     model = frozen.model
@@ -135,10 +125,10 @@ def test_encoders_stay_as_the_warmup_left_them(tmp_path, batch):
             assert any(n.startswith("model.bridge.") for n in moved)
 
 
-def test_fixed_encoders_need_a_warmup(tmp_path):
+def test_fixed_encoders_need_a_warmup(smoke_components):
     with pytest.raises(ValueError, match="phase1_freeze_encoders .* needs phase1_encoder_epochs >= 1"):
-        WildDriveModule(components=_components(tmp_path), phase=1, phase1_freeze_encoders=True)
-    phase2 = WildDriveModule(components=_components(tmp_path), phase=2, phase1_freeze_encoders=True)
+        WildDriveModule(components=smoke_components(), phase=1, phase1_freeze_encoders=True)
+    phase2 = WildDriveModule(components=smoke_components(), phase=2, phase1_freeze_encoders=True)
     assert not _at_epoch(phase2, 3).encoders_fixed()  # phase 2 freezes all but the router anyway
     phase2.on_train_epoch_start()
     assert {n for n, p in phase2.named_parameters() if p.requires_grad} == {

@@ -5,27 +5,17 @@ from __future__ import annotations
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
-from wild_drive.config import config_dir
 from wild_drive.training.module import WildDriveModule
-from wild_drive.training.run import component_config
-
-
-def _components(cache_dir, *overrides):
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent",
-                                          *overrides])
-    return component_config(cfg)
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 @pytest.fixture(scope="module")
-def module(tmp_path_factory):
+def module(smoke_components):
     torch.manual_seed(0)
-    return WildDriveModule(components=_components(tmp_path_factory.mktemp("cache"), "freespace_head={name: cells}"), phase=1)
+    return WildDriveModule(components=smoke_components("freespace_head={name: cells}"), phase=1)
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +27,8 @@ def batch(tiny_orc2p):
     return collate([dataset[0], dataset[len(dataset) - 1]])
 
 
-def test_freespace_head_is_off_by_default(tmp_path):
-    assert _components(tmp_path)["freespace_head"] is None
+def test_freespace_head_is_off_by_default(smoke_components):
+    assert smoke_components()["freespace_head"] is None
 
 
 def test_freespace_loss_trains_the_head_and_both_encoders(module, batch):

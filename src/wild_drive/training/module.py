@@ -5,7 +5,8 @@ Phase 1: every MoRo-Former query goes through every expert, outputs stacked, no 
 ``slot_head``, ``w_scene_slots * L_scene_slots`` with a ``scene_slot_head`` on the fused encoder tokens and
 ``w_freespace * L_freespace`` with a ``freespace_head`` on the encoder cells: auxiliary terms that are not in
 the paper); trainable: LLM adapters (or the whole tiny
-LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained.
+LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained (then only the part it
+leaves trainable itself: DINOv3's projection to ``model_dim``, which would otherwise stay a random matrix).
 With ``phase1_encoder_epochs`` the first epochs of phase 1 are an encoder warm-up (not in the paper): only
 those encoder-token losses are computed (:meth:`WildDrive.encoder_losses`), so the bridge first meets
 encoder tokens that already say where things are; with ``phase1_freeze_encoders`` the encoders then stay as the
@@ -95,13 +96,15 @@ class WildDriveModule(L.LightningModule):
         self.test_records: list[dict[str, Any]] = []
 
     # ---------------------------------------------------------------- parameters
+    def pretrained_frozen(self) -> list[torch.nn.Module]:
+        """The frozen pretrained camera encoder (DINOv3), if the model has one: never trained, always in eval mode."""
+        camera = self.model.camera_encoder
+        return [camera] if getattr(camera, "frozen", False) else []
+
     def encoders(self) -> list[torch.nn.Module]:
         """The encoders phase 1 trains (the frozen pretrained camera encoder is not one of them)."""
         m = self.model
-        trained = [m.lidar_encoder]
-        if not getattr(m.camera_encoder, "frozen", False):
-            trained.append(m.camera_encoder)
-        return [e for e in trained if e is not None]
+        return [e for e in (m.lidar_encoder, m.camera_encoder) if e is not None and e not in self.pretrained_frozen()]
 
     def trainable_modules(self) -> dict[str, list[torch.nn.Parameter]]:
         m = self.model
@@ -112,6 +115,10 @@ class WildDriveModule(L.LightningModule):
             groups["lidar_encoder"] = list(m.lidar_encoder.parameters())
         if m.camera_encoder in self.encoders():
             groups["camera_encoder"] = list(m.camera_encoder.parameters())
+        elif m.camera_encoder is not None:  # frozen pretrained: what the encoder itself left trainable (its projection)
+            own = [p for p in m.camera_encoder.parameters() if p.requires_grad]
+            if own:
+                groups["camera_encoder"] = own
         if m.bridge is not None:
             groups["bridge"] = list(m.bridge.parameters())
         if m.llm is not None:
@@ -135,8 +142,7 @@ class WildDriveModule(L.LightningModule):
         """Modules kept in eval mode while training (no dropout, no BatchNorm statistics updates)."""
         if self.phase == 2:  # only the router trains, and deterministically: everything in eval mode
             return [self.model]
-        frozen = [self.model.camera_encoder] if getattr(self.model.camera_encoder, "frozen", False) else []
-        return frozen + (self.encoders() if self.encoders_fixed() else [])
+        return self.pretrained_frozen() + (self.encoders() if self.encoders_fixed() else [])
 
     def train(self, mode: bool = True):
         super().train(mode)

@@ -54,13 +54,10 @@ def load_weights(module, path: str) -> None:
     log.info("initialised from %s", path)
 
 
-def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | None) -> tuple[dict[str, Any], str]:
-    """Fit one phase, test its best checkpoint; returns (metrics, best checkpoint path)."""
-    from hydra.utils import instantiate
-
+def build_phase(cfg: DictConfig, phase: int):
+    """The phase's ``(WildDriveModule, ORC2PDataModule)`` from the composed config, before any fitting."""
     from wild_drive.training.datamodule import ORC2PDataModule
     from wild_drive.training.module import WildDriveModule
-    from wild_drive.training.report import summarize
 
     settings = cfg.phase.settings[f"phase{phase}"]  # named keys, so `phase.settings.phase1.max_epochs=N` overrides
     datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed),
@@ -76,6 +73,17 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
         phase1_encoder_epochs=int(cfg.phase.get("phase1_encoder_epochs", 0)),
         phase1_freeze_encoders=bool(cfg.phase.get("phase1_freeze_encoders", False)),
     )
+    return module, datamodule
+
+
+def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | None) -> tuple[dict[str, Any], str]:
+    """Fit one phase, test its best checkpoint; returns (metrics, best checkpoint path)."""
+    from hydra.utils import instantiate
+
+    from wild_drive.training.report import summarize
+
+    settings = cfg.phase.settings[f"phase{phase}"]
+    module, datamodule = build_phase(cfg, phase)
     resume = _resume_checkpoint(cfg.ckpt_path, phase_dir)
     if init_from and resume is None:
         load_weights(module, init_from)
