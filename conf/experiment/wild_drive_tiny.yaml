@@ -18,8 +18,10 @@ model_dim: 128
 # bridge passes it on (make demo, same recipe otherwise: mean slot accuracy 46.9 -> 49.4, weather 67.4 -> 80.6,
 # illumination 70.8 -> 91.0, FDE@10s 10.99 -> 11.23 m)
 scene_slot_head: {name: attention_pool}
-# Measured on `make demo` (384 x 3 s mini world, 48 test sequences; this recipe: 59.1 / 59.2 % mean slot
-# accuracy with seeds 0 / 1, FDE@10s 10.09 / 10.29 m, terrain 79.9 / 47.2 % against 29.2 % for the majority;
+# Measured on `make demo` (384 x 3 s mini world, 48 test sequences; this recipe: 60.7 / 57.8 % mean slot
+# accuracy with seeds 0 / 1, FDE@10s 10.14 / 11.57 m, terrain 66.7 / 69.4 % against 29.2 % for the majority,
+# training 747 s; 59.1 / 59.2 %, 10.09 / 10.29 m, 787 s before the in-place bf16 LM-head tiles and the bf16 BEV
+# CNN of 96ba5c1; `trainer.max_epochs=10` on that faster step, 847 s: 63.5 / 55.9 %, 11.21 / 10.23 m, not adopted;
 # not adopted there: `+scene_slot_head.positions=true` 57.9 % / 10.13 m, availability 42.4 = the majority;
 # `+freespace_head={name: cells}` (L_freespace on the gt_image masks) 60.9 % / 10.12 m, with `bridge.dim=128`
 # 57.6 % / 10.36 m, with `bridge.expert_layers=2` 62.3 % / 10.29 m (and `phase.settings.phase1.loss_weights.slots=3.0`:

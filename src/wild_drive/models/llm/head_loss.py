@@ -21,6 +21,8 @@ Measured on a 2-core CPU with AMX, K=768 answer tokens (a batch of 16 captions),
 (``python benchmarks/bench_head_loss.py``): forward + backward 0.94 s with the full logits and
 ``F.cross_entropy``, 0.62 s tiled in float32, 0.37 s tiled in bfloat16; the ``wild_drive_tiny``
 phase-1 step fell from 1.6-2.0 s to 1.0-1.1 s, and 11 phase-1 epochs of ``make demo`` from 749 s to 528 s.
+The in-place bf16 passes over each tile (``--repeats 7``, run beside the version before them in the same
+hour): 0.34-0.36 s against 0.51-0.60 s with an fp32 copy of every tile.
 """
 
 from __future__ import annotations
