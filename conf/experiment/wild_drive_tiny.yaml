@@ -22,6 +22,7 @@ scene_slot_head: {name: attention_pool}
 # accuracy with seeds 0 / 1, FDE@10s 10.14 / 11.57 m, terrain 66.7 / 69.4 % against 29.2 % for the majority,
 # training 747 s; 59.1 / 59.2 %, 10.09 / 10.29 m, 787 s before the in-place bf16 LM-head tiles and the bf16 BEV
 # CNN of 96ba5c1; `trainer.max_epochs=10` on that faster step, 847 s: 63.5 / 55.9 %, 11.21 / 10.23 m, not adopted;
+# `data.batch_size=12` (768 phase-1 steps, 732 s, seed 0): 58.1 % / 10.59 m, obstacle 5.6 / direction 27.8 %, not adopted;
 # not adopted there: `+scene_slot_head.positions=true` 57.9 % / 10.13 m, availability 42.4 = the majority;
 # `+freespace_head={name: cells}` (L_freespace on the gt_image masks) 60.9 % / 10.12 m, with `bridge.dim=128`
 # 57.6 % / 10.36 m, with `bridge.expert_layers=2` 62.3 % / 10.29 m (and `phase.settings.phase1.loss_weights.slots=3.0`:
