@@ -73,3 +73,19 @@ def smoke_components(tmp_path_factory: pytest.TempPathFactory):
         return component_config(cfg)
 
     return build
+
+
+def _at_epoch(module, epoch: int):
+    import lightning as L
+
+    if module._trainer is None:
+        module.trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                                   enable_model_summary=False)
+    module.trainer.fit_loop.epoch_progress.current.completed = epoch  # what Lightning's current_epoch reads
+    return module
+
+
+@pytest.fixture(scope="session")
+def at_epoch():
+    """``at_epoch(module, epoch)``: a WildDriveModule whose ``current_epoch`` reads ``epoch`` (no fit loop)."""
+    return _at_epoch

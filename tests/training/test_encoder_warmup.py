@@ -9,16 +9,6 @@ import torch
 from wild_drive.training.module import WildDriveModule
 
 
-def _at_epoch(module, epoch: int):
-    import lightning as L
-
-    if module._trainer is None:
-        module.trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                                   enable_model_summary=False)
-    module.trainer.fit_loop.epoch_progress.current.completed = epoch  # what Lightning's current_epoch reads
-    return module
-
-
 @pytest.fixture(scope="module")
 def module(smoke_components):
     torch.manual_seed(0)
@@ -43,14 +33,14 @@ def _reached(part) -> bool:
     return any(p.grad is not None and p.grad.abs().sum() > 0 for p in part.parameters())
 
 
-def test_warmup_epochs_then_the_full_losses(module):
-    seen = [(epoch, _at_epoch(module, epoch).encoder_warmup()) for epoch in range(4)]
+def test_warmup_epochs_then_the_full_losses(module, at_epoch):
+    seen = [(epoch, at_epoch(module, epoch).encoder_warmup()) for epoch in range(4)]
     assert seen == [(0, True), (1, True), (2, False), (3, False)]
-    _at_epoch(module, 0)
+    at_epoch(module, 0)
 
 
-def test_warmup_step_trains_only_the_encoders_and_their_heads(module, batch):
-    model = _at_epoch(module, 1).model
+def test_warmup_step_trains_only_the_encoders_and_their_heads(module, batch, at_epoch):
+    model = at_epoch(module, 1).model
     module.logged.clear()
     model.zero_grad()
     loss = module.training_step(batch, 0)
@@ -63,8 +53,8 @@ def test_warmup_step_trains_only_the_encoders_and_their_heads(module, batch):
     model.zero_grad()
 
 
-def test_after_the_warmup_every_loss_trains(module, batch):
-    model = _at_epoch(module, 2).model
+def test_after_the_warmup_every_loss_trains(module, batch, at_epoch):
+    model = at_epoch(module, 2).model
     module.logged.clear()
     model.zero_grad()
     module.training_step(batch, 0).backward()
@@ -74,17 +64,17 @@ def test_after_the_warmup_every_loss_trains(module, batch):
     model.zero_grad()
 
 
-def test_validation_in_the_warmup_reads_the_whole_model(module, batch):
-    _at_epoch(module, 0)
+def test_validation_in_the_warmup_reads_the_whole_model(module, batch, at_epoch):
+    at_epoch(module, 0)
     module.logged.clear()
     with torch.no_grad():
         module.validation_step(batch, 0)
     assert "val/loss_text" in module.logged and "val/loss_waypoint" in module.logged
 
 
-def test_phase_two_has_no_warmup(smoke_components):
+def test_phase_two_has_no_warmup(smoke_components, at_epoch):
     phase2 = WildDriveModule(components=smoke_components(), phase=2, phase1_encoder_epochs=2)
-    assert not _at_epoch(phase2, 0).encoder_warmup()
+    assert not at_epoch(phase2, 0).encoder_warmup()
 
 
 def test_warmup_needs_a_head_on_the_encoder_tokens(smoke_components, batch):
@@ -96,7 +86,7 @@ def test_warmup_needs_a_head_on_the_encoder_tokens(smoke_components, batch):
         WildDriveModule(components=components, phase=1).model.encoder_losses(batch)
 
 
-def test_encoders_stay_as_the_warmup_left_them(smoke_components, batch):
+def test_encoders_stay_as_the_warmup_left_them(smoke_components, batch, at_epoch):
     torch.manual_seed(0)
     components = smoke_components("freespace_head={name: cells}")
     frozen = WildDriveModule(components=components, phase=1, phase1_encoder_epochs=1, phase1_freeze_encoders=True)
@@ -107,7 +97,7 @@ def test_encoders_stay_as_the_warmup_left_them(smoke_components, batch):
     optimiser = torch.optim.AdamW([p for p in frozen.parameters() if p.requires_grad], lr=1e-3, weight_decay=0.01,
                                   fused=True)
     for epoch, fixed in ((0, False), (1, True), (0, False)):  # back to 0: a resume into the warm-up trains them again
-        _at_epoch(frozen, epoch).on_train_epoch_start()
+        at_epoch(frozen, epoch).on_train_epoch_start()
         frozen.train()
         assert frozen.encoders_fixed() == fixed
         assert all(e.training != fixed for e in encoders) and model.bridge.training
@@ -125,11 +115,11 @@ def test_encoders_stay_as_the_warmup_left_them(smoke_components, batch):
             assert any(n.startswith("model.bridge.") for n in moved)
 
 
-def test_fixed_encoders_need_a_warmup(smoke_components):
+def test_fixed_encoders_need_a_warmup(smoke_components, at_epoch):
     with pytest.raises(ValueError, match="phase1_freeze_encoders .* needs phase1_encoder_epochs >= 1"):
         WildDriveModule(components=smoke_components(), phase=1, phase1_freeze_encoders=True)
     phase2 = WildDriveModule(components=smoke_components(), phase=2, phase1_freeze_encoders=True)
-    assert not _at_epoch(phase2, 3).encoders_fixed()  # phase 2 freezes all but the router anyway
+    assert not at_epoch(phase2, 3).encoders_fixed()  # phase 2 freezes all but the router anyway
     phase2.on_train_epoch_start()
     assert {n for n, p in phase2.named_parameters() if p.requires_grad} == {
         n for n, p in phase2.named_parameters() if n.startswith("model.bridge.") and p.requires_grad}

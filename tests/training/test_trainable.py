@@ -39,3 +39,14 @@ def test_frozen_pretrained_camera_trains_only_its_projection(module, tiny_orc2p)
     assert all(p.grad is None for p in camera.vit.parameters())
     trainable = {id(p) for p in module.parameters() if p.requires_grad}
     assert {id(p) for p in camera.proj.parameters()} <= trainable
+
+
+def test_fixed_encoders_hold_the_projection_and_never_free_the_vit(smoke_components, at_epoch):
+    torch.manual_seed(0)
+    components = smoke_components("camera_encoder=dinov3_vits16", "camera_encoder.init=random")
+    module = WildDriveModule(components=components, phase=1, phase1_encoder_epochs=1, phase1_freeze_encoders=True)
+    camera, lidar = module.model.camera_encoder, module.model.lidar_encoder
+    for epoch, fixed in ((0, False), (1, True), (0, False)):  # the warm-up, fixed encoders, a resume into the warm-up
+        at_epoch(module, epoch).on_train_epoch_start()
+        assert all(p.requires_grad != fixed for p in [*camera.proj.parameters(), *lidar.parameters()]), epoch
+        assert not any(p.requires_grad for p in camera.vit.parameters()), epoch

@@ -5,8 +5,8 @@ Phase 1: every MoRo-Former query goes through every expert, outputs stacked, no 
 ``slot_head``, ``w_scene_slots * L_scene_slots`` with a ``scene_slot_head`` on the fused encoder tokens and
 ``w_freespace * L_freespace`` with a ``freespace_head`` on the encoder cells: auxiliary terms that are not in
 the paper); trainable: LLM adapters (or the whole tiny
-LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained (then only the part it
-leaves trainable itself: DINOv3's projection to ``model_dim``, which would otherwise stay a random matrix).
+LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained (then only what it names in
+``trainable_parameters``: DINOv3's projection to ``model_dim``, which would otherwise stay a random matrix).
 With ``phase1_encoder_epochs`` the first epochs of phase 1 are an encoder warm-up (not in the paper): only
 those encoder-token losses are computed (:meth:`WildDrive.encoder_losses`), so the bridge first meets
 encoder tokens that already say where things are; with ``phase1_freeze_encoders`` the encoders then stay as the
@@ -102,23 +102,27 @@ class WildDriveModule(L.LightningModule):
         return [camera] if getattr(camera, "frozen", False) else []
 
     def encoders(self) -> list[torch.nn.Module]:
-        """The encoders phase 1 trains (the frozen pretrained camera encoder is not one of them)."""
+        """The encoders phase 1 trains whole (the frozen pretrained camera encoder is not one of them)."""
+        m, frozen = self.model, self.pretrained_frozen()
+        return [e for e in (m.lidar_encoder, m.camera_encoder) if e is not None and e not in frozen]
+
+    def encoder_groups(self) -> dict[str, list[torch.nn.Parameter]]:
+        """What phase 1 trains of each encoder: all of the LiDAR encoder, of the camera encoder what it names
+        (all of it, or for the frozen pretrained DINOv3 its projection to ``model_dim``)."""
         m = self.model
-        return [e for e in (m.lidar_encoder, m.camera_encoder) if e is not None and e not in self.pretrained_frozen()]
+        groups = {}
+        if m.lidar_encoder is not None:
+            groups["lidar_encoder"] = list(m.lidar_encoder.parameters())
+        camera = m.camera_encoder.trainable_parameters() if m.camera_encoder is not None else []
+        if camera:
+            groups["camera_encoder"] = camera
+        return groups
 
     def trainable_modules(self) -> dict[str, list[torch.nn.Parameter]]:
         m = self.model
         if self.phase == 2:
             return {"router": list(m.bridge.router_parameters())}
-        groups: dict[str, list[torch.nn.Parameter]] = {"planner": list(m.planner.parameters())}
-        if m.lidar_encoder is not None:
-            groups["lidar_encoder"] = list(m.lidar_encoder.parameters())
-        if m.camera_encoder in self.encoders():
-            groups["camera_encoder"] = list(m.camera_encoder.parameters())
-        elif m.camera_encoder is not None:  # frozen pretrained: what the encoder itself left trainable (its projection)
-            own = [p for p in m.camera_encoder.parameters() if p.requires_grad]
-            if own:
-                groups["camera_encoder"] = own
+        groups: dict[str, list[torch.nn.Parameter]] = {"planner": list(m.planner.parameters()), **self.encoder_groups()}
         if m.bridge is not None:
             groups["bridge"] = list(m.bridge.parameters())
         if m.llm is not None:
@@ -155,8 +159,9 @@ class WildDriveModule(L.LightningModule):
         # gives their mode. Nothing else changes what trains (phase 2 keeps its router alone).
         if not self.phase1_freeze_encoders:
             return
-        for encoder in self.encoders():
-            encoder.requires_grad_(not self.encoders_fixed())
+        for params in self.encoder_groups().values():  # a frozen pretrained camera: its projection, never the ViT
+            for p in params:
+                p.requires_grad_(not self.encoders_fixed())
 
     def on_train_batch_start(self, batch: Batch, batch_idx: int) -> None:
         # Lightning may restore per-module modes itself (after validation, on resume): re-assert ours.

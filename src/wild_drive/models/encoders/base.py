@@ -33,6 +33,10 @@ class CameraEncoder(nn.Module):
     def forward(self, image: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def trainable_parameters(self) -> list[nn.Parameter]:
+        """What phase 1 trains of this encoder: all of it; a frozen pretrained encoder returns its own new layers."""
+        return list(self.parameters())
+
     def grid_shape(self, height: int, width: int) -> tuple[int, int]:
         """(H_c, W_c) for an input of ``height`` x ``width`` pixels (inputs are padded up to the stride)."""
         return -(-height // self.stride), -(-width // self.stride)

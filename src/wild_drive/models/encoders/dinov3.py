@@ -95,6 +95,10 @@ class DINOv3CameraEncoder(CameraEncoder):
             self.vit.requires_grad_(False)
             self.vit.eval()
 
+    def trainable_parameters(self) -> list[nn.Parameter]:
+        """Frozen: the projection to ``out_dim`` alone (the ViT keeps its pretrained weights); else everything."""
+        return list(self.proj.parameters()) if self.frozen else list(self.parameters())
+
     def train(self, mode: bool = True) -> "DINOv3CameraEncoder":
         super().train(mode)
         if self.frozen:
