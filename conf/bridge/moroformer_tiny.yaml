@@ -11,6 +11,7 @@ fixed_expert: fusion
 expert_layers: 1
 router_layers: 1
 compressed_tokens: 2
+compression: attention          # attention: learned seeds pool each branch's queries; ordered: flattened in query order (not in the paper)
 window_lidar: 5                 # BEV cells (2 m each with voxelnet_small.yaml)
 window_camera: 5                # camera cells (16 px each)
 reference_x: [-10.0, 10.0]

@@ -13,12 +13,16 @@ TINY = {
     "qformer_tiny": {"name": "qformer", "dim": 64, "heads": 4, "num_queries": 40, "layers": 2},
     "moroformer_tiny": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
                         "compressed_tokens": 2},
+    "moroformer_tiny_ordered": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
+                                "compressed_tokens": 2, "compression": "ordered"},
 }
 PAPER = {
     "mlp": {"name": "mlp", "lidar_pool": 2, "camera_pool": 2},
     "qformer": {"name": "qformer", "dim": 256, "heads": 8, "num_queries": 320, "layers": 4},
     "moroformer": {"name": "moroformer", "dim": 256, "heads": 8, "queries_per_task": 64, "expert_layers": 2,
                    "compressed_tokens": 8},
+    "moroformer_ordered": {"name": "moroformer", "dim": 256, "heads": 8, "queries_per_task": 64, "expert_layers": 2,
+                           "compressed_tokens": 8, "compression": "ordered"},
 }
 
 

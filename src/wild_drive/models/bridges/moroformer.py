@@ -35,8 +35,10 @@ query can find the tokens around its point without a window (DETR-style anchors)
   downstream loss reaches the router and compares all experts at each query's slot; phase 2's own
   ``L_route`` uses ``route_logits``.
 
-Compression: per task and branch, S learned seeds attend (masked) to the branch's queries of that task,
-so the output is always ``T * 3 * S`` tokens in both modes: ``[S_D^l ; S_D^c ; S_D^lc]`` per task, task
+Compression (``compression``, :mod:`.compression`): per task and branch, the branch's queries of that task
+become S tokens (``attention``: S learned seeds attend to them, masked; ``ordered``, not in the paper: the
+queries' projections flattened in query order through a linear layer, so each token keeps which query saw
+what), so the output is always ``T * 3 * S`` tokens in both modes: ``[S_D^l ; S_D^c ; S_D^lc]`` per task, task
 after task, then the eq.-5 MLP to ``d_llm``. A branch with no query (or whose modality is absent) gives
 tokens with mask False. ``BridgeOutput.token_task`` names each output token's task (for task-aligned
 slot heads).
@@ -53,6 +55,7 @@ from torch.nn import functional as F
 
 from wild_drive.batch import TASKS
 from wild_drive.models.bridges.base import Bridge, BridgeOutput
+from wild_drive.models.bridges.compression import build_compression
 from wild_drive.models.bridges.layers import CrossAttentionBlock, DecoderLayer, TokenInput, projector
 from wild_drive.models.bridges.masks import local_mask, reference_grid
 from wild_drive.registry import register
@@ -109,6 +112,7 @@ class MoRoFormer(Bridge):
         expert_layers: int = 2,
         router_layers: int = 1,
         compressed_tokens: int = 8,
+        compression: str = "attention",
         window_lidar: float = 5.0,
         window_camera: float = 5.0,
         reference_x: Sequence[float] = (-10.0, 10.0),
@@ -165,8 +169,10 @@ class MoRoFormer(Bridge):
             CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(router_layers)
         )
         self.router_head = nn.Sequential(nn.LayerNorm(dim + 4), nn.Linear(dim + 4, dim), nn.GELU(), nn.Linear(dim, len(EXPERTS)))
-        self.compress_seeds = nn.Parameter(torch.randn(num_tasks, len(EXPERTS), self.compressed_tokens, dim) * 0.02)
-        self.compress = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout)
+        self.compress = build_compression(
+            compression, tasks=num_tasks, branches=len(EXPERTS), queries=k, tokens=self.compressed_tokens, dim=dim,
+            heads=heads, ffn_ratio=ffn_ratio, dropout=dropout,
+        )
         self.out_norm = nn.LayerNorm(dim)
         self.to_llm = projector(in_dim=dim, out_dim=d_llm)
 
@@ -333,15 +339,21 @@ class MoRoFormer(Bridge):
         return torch.where((pick == experts)[:, None, None], torch.ones_like(single), single)
 
     def compress_branches(self, routed: RoutedQueries) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per task and branch, S seeds attend to that branch's queries -> ``(B, T*3*S, C)`` and mask."""
+        """Per task and branch, that branch's queries -> S tokens: ``(B, T*3*S, C)`` and mask."""
         batch = routed.branch_inputs.shape[0]
         num_tasks, k, s, e = len(self.tasks), self.queries_per_task, self.compressed_tokens, len(EXPERTS)
-        values = routed.branch_inputs.view(batch, e, num_tasks, k, self.dim).transpose(1, 2).reshape(batch * num_tasks * e, k, self.dim)
-        mask = routed.branch_mask.view(batch, e, num_tasks, k).transpose(1, 2).reshape(batch * num_tasks * e, k)
-        seeds = self.compress_seeds[None].expand(batch, -1, -1, -1, -1).reshape(batch * num_tasks * e, s, self.dim)
-        compressed = self.compress(seeds, values, mask)  # (B*T*3, S, C)
-        token_mask = mask.any(-1)[:, None].expand(-1, s).reshape(batch, num_tasks * e * s)
+        values = routed.branch_inputs.view(batch, e, num_tasks, k, self.dim).transpose(1, 2)  # (B, T, 3, K, C)
+        mask = routed.branch_mask.view(batch, e, num_tasks, k).transpose(1, 2)  # (B, T, 3, K)
+        compressed = self.compress(values, mask)  # (B, T, 3, S, C)
+        token_mask = mask.any(-1)[..., None].expand(-1, -1, -1, s).reshape(batch, num_tasks * e * s)
         return compressed.reshape(batch, num_tasks * e * s, self.dim), token_mask
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # checkpoints written before compression.py named the seeds ``compress_seeds``
+        old = state_dict.pop(prefix + "compress_seeds", None)
+        if old is not None:
+            state_dict.setdefault(prefix + "compress.seeds", old)
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def forward(self, scene) -> BridgeOutput:
         return self.output(self.route_and_decode(scene))

@@ -1,0 +1,85 @@
+"""MoRo-Former's token compression: what each way keeps of a branch's queries, masks, old checkpoints."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from _scenes import random_scene
+from wild_drive.models.bridges.compression import COMPRESSIONS, build_compression
+from wild_drive.models.bridges.moroformer import MoRoFormer
+
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
+
+SIZES = dict(tasks=2, branches=3, queries=4, tokens=2, dim=16, heads=2)
+
+
+def compression(name: str):
+    torch.manual_seed(0)
+    return build_compression(name, **SIZES).eval()
+
+
+def branch_values(batch: int = 2):
+    torch.manual_seed(1)
+    values = torch.randn(batch, SIZES["tasks"], SIZES["branches"], SIZES["queries"], SIZES["dim"])  # (B, T, E, K, C)
+    return values, torch.ones(values.shape[:-1], dtype=torch.bool)
+
+
+@pytest.mark.parametrize("name", sorted(COMPRESSIONS))
+def test_shape_and_a_masked_query_contributes_nothing(name):
+    module = compression(name)
+    values, mask = branch_values()
+    mask[:, :, :, 1] = False
+    changed = values.clone()
+    changed[:, :, :, 1] = torch.randn_like(changed[:, :, :, 1]) * 50
+    with torch.no_grad():
+        out, out_changed = module(values, mask), module(changed, mask)
+    assert out.shape == (2, SIZES["tasks"], SIZES["branches"], SIZES["tokens"], SIZES["dim"])
+    torch.testing.assert_close(out, out_changed)
+    # an unmasked query does matter
+    changed[:, :, :, 0] += 5
+    with torch.no_grad():
+        assert not torch.allclose(module(changed, mask), out)
+
+
+def test_ordered_tells_which_query_saw_what_where_seeds_cannot():
+    """Swapping what two queries saw: the seeds' weighted sum is blind to it, the ordered layout is not."""
+    values, mask = branch_values()
+    swapped = values.clone()
+    swapped[..., [0, 2], :] = values[..., [2, 0], :]
+    with torch.no_grad():
+        seeds, ordered = compression("attention"), compression("ordered")
+        torch.testing.assert_close(seeds(swapped, mask), seeds(values, mask))
+        assert (ordered(swapped, mask) - ordered(values, mask)).abs().amax() > 1e-2
+
+
+def test_ordered_keeps_tasks_apart():
+    values, mask = branch_values()
+    other = values.clone()
+    other[:, 1] = torch.randn_like(other[:, 1])
+    with torch.no_grad():
+        module = compression("ordered")
+        out, out_other = module(values, mask), module(other, mask)
+    torch.testing.assert_close(out[:, 0], out_other[:, 0])
+    assert not torch.allclose(out[:, 1], out_other[:, 1])
+
+
+def test_unknown_compression_is_named():
+    with pytest.raises(ValueError, match="compression must be one of"):
+        build_compression("mean", **SIZES)
+
+
+def test_checkpoint_with_the_old_seed_name_loads():
+    """Checkpoints written before compression.py held the seeds as ``compress_seeds``: they load unchanged."""
+    kwargs = dict(in_dim=16, d_llm=8, dim=16, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=1)
+    torch.manual_seed(0)
+    source = MoRoFormer(**kwargs).eval()
+    old = {("compress_seeds" if k == "compress.seeds" else k): v for k, v in source.state_dict().items()}
+    assert "compress_seeds" in old
+    torch.manual_seed(1)
+    target = MoRoFormer(**kwargs).eval()
+    target.load_state_dict(old)  # strict
+    scene = random_scene(2, 16)
+    with torch.no_grad():
+        torch.testing.assert_close(target(scene).tokens, source(scene).tokens)
+
