@@ -8,7 +8,7 @@ rows of ``weight``, small enough to stay in cache:
 1. each row's log-sum-exp from per-tile maxima and sums, and its target logit;
 2. when gradients are wanted, each tile again: ``softmax - onehot`` times ``weight`` / ``hidden``
    accumulates ``d loss / d hidden`` and ``d loss / d weight`` (fp32), so ``backward`` only scales them
-   (not at all for the usual upstream gradient of 1).
+   (not at all for the usual upstream gradient of 1 on the CPU; on an accelerator always, reading it would sync).
 
 The matmuls, and the elementwise passes over each ``(K, chunk)`` tile (done in place on its logits), run
 in ``compute_dtype`` (``head_dtype``: bf16 where the hardware has it, see :func:`resolve_head_dtype`);
@@ -96,7 +96,9 @@ class _LinearCrossEntropy(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_output):
         grad_hidden, grad_weight = ctx.saved_tensors
-        unit = bool(grad_output == 1)  # the usual case (loss weight 1): no pass over the (V, H) gradient
+        # the usual case (loss weight 1) skips a pass over the (V, H) gradient; reading the value is free on the
+        # CPU, on an accelerator it would be a host sync every step, so there the pass is always made
+        unit = grad_output.device.type == "cpu" and bool(grad_output == 1)
 
         def scaled(grad: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
             return (grad if unit else grad * grad_output.float()).to(dtype)
