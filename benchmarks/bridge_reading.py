@@ -114,14 +114,14 @@ def main() -> None:
 
         def read(scene):
             out = bridge(scene)
-            return out.tokens, out.mask, None
+            return out.tokens, out.mask, out.token_task, None  # token_task: for slot_head.task_aligned=true
     else:
         head_cfg = {**OmegaConf.to_container(cfg.scene_slot_head or {"name": "attention_pool"}), "positions": args.positions}
         head = registry.build("slot_head", head_cfg, in_dim=width)
         params, bridge, routed = list(head.parameters()), None, False
 
         def read(scene):
-            return scene.fused_tokens, scene.fused_valid, scene.token_positions() if args.positions else None
+            return scene.fused_tokens, scene.fused_valid, None, scene.token_positions() if args.positions else None
 
     optimiser = torch.optim.AdamW(params, lr=args.lr, weight_decay=0.01)
     if routed:
@@ -129,8 +129,8 @@ def main() -> None:
     start = time.perf_counter()
     for step in range(args.steps):
         scene, labels = train[step % len(train)]
-        tokens, mask, positions = read(scene)
-        loss = head.loss(tokens, mask, labels, positions=positions)
+        tokens, mask, token_task, positions = read(scene)
+        loss = head.loss(tokens, mask, labels, token_task, positions)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -146,8 +146,8 @@ def main() -> None:
     predicted, truth = [], []
     with torch.no_grad():
         for scene, labels in test:
-            tokens, mask, positions = read(scene)
-            predicted.extend(head.predict(tokens, mask, positions=positions))
+            tokens, mask, token_task, positions = read(scene)
+            predicted.extend(head.predict(tokens, mask, token_task, positions))
             truth.extend(labels)
     model_scores = slot_accuracy(predicted, truth)
     majority = majority_labels(l for _, labels in train for l in labels)
