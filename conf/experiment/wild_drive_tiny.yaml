@@ -39,7 +39,8 @@ scene_slot_head: {name: attention_pool}
 # whose bridge tokens still read the local slots at the majority).
 # `bridge.compression=ordered bridge.expert_windows=true bridge.located_tasks=[drivable,terrain,obstacle,suggestion]`
 # (the queries flattened in order instead of the seeds' weighted sum): seeds 0 / 1: 55.6 / 49.3 % / 10.27 / 10.29 m,
-# terrain 29.2 / 43.1 % in the captions although the slot head reads 81.9 / 71.5 % off the bridge tokens; not adopted.
+# terrain 29.2 / 43.1 % in the captions although the slot head reads 81.9 / 71.5 % off the bridge tokens; with
+# `slot_head.task_aligned=true` as well (seed 0): 47.2 % / 10.44 m; not adopted.
 # Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
 # trainer.max_epochs=12` with the free-space head, two expert layers and slot weight 3), seeds 0 / 1 / 2: 66.5 / 58.8 /
 # 60.0 %, FDE@10s 10.93 / 10.06 / 10.14 m, availability 50.0 / 48.6 / 38.9 (majority 42.4), training 929 / 855 s

@@ -9,7 +9,10 @@ The paper compresses "intra-task tokens within each branch" without saying how; 
 - ``ordered`` (not in the paper): each query is projected to ``r = S * C / K`` features and the K projections,
   in query order, are flattened and mapped by a per-task linear layer to the S tokens (then an FFN). Query i's
   features land in their own input columns, so a token can tell what the query with reference point i saw
-  from what query j saw (which side an obstacle is on, where the free space is).
+  from what query j saw (which side an obstacle is on, where the free space is). Parameters: 117k at the tiny
+  size (52k for the seeds), 21.5M at the paper's 5 x 64 queries, width 256, 8 tokens (0.8M for the seeds).
+  Measured on the tiny default, with eq.-3 windows: the slot head reads more off its tokens, the LLM's captions
+  less (README, "Its queries collapse"); not adopted.
 
 Both take ``values (B, T, E, K, C)`` with ``mask (B, T, E, K)`` (True = the query is in the branch) and return
 ``(B, T, E, S, C)``; a masked query contributes nothing.
