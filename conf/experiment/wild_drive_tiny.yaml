@@ -41,6 +41,10 @@ scene_slot_head: {name: attention_pool}
 # (the queries flattened in order instead of the seeds' weighted sum): seeds 0 / 1: 55.6 / 49.3 % / 10.27 / 10.29 m,
 # terrain 29.2 / 43.1 % in the captions although the slot head reads 81.9 / 71.5 % off the bridge tokens; with
 # `slot_head.task_aligned=true` as well (seed 0): 47.2 % / 10.44 m; not adopted.
+# `+freespace_head={name: cells} +scene_slot_head.positions=true phase.settings.phase1.loss_weights.scene_slots=3.0`
+# (seed 0): 56.6 % / 10.19 m; its encoder tokens read availability 54.2, obstacle 25.0, direction 54.9, distance 78.5,
+# action 72.2 % (head_reading.py), its bridge tokens 38.9 / 14.6 / 47.9 / 75.0 / 69.4 (the majority), and a fresh bridge
+# on those encoders (bridge_reading.py, 600 steps) 41.7 / 19.4 / 47.9 / 75.0 / 69.4: the bridge does not pass them on.
 # Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
 # trainer.max_epochs=12` with the free-space head, two expert layers and slot weight 3), seeds 0 / 1 / 2: 66.5 / 58.8 /
 # 60.0 %, FDE@10s 10.93 / 10.06 / 10.14 m, availability 50.0 / 48.6 / 38.9 (majority 42.4), training 929 / 855 s
