@@ -10,12 +10,15 @@ phase1_stacked_epochs: 0
 phase1_encoder_epochs: 0
 # keep the encoders as the warm-up left them for the rest of phase 1 (no gradient, eval mode; not in the paper)
 phase1_freeze_encoders: false
+# optimizer.lr_scale: learning-rate factors per trainable group (phase 1: llm, bridge, planner, lidar_encoder,
+# camera_encoder, slot_head, scene_slot_head, freespace_head; phase 2: router), e.g. `{llm: 3.0}`; null: one rate
+# for all (not in the paper)
 settings:
   phase1:
     max_epochs: ${trainer.max_epochs}
-    optimizer: {lr: 3.0e-4, weight_decay: 0.01, warmup_steps: 20}
+    optimizer: {lr: 3.0e-4, weight_decay: 0.01, warmup_steps: 20, lr_scale: null}
     loss_weights: {text: 1.0, waypoint: 1.0}
   phase2:
     max_epochs: 3
-    optimizer: {lr: 1.0e-3, weight_decay: 0.0, warmup_steps: 5}
+    optimizer: {lr: 1.0e-3, weight_decay: 0.0, warmup_steps: 5, lr_scale: null}
     loss_weights: {}

@@ -172,3 +172,20 @@ def test_voxelnet_bev_dtype_bf16_runs_the_bev_cnn_in_bf16_close_to_float32():
     assert float((out - reference).norm() / reference.norm()) < 2e-2
     with pytest.raises(ValueError, match="lidar_encoder.bev_dtype"):
         registry.build("lidar_encoder", {"name": "voxelnet", **SMALL, "bev_dtype": "half"}, out_dim=16)
+
+
+@pytest.mark.parametrize("bev_dtype", ["float32", "bfloat16"])
+def test_voxelnet_bev_dtype_holds_inside_a_mixed_precision_autocast(bev_dtype):
+    # a bf16-mixed trainer wraps the step in autocast; bev_dtype=float32 (what auto gives without fast bf16) once
+    # switched autocast off around the CNN and met its fp32 weights with the pillar net's bf16 output
+    torch.manual_seed(0)
+    encoder = registry.build("lidar_encoder", {"name": "voxelnet", **SMALL, "bev_dtype": bev_dtype}, out_dim=16)
+    seen = {}
+    encoder.bev[0][0].register_forward_hook(lambda m, i, o: seen.__setitem__("conv", o.dtype))
+    points, mask = cloud(2, 3000)
+    with torch.autocast(device_type="cpu", dtype=torch.bfloat16):
+        out = encoder(points, mask)
+    out.float().sum().backward()
+    assert seen["conv"] == getattr(torch, bev_dtype)
+    assert torch.isfinite(out.float()).all()
+    assert all(p.grad is not None for p in encoder.bev.parameters())

@@ -91,3 +91,44 @@ def test_a_clipped_step_runs_in_each_precision(components, tiny_orc2p, precision
     assert any(not torch.equal(v, module.model.planner.state_dict()[k]) for k, v in before.items())
     fused = trainer.optimizers[0].defaults["fused"]
     assert fused == (precision == "32-true")
+
+
+def test_one_rate_for_all_by_default(components):
+    module = WildDriveModule(components=components, phase=1, optimizer={"lr": 1e-3})
+    groups = module.parameter_groups()
+    assert len(groups) == 1 and groups[0]["lr"] == 1e-3
+    assert {id(p) for p in groups[0]["params"]} == {id(p) for p in module.parameters() if p.requires_grad}
+
+
+def test_lr_scale_gives_each_group_its_rate(components):
+    module = WildDriveModule(components=components, phase=1, optimizer={"lr": 1e-3, "lr_scale": {"llm": 3.0, "bridge": 0.5}})
+    groups = module.parameter_groups()
+    rates = {g["name"]: g["lr"] for g in groups}
+    assert rates["llm"] == pytest.approx(3e-3) and rates["bridge"] == pytest.approx(5e-4)
+    assert rates["planner"] == pytest.approx(1e-3) and rates["lidar_encoder"] == pytest.approx(1e-3)
+    placed = [id(p) for g in groups for p in g["params"]]
+    assert len(placed) == len(set(placed))  # no parameter in two groups
+    assert set(placed) == {id(p) for p in module.parameters() if p.requires_grad}
+    llm = {id(p) for p in module.model.llm.parameters() if p.requires_grad}
+    assert {id(p) for p in next(g for g in groups if g["name"] == "llm")["params"]} == llm
+
+
+def test_lr_scale_names_what_it_does_not_know(components):
+    with pytest.raises(ValueError, match=r"lr_scale names \['llm'\], which phase 2 does not train .*'router'"):
+        WildDriveModule(components=components, phase=2, optimizer={"lr_scale": {"llm": 2.0}})
+    with pytest.raises(ValueError, match="must be positive"):
+        WildDriveModule(components=components, phase=1, optimizer={"lr_scale": {"llm": 0.0}})
+
+
+def test_lr_scale_holds_through_the_schedule(components, tiny_orc2p):
+    import lightning as L
+
+    from wild_drive.training.datamodule import ORC2PDataModule
+
+    module = WildDriveModule(components=components, phase=1, optimizer={"lr": 1e-3, "warmup_steps": 4, "lr_scale": {"llm": 4.0}})
+    data = ORC2PDataModule(manifest_dir=str(tiny_orc2p / "orc2p"), batch_size=2)
+    trainer = L.Trainer(max_steps=2, limit_val_batches=0, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False)
+    trainer.fit(module, datamodule=data)
+    rates = {g["name"]: g["lr"] for g in trainer.optimizers[0].param_groups}
+    assert rates["llm"] == pytest.approx(4 * rates["bridge"]) and rates["bridge"] < 1e-3  # warm-up / decay on both

@@ -72,7 +72,7 @@ class WildDriveModule(L.LightningModule):
         self.phase = phase
         defaults = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0}
         self.loss_weights = {**defaults, **(loss_weights or {})}
-        self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, **(optimizer or {})}
+        self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, "lr_scale": None, **(optimizer or {})}
         self.max_new_tokens = max_new_tokens
         # Phase 1 evaluates with every expert stacked ("all"); its training steps default to
         # MoRo-Former's "sampled" layouts so the LLM also learns to read routed tokens (see the
@@ -93,6 +93,10 @@ class WildDriveModule(L.LightningModule):
                              "phase1_encoder_epochs >= 1 (fixed random encoders would carry nothing)")
         self.model.set_routing(self.routing["eval"])
         self._set_trainable()
+        bad = {k: v for k, v in (self.optimizer_cfg["lr_scale"] or {}).items() if not float(v) > 0}
+        if bad:
+            raise ValueError(f"optimizer.lr_scale factors must be positive, got {bad}")
+        self.parameter_groups()  # an unknown group name fails here, not at the first step
         self.test_records: list[dict[str, Any]] = []
 
     # ---------------------------------------------------------------- parameters
@@ -168,15 +172,42 @@ class WildDriveModule(L.LightningModule):
         for module in self.frozen_modules():
             module.eval()
 
+    def parameter_groups(self) -> list[dict[str, Any]]:
+        """The optimiser's parameter groups: one group at ``optimizer.lr`` when ``optimizer.lr_scale`` is empty (the
+        default), else one group per :meth:`trainable_modules` entry at ``lr * lr_scale.get(name, 1)`` (not in the
+        paper; e.g. ``{llm: 3.0}`` for an LLM that learns to read the bridge tokens faster than the rest moves)."""
+        cfg = self.optimizer_cfg
+        trainable = [p for p in self.parameters() if p.requires_grad]
+        scales = dict(cfg.get("lr_scale") or {})
+        if not scales:
+            return [{"params": trainable, "lr": cfg["lr"]}]
+        groups = self.trainable_modules()
+        unknown = sorted(set(scales) - set(groups))
+        if unknown:
+            raise ValueError(f"optimizer.lr_scale names {unknown}, which phase {self.phase} does not train "
+                             f"(its parameter groups: {sorted(groups)})")
+        placed: set[int] = set()
+        out = []
+        for name, params in groups.items():
+            own = [p for p in params if p.requires_grad and id(p) not in placed]
+            placed.update(id(p) for p in own)
+            if own:
+                out.append({"params": own, "lr": cfg["lr"] * float(scales.get(name, 1.0)), "name": name})
+        rest = [p for p in trainable if id(p) not in placed]
+        if rest:  # trainable but in no named group: the base rate
+            out.append({"params": rest, "lr": cfg["lr"], "name": "other"})
+        return out
+
     def configure_optimizers(self):
-        params = [p for p in self.parameters() if p.requires_grad]
+        groups = self.parameter_groups()
+        params = [p for group in groups for p in group["params"]]
         cfg = self.optimizer_cfg
         # fused AdamW: one kernel over all parameters (the optimiser step ~4x faster than the default on the CPU,
         # measured on the tiny model whose 152k-row embedding dominates the update); not under mixed precision
         # with gradient clipping, which Lightning refuses for an optimiser that unscales inside its step
         fused = all(p.is_floating_point() and p.device.type in ("cpu", "cuda") for p in params) and not (
             "mixed" in str(self.trainer.precision) and (self.trainer.gradient_clip_val or 0) > 0)
-        optimiser = torch.optim.AdamW(params, lr=cfg["lr"], weight_decay=cfg["weight_decay"], fused=fused)
+        optimiser = torch.optim.AdamW(groups, lr=cfg["lr"], weight_decay=cfg["weight_decay"], fused=fused)
         total = max(int(self.trainer.estimated_stepping_batches), 1)
         warmup = min(int(cfg["warmup_steps"]), max(total // 10, 1))
 

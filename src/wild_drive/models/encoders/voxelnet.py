@@ -170,8 +170,14 @@ class VoxelNetEncoder(LidarEncoder):
         """The strided 2D CNN and projection, ``(B, C0, ny, nx) -> (B, D, H_l, W_l)`` in the input's dtype, under
         bf16 autocast when ``bev_dtype`` resolves to bf16 (the tiny default's phase-1 step on a 2-core CPU with AMX,
         ``benchmarks/bench_train_step.py --data-dir DATA --steps 12 lidar_encoder.bev_dtype=float32`` against
-        ``auto``: LiDAR encoder forward 0.109 -> 0.084 s, backward of the whole step 0.375 -> 0.289 s)."""
+        ``auto``: LiDAR encoder forward 0.109 -> 0.084 s, backward of the whole step 0.375 -> 0.289 s). In float32
+        it is float32 also inside a mixed-precision trainer's autocast (whose bf16 / fp16 input it casts up), so
+        ``auto`` on hardware without fast bf16 trains in ``bf16-mixed`` too."""
         bf16 = resolve_compute_dtype(self.bev_dtype, bev.device, option="lidar_encoder.bev_dtype") is torch.bfloat16
-        with torch.autocast(device_type=bev.device.type, dtype=torch.bfloat16, enabled=bf16):
-            out = self.proj(self.bev(bev))
+        if bf16:
+            with torch.autocast(device_type=bev.device.type, dtype=torch.bfloat16):
+                out = self.proj(self.bev(bev))
+        else:
+            with torch.autocast(device_type=bev.device.type, enabled=False):
+                out = self.proj(self.bev(bev.float()))
         return out.to(bev.dtype)
