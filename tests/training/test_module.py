@@ -116,8 +116,9 @@ def test_lr_scale_gives_each_group_its_rate(components):
 def test_lr_scale_names_what_it_does_not_know(components):
     with pytest.raises(ValueError, match=r"lr_scale names \['llm'\], which phase 2 does not train .*'router'"):
         WildDriveModule(components=components, phase=2, optimizer={"lr_scale": {"llm": 2.0}})
-    with pytest.raises(ValueError, match="must be positive"):
-        WildDriveModule(components=components, phase=1, optimizer={"lr_scale": {"llm": 0.0}})
+    for factor in (0.0, -1.0, "fast"):
+        with pytest.raises(ValueError, match="must be positive numbers"):
+            WildDriveModule(components=components, phase=1, optimizer={"lr_scale": {"llm": factor}})
 
 
 def test_lr_scale_holds_through_the_schedule(components, tiny_orc2p):

@@ -93,9 +93,10 @@ class WildDriveModule(L.LightningModule):
                              "phase1_encoder_epochs >= 1 (fixed random encoders would carry nothing)")
         self.model.set_routing(self.routing["eval"])
         self._set_trainable()
-        bad = {k: v for k, v in (self.optimizer_cfg["lr_scale"] or {}).items() if not float(v) > 0}
+        bad = {k: v for k, v in (self.optimizer_cfg["lr_scale"] or {}).items()
+               if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0}
         if bad:
-            raise ValueError(f"optimizer.lr_scale factors must be positive, got {bad}")
+            raise ValueError(f"optimizer.lr_scale factors must be positive numbers, got {bad}")
         self.parameter_groups()  # an unknown group name fails here, not at the first step
         self.test_records: list[dict[str, Any]] = []
 
