@@ -45,6 +45,10 @@ scene_slot_head: {name: attention_pool}
 # (seed 0): 56.6 % / 10.19 m; its encoder tokens read availability 54.2, obstacle 25.0, direction 54.9, distance 78.5,
 # action 72.2 % (head_reading.py), its bridge tokens 38.9 / 14.6 / 47.9 / 75.0 / 69.4 (the majority), and a fresh bridge
 # on those encoders (bridge_reading.py, 600 steps) 41.7 / 19.4 / 47.9 / 75.0 / 69.4: the bridge does not pass them on.
+# `phase.settings.phase1.optimizer.lr_scale={llm: 3.0}` (the LLM at 3e-3, the rest at 1e-3), seed 0, on a 2-core
+# CPU without AMX (float32 kernels; the default there: 55.8 % / 10.66 m): 60.1 % / 11.73 m, illumination 100.0,
+# availability / free space / action at the majority, direction 35.4, distance 52.8 (below it): within the
+# seeds' spread, not adopted.
 # Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
 # trainer.max_epochs=12` with the free-space head, two expert layers and slot weight 3), seeds 0 / 1 / 2: 66.5 / 58.8 /
 # 60.0 %, FDE@10s 10.93 / 10.06 / 10.14 m, availability 50.0 / 48.6 / 38.9 (majority 42.4), training 929 / 855 s
