@@ -93,11 +93,7 @@ class WildDriveModule(L.LightningModule):
                              "phase1_encoder_epochs >= 1 (fixed random encoders would carry nothing)")
         self.model.set_routing(self.routing["eval"])
         self._set_trainable()
-        bad = {k: v for k, v in (self.optimizer_cfg["lr_scale"] or {}).items()
-               if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0}
-        if bad:
-            raise ValueError(f"optimizer.lr_scale factors must be positive numbers, got {bad}")
-        self.parameter_groups()  # an unknown group name fails here, not at the first step
+        self.parameter_groups()  # a bad optimizer.lr_scale fails here, not at the first step
         self.test_records: list[dict[str, Any]] = []
 
     # ---------------------------------------------------------------- parameters
@@ -182,6 +178,9 @@ class WildDriveModule(L.LightningModule):
         scales = dict(cfg.get("lr_scale") or {})
         if not scales:
             return [{"params": trainable, "lr": cfg["lr"]}]
+        bad = {k: v for k, v in scales.items() if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0}
+        if bad:
+            raise ValueError(f"optimizer.lr_scale factors must be positive numbers, got {bad}")
         groups = self.trainable_modules()
         unknown = sorted(set(scales) - set(groups))
         if unknown:
@@ -193,7 +192,7 @@ class WildDriveModule(L.LightningModule):
             own = [p for p in params if p.requires_grad and id(p) not in placed]
             placed.update(id(p) for p in own)
             if own:
-                out.append({"params": own, "lr": cfg["lr"] * float(scales.get(name, 1.0)), "name": name})
+                out.append({"params": own, "lr": cfg["lr"] * scales.get(name, 1.0), "name": name})
         rest = [p for p in trainable if id(p) not in placed]
         if rest:  # trainable but in no named group: the base rate
             out.append({"params": rest, "lr": cfg["lr"], "name": "other"})
