@@ -1,4 +1,4 @@
-"""``python -m wild_drive.demo`` does not reuse a world written with other settings."""
+"""``python -m wild_drive.demo`` does not reuse a world written with other settings, and evaluates the last phase."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from wild_drive.demo import main, stale_world
+from wild_drive.demo import final_checkpoint, main, stale_world
 
 
 def test_a_world_matches_its_own_preset_and_seed_only(tiny_world):
@@ -25,3 +25,16 @@ def test_demo_stops_on_a_stale_world_before_running_anything(tiny_world, tmp_pat
     err = capsys.readouterr().err
     assert "was written with other settings" in err and "splits" in err and str(world) in err
     assert not (tmp_path / "orc2p").exists() and not (tmp_path / "run").exists()
+
+
+def test_the_final_checkpoint_is_the_last_phase_s_best(tmp_path):
+    import json
+
+    with pytest.raises(FileNotFoundError, match="finished no phase"):
+        final_checkpoint(tmp_path)
+    for phase in (1, 2):
+        (tmp_path / f"phase{phase}").mkdir()
+    (tmp_path / "phase1" / "done.json").write_text(json.dumps({"best": "p1.ckpt", "metrics": {}}))
+    assert final_checkpoint(tmp_path) == "p1.ckpt"  # a one-phase experiment
+    (tmp_path / "phase2" / "done.json").write_text(json.dumps({"best": "p2.ckpt", "metrics": {}}))
+    assert final_checkpoint(tmp_path) == "p2.ckpt"

@@ -11,7 +11,10 @@ fixed_expert: fusion            # expert of the tasks that are not routed (or a 
 expert_layers: 2
 router_layers: 1
 compressed_tokens: 8            # per task and branch: 5 x 3 x 8 = 120 LLM tokens in both routing modes
-compression: attention          # attention: learned seeds pool each branch's queries; ordered: flattened in query order (not in the paper)
+compression: attention          # attention: learned seeds pool each branch's queries; ordered: flattened in query order;
+                                # none: every query a token (compressed_tokens = queries_per_task) (both not in the paper)
+group_embedding: true           # eq. 1's E_g per task (false: not in the paper)
+projector: mlp                  # eq. 5's MLP to d_llm; linear: one linear layer (not in the paper)
 window_lidar: 5                 # l_l, BEV cells (1.28 m each with voxelnet.yaml)
 window_camera: 5                # l_c, camera cells (16 px each)
 reference_x: [-10.0, 10.0]      # fixed 8 x 8 reference grid in front of the vehicle, metres

@@ -11,7 +11,10 @@ fixed_expert: fusion
 expert_layers: 1
 router_layers: 1
 compressed_tokens: 2
-compression: attention          # attention: learned seeds pool each branch's queries; ordered: flattened in query order (not in the paper)
+compression: attention          # attention: learned seeds pool each branch's queries; ordered: flattened in query order;
+                                # none: every query a token (compressed_tokens = queries_per_task) (both not in the paper)
+group_embedding: true           # eq. 1's E_g per task (false: not in the paper)
+projector: mlp                  # eq. 5's MLP to d_llm; linear: one linear layer (not in the paper)
 window_lidar: 5                 # BEV cells (2 m each with voxelnet_small.yaml)
 window_camera: 5                # camera cells (16 px each)
 reference_x: [-10.0, 10.0]

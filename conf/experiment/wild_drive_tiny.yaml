@@ -45,6 +45,12 @@ scene_slot_head: {name: attention_pool}
 # (seed 0): 56.6 % / 10.19 m; its encoder tokens read availability 54.2, obstacle 25.0, direction 54.9, distance 78.5,
 # action 72.2 % (head_reading.py), its bridge tokens 38.9 / 14.6 / 47.9 / 75.0 / 69.4 (the majority), and a fresh bridge
 # on those encoders (bridge_reading.py, 600 steps) 41.7 / 19.4 / 47.9 / 75.0 / 69.4: the bridge does not pass them on.
+# Fitting the training split from the default run's frozen encoders (bridge_reading.py --eval-split training --steps
+# 800): this bridge answers one constant on availability, free space, direction and distance (49.0 / 63.9 / 51.3 /
+# 74.7 %, the majority), also with compressed_tokens=8, compression=ordered, expert_layers=2 or heads=1, while
+# bridge=qformer_tiny fits 58.2 / 66.5 / 55.2 / 75.6 % (obstacle 29.0 against 21.7) from the same tokens, and neither
+# generalises it: the full qformer_tiny run (seed 0, CPU without AMX) answers 61.6 % / 10.50 m with the local slots at
+# or below the majority, its own slot heads read them at the majority on the test split (README).
 # `phase.settings.phase1.optimizer.lr_scale={llm: 3.0}` (the LLM at 3e-3, the rest at 1e-3), seed 0, on a 2-core
 # CPU without AMX (float32 kernels; the default there: 55.8 % / 10.66 m): 60.1 % / 11.73 m, illumination 100.0,
 # availability / free space / action at the majority, direction 35.4, distance 52.8 (below it): within the

@@ -52,6 +52,15 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
     return None
 
 
+def final_checkpoint(train_dir: Path) -> str:
+    """The checkpoint a training run ended with: the best of its last phase (phase 2 after phase 1, or the one phase
+    of a one-phase experiment such as ``qformer_tiny``)."""
+    for phase_dir in sorted(train_dir.glob("phase*"), key=lambda p: p.name, reverse=True):
+        if (phase_dir / "done.json").is_file():
+            return json.loads((phase_dir / "done.json").read_text())["best"]
+    raise FileNotFoundError(f"{train_dir}: no phase*/done.json, the training run finished no phase")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m wild_drive.demo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data-dir", default="data", help="where the world and the benchmark are written (default: data)")
@@ -83,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
             py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
             f"seed={args.seed}", "test=false", "ckpt_path=last", f"hydra.run.dir={train_dir}", *args.overrides,
         ])
-    best = json.loads((train_dir / "phase2" / "done.json").read_text())["best"]
+    best = final_checkpoint(train_dir)
     _run([py, "-m", "wild_drive.eval", f"ckpt='{best}'", f"paths.data_dir={data}", "split=testing",
           f"output_file={run / 'test_metrics.json'}", f"hydra.run.dir={run / 'eval'}"])
     print(f"\n[demo] finished in {(time.perf_counter() - total) / 60:.1f} min; metrics: {run / 'test_metrics.json'}")

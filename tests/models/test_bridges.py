@@ -15,6 +15,10 @@ TINY = {
                         "compressed_tokens": 2},
     "moroformer_tiny_ordered": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
                                 "compressed_tokens": 2, "compression": "ordered"},
+    # every query a token, no group embedding, a linear projector: what a Q-Former does with its queries
+    "moroformer_tiny_plain": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
+                              "compressed_tokens": 8, "compression": "none", "group_embedding": False,
+                              "projector": "linear"},
 }
 PAPER = {
     "mlp": {"name": "mlp", "lidar_pool": 2, "camera_pool": 2},
@@ -97,3 +101,26 @@ def test_token_positions_place_each_fused_token_on_its_own_grid():
     assert torch.allclose(places[-1, :2], torch.tensor([8.5 / 9, 15.5 / 16]))
     camera_only = random_scene(batch=1, lidar_grid=None, camera_grid=(9, 16)).token_positions()
     assert camera_only.shape == (144, 3) and camera_only[:, 2].eq(1).all()
+
+
+def test_moroformer_without_group_embedding_and_with_a_linear_projector():
+    kwargs = dict(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2)
+    torch.manual_seed(0)
+    paper = registry.build("bridge", {"name": "moroformer", **kwargs})
+    torch.manual_seed(0)
+    plain = registry.build("bridge", {"name": "moroformer", **kwargs, "group_embedding": False, "projector": "linear"})
+    # eq. 1 adds E_g to every query of its task; without it the queries are their own (the same draw)
+    assert not torch.allclose(paper.grouped_queries(), paper.queries)
+    torch.testing.assert_close(plain.grouped_queries(), plain.queries)
+    torch.testing.assert_close(plain.queries, paper.queries)
+    assert "group_embed" in dict(paper.named_parameters()) and "group_embed" not in dict(plain.named_parameters())
+    assert "group_embed" not in plain.state_dict()
+    assert isinstance(plain.to_llm, torch.nn.Linear) and isinstance(paper.to_llm, torch.nn.Sequential)
+    out = plain(random_scene(2, 16))
+    assert out.tokens.shape == (2, 5 * 3 * 2, 24) and torch.isfinite(out.tokens).all()
+
+
+def test_moroformer_unknown_projector_is_named():
+    with pytest.raises(ValueError, match="projector must be one of"):
+        registry.build("bridge", {"name": "moroformer", "dim": 32, "heads": 2, "queries_per_task": 4,
+                                  "projector": "mlp3"}, in_dim=16, d_llm=24)

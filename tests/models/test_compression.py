@@ -14,9 +14,14 @@ pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 SIZES = dict(tasks=2, branches=3, queries=4, tokens=2, dim=16, heads=2)
 
 
+def sizes(name: str) -> dict:
+    """``none`` keeps every query as a token: as many tokens as queries."""
+    return {**SIZES, "tokens": SIZES["queries"]} if name == "none" else SIZES
+
+
 def compression(name: str):
     torch.manual_seed(0)
-    return build_compression(name, **SIZES).eval()
+    return build_compression(name, **sizes(name)).eval()
 
 
 def branch_values(batch: int = 2):
@@ -34,7 +39,7 @@ def test_shape_and_a_masked_query_contributes_nothing(name):
     changed[:, :, :, 1] = torch.randn_like(changed[:, :, :, 1]) * 50
     with torch.no_grad():
         out, out_changed = module(values, mask), module(changed, mask)
-    assert out.shape == (2, SIZES["tasks"], SIZES["branches"], SIZES["tokens"], SIZES["dim"])
+    assert out.shape == (2, SIZES["tasks"], SIZES["branches"], sizes(name)["tokens"], SIZES["dim"])
     torch.testing.assert_close(out, out_changed)
     # an unmasked query does matter
     changed[:, :, :, 0] += 5
@@ -62,6 +67,19 @@ def test_ordered_keeps_tasks_apart():
         out, out_other = module(values, mask), module(other, mask)
     torch.testing.assert_close(out[:, 0], out_other[:, 0])
     assert not torch.allclose(out[:, 1], out_other[:, 1])
+
+
+def test_none_keeps_each_query_as_its_own_token():
+    values, mask = branch_values()
+    mask[:, 0, 1, 2] = False
+    out = compression("none")(values, mask)
+    torch.testing.assert_close(out, values * mask[..., None])
+    assert out[:, 0, 1, 2].abs().sum() == 0 and out[:, 0, 1, 3].abs().sum() > 0
+
+
+def test_none_needs_as_many_tokens_as_queries():
+    with pytest.raises(ValueError, match=r"compressed_tokens \(2\) must equal queries_per_task \(4\)"):
+        build_compression("none", **SIZES)
 
 
 def test_unknown_compression_is_named():

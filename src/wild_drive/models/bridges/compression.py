@@ -1,6 +1,6 @@
 """MoRo-Former's intra-task token compression: a branch's K decoded queries of one task -> S tokens.
 
-The paper compresses "intra-task tokens within each branch" without saying how; two ways, by name
+The paper compresses "intra-task tokens within each branch" without saying how; the ways, by name
 (``bridge.compression``):
 
 - ``attention`` (default): S learned seeds per task and branch cross-attend to the branch's queries of that
@@ -13,8 +13,10 @@ The paper compresses "intra-task tokens within each branch" without saying how; 
   size (52k for the seeds), 21.5M at the paper's 5 x 64 queries, width 256, 8 tokens (0.8M for the seeds).
   Measured on the tiny default, with eq.-3 windows: the slot head reads more off its tokens, the LLM's captions
   less (README, "Its queries collapse"); not adopted.
+- ``none`` (not in the paper): no compression, each of a branch's K queries is a token (``compressed_tokens`` =
+  ``queries_per_task``), as a Q-Former's queries are.
 
-Both take ``values (B, T, E, K, C)`` with ``mask (B, T, E, K)`` (True = the query is in the branch) and return
+All take ``values (B, T, E, K, C)`` with ``mask (B, T, E, K)`` (True = the query is in the branch) and return
 ``(B, T, E, S, C)``; a masked query contributes nothing.
 """
 
@@ -64,7 +66,22 @@ class OrderedCompression(nn.Module):
         return out + self.ffn(out)
 
 
-COMPRESSIONS = {"attention": SeedCompression, "ordered": OrderedCompression}
+class NoCompression(nn.Module):
+    """``none`` (not in the paper): every decoded query stays a token of its own, so ``tokens`` must equal ``queries``;
+    a masked query gives a zero token."""
+
+    def __init__(self, *, tasks: int, branches: int, queries: int, tokens: int, dim: int, heads: int,
+                 ffn_ratio: float = 4.0, dropout: float = 0.0) -> None:
+        super().__init__()
+        if tokens != queries:
+            raise ValueError(f"moroformer: compression 'none' keeps every query as a token, so compressed_tokens "
+                             f"({tokens}) must equal queries_per_task ({queries})")
+
+    def forward(self, values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        return values * mask[..., None].to(values.dtype)  # (B, T, E, K, C), K = S
+
+
+COMPRESSIONS = {"attention": SeedCompression, "ordered": OrderedCompression, "none": NoCompression}
 
 
 def build_compression(name: str, **kwargs) -> nn.Module:

@@ -17,7 +17,10 @@ Two options beyond the paper, off by default: ``located_tasks`` (default: the ro
 whose queries carry reference points (a task may be located and still use a fixed expert, e.g. the
 drivable area); with ``query_positions`` each located query adds the positional code of its projections
 ``pi_l(r_i)`` and ``pi_c(r_i)``, the same :meth:`TokenInput.encode_positions` code its keys carry, so a
-query can find the tokens around its point without a window (DETR-style anchors).
+query can find the tokens around its point without a window (DETR-style anchors). And two more, on by
+default as the paper has them: ``group_embedding`` (false: eq. 1 without ``E_g``, a task's queries share nothing
+but their place in the self-attention mask) and ``projector`` (``mlp``: eq. 5's MLP; ``linear``: one linear
+layer, as the Q-Former's).
 
 ``routing`` (an attribute, settable at any time):
 
@@ -56,13 +59,15 @@ from torch.nn import functional as F
 from wild_drive.batch import TASKS
 from wild_drive.models.bridges.base import Bridge, BridgeOutput
 from wild_drive.models.bridges.compression import build_compression
-from wild_drive.models.bridges.layers import CrossAttentionBlock, DecoderLayer, TokenInput, projector
+from wild_drive.models.bridges.layers import CrossAttentionBlock, DecoderLayer, TokenInput, linear_projector
+from wild_drive.models.bridges.layers import projector as mlp_projector
 from wild_drive.models.bridges.masks import local_mask, reference_grid
 from wild_drive.registry import register
 
 EXPERTS = ("lidar", "camera", "fusion")
 LIDAR_EXPERT, CAMERA_EXPERT, FUSION_EXPERT = 0, 1, 2
 ROUTING_MODES = ("all", "hard", "sampled")
+PROJECTORS = {"mlp": mlp_projector, "linear": linear_projector}  # eq. 5's MLP, or one linear layer (not in the paper)
 
 
 def expert_availability(lidar_present: torch.Tensor, camera_present: torch.Tensor) -> torch.Tensor:
@@ -123,6 +128,8 @@ class MoRoFormer(Bridge):
         mask_unavailable_experts: bool = True,
         expert_windows: bool = False,
         sampled_stacked_p: float | None = None,
+        group_embedding: bool = True,
+        projector: str = "mlp",
         ffn_ratio: float = 4.0,
         dropout: float = 0.0,
     ) -> None:
@@ -159,7 +166,11 @@ class MoRoFormer(Bridge):
         self.num_tokens = num_tasks * len(EXPERTS) * self.compressed_tokens
 
         self.queries = nn.Parameter(torch.randn(self.num_queries, dim) * 0.02)   # (T*K, C)
-        self.group_embed = nn.Parameter(torch.randn(num_tasks, dim) * 0.02)      # E_g (T, C)
+        group_embed = torch.randn(num_tasks, dim) * 0.02  # E_g (T, C), drawn either way: the RNG order stays
+        if group_embedding:
+            self.group_embed = nn.Parameter(group_embed)
+        else:
+            self.register_buffer("group_embed", torch.zeros_like(group_embed), persistent=False)
         self.inputs = TokenInput(in_dim=in_dim, dim=dim)
         self.experts = nn.ModuleList(
             nn.ModuleList(DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(expert_layers))
@@ -174,7 +185,9 @@ class MoRoFormer(Bridge):
             heads=heads, ffn_ratio=ffn_ratio, dropout=dropout,
         )
         self.out_norm = nn.LayerNorm(dim)
-        self.to_llm = projector(in_dim=dim, out_dim=d_llm)
+        if projector not in PROJECTORS:
+            raise ValueError(f"moroformer: projector must be one of {sorted(PROJECTORS)}, got {projector!r}")
+        self.to_llm = PROJECTORS[projector](in_dim=dim, out_dim=d_llm)
 
         task_of_query = torch.arange(num_tasks).repeat_interleave(k)  # (Q,)
         routed = torch.tensor([self.tasks[t] in self.routed_tasks for t in task_of_query.tolist()])
