@@ -17,10 +17,10 @@ Two options beyond the paper, off by default: ``located_tasks`` (default: the ro
 whose queries carry reference points (a task may be located and still use a fixed expert, e.g. the
 drivable area); with ``query_positions`` each located query adds the positional code of its projections
 ``pi_l(r_i)`` and ``pi_c(r_i)``, the same :meth:`TokenInput.encode_positions` code its keys carry, so a
-query can find the tokens around its point without a window (DETR-style anchors). And two more, on by
-default as the paper has them: ``group_embedding`` (false: eq. 1 without ``E_g``, a task's queries share nothing
-but their place in the self-attention mask) and ``projector`` (``mlp``: eq. 5's MLP; ``linear``: one linear
-layer, as the Q-Former's).
+query can find the tokens around its point without a window (DETR-style anchors). Two more whose defaults
+are the paper's: ``group_embedding`` (true: eq. 1's ``E_g``; false: a task's queries share nothing but their
+place in the self-attention mask) and ``projector`` (``mlp``: eq. 5's MLP; ``linear``: one linear layer, as
+the Q-Former's).
 
 ``routing`` (an attribute, settable at any time):
 
