@@ -77,6 +77,42 @@ def test_none_keeps_each_query_as_its_own_token():
     assert out[:, 0, 1, 2].abs().sum() == 0 and out[:, 0, 1, 3].abs().sum() > 0
 
 
+@pytest.mark.parametrize("name", sorted(COMPRESSIONS))
+def test_token_mask_names_the_tokens_that_exist(name):
+    _, mask = branch_values()
+    mask[:, 0, 1] = False       # a branch with no query: none of its tokens exist
+    mask[:, 1, 2, 1:] = False   # a branch with one query left
+    tokens = compression(name).token_mask(mask)
+    assert tokens.shape == (2, SIZES["tasks"], SIZES["branches"], sizes(name)["tokens"])
+    assert not tokens[:, 0, 1].any() and tokens[:, 0, 0].all()
+    if name == "none":  # each token is its query
+        assert torch.equal(tokens, mask)
+    else:  # a pooled token exists while any query is in its branch
+        assert tokens[:, 1, 2].all()
+
+
+def test_moroformer_without_compression_masks_the_queries_routed_elsewhere():
+    """A router that splits a task's queries between experts: with ``none`` each query's token exists in its own
+    expert's branch only (a pooling compression keeps the whole branch's tokens)."""
+    from dataclasses import replace
+
+    from torch.nn import functional as F
+
+    torch.manual_seed(0)
+    bridge = MoRoFormer(in_dim=16, d_llm=8, dim=16, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=4,
+                        compression="none", routing="hard").eval()
+    with torch.no_grad():
+        routed = bridge.route_and_decode(random_scene(2, 16))
+        assignment = (torch.arange(bridge.num_queries) % 3)[None].expand(2, -1)  # query i -> expert i mod 3
+        onehot = F.one_hot(assignment, 3).permute(0, 2, 1)  # (B, 3, Q)
+        split = replace(routed, assignment=assignment, branch_inputs=routed.aggregated[:, None] * onehot[..., None],
+                        branch_mask=onehot.bool())
+        out = bridge.output(split)
+    assert out.mask.shape == (2, 5 * 3 * 4)
+    assert out.mask.sum(1).tolist() == [bridge.num_queries] * 2  # one token per query
+    assert out.tokens[~out.mask].abs().sum() == 0 and out.tokens[out.mask].abs().sum(-1).gt(0).all()
+
+
 def test_none_needs_as_many_tokens_as_queries():
     with pytest.raises(ValueError, match=r"compressed_tokens \(2\) must equal queries_per_task \(4\)"):
         build_compression("none", **SIZES)

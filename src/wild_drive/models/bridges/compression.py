@@ -17,7 +17,9 @@ The paper compresses "intra-task tokens within each branch" without saying how; 
   ``queries_per_task``), as a Q-Former's queries are.
 
 All take ``values (B, T, E, K, C)`` with ``mask (B, T, E, K)`` (True = the query is in the branch) and return
-``(B, T, E, S, C)``; a masked query contributes nothing.
+``(B, T, E, S, C)``; a masked query contributes nothing. Each also says which of its tokens exist,
+``token_mask(mask) -> (B, T, E, S)``: a pooled token wherever any query is in the branch, a kept query's token
+only where that query is.
 """
 
 from __future__ import annotations
@@ -28,7 +30,16 @@ from torch import nn
 from wild_drive.models.bridges.layers import CrossAttentionBlock, FeedForward
 
 
-class SeedCompression(CrossAttentionBlock):
+class BranchPooling:
+    """``token_mask`` of the compressions that pool a branch: its S tokens exist when any of its queries is in it."""
+
+    tokens: int
+
+    def token_mask(self, mask: torch.Tensor) -> torch.Tensor:
+        return mask.any(-1, keepdim=True).expand(*mask.shape[:-1], self.tokens)  # (B, T, E, K) -> (B, T, E, S)
+
+
+class SeedCompression(BranchPooling, CrossAttentionBlock):
     """The seeds' cross-attention block itself (its parameters keep the names of the block they were before)."""
 
     def __init__(self, *, tasks: int, branches: int, queries: int, tokens: int, dim: int, heads: int,
@@ -36,6 +47,7 @@ class SeedCompression(CrossAttentionBlock):
         seeds = torch.randn(tasks, branches, tokens, dim) * 0.02  # (T, E, S, C), drawn first: the RNG order of before
         super().__init__(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout)
         self.seeds = nn.Parameter(seeds)
+        self.tokens = tokens
 
     def forward(self, values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         batch, tasks, branches, k, dim = values.shape
@@ -44,7 +56,7 @@ class SeedCompression(CrossAttentionBlock):
         return out.view(batch, tasks, branches, -1, dim)
 
 
-class OrderedCompression(nn.Module):
+class OrderedCompression(BranchPooling, nn.Module):
     def __init__(self, *, tasks: int, branches: int, queries: int, tokens: int, dim: int, heads: int,
                  ffn_ratio: float = 4.0, dropout: float = 0.0) -> None:
         super().__init__()
@@ -79,6 +91,9 @@ class NoCompression(nn.Module):
 
     def forward(self, values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return values * mask[..., None].to(values.dtype)  # (B, T, E, K, C), K = S
+
+    def token_mask(self, mask: torch.Tensor) -> torch.Tensor:
+        return mask  # (B, T, E, K): each token is its query
 
 
 COMPRESSIONS = {"attention": SeedCompression, "ordered": OrderedCompression, "none": NoCompression}

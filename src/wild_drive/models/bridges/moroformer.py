@@ -358,7 +358,7 @@ class MoRoFormer(Bridge):
         values = routed.branch_inputs.view(batch, e, num_tasks, k, self.dim).transpose(1, 2)  # (B, T, 3, K, C)
         mask = routed.branch_mask.view(batch, e, num_tasks, k).transpose(1, 2)  # (B, T, 3, K)
         compressed = self.compress(values, mask)  # (B, T, 3, S, C)
-        token_mask = mask.any(-1)[..., None].expand(-1, -1, -1, s).reshape(batch, num_tasks * e * s)
+        token_mask = self.compress.token_mask(mask).reshape(batch, num_tasks * e * s)
         return compressed.reshape(batch, num_tasks * e * s, self.dim), token_mask
 
     def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
