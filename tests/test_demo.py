@@ -15,6 +15,20 @@ def test_a_world_matches_its_own_preset_and_seed_only(tiny_world):
     assert "splits" in stale_world(tiny_world, "mini", 0)
 
 
+def test_a_world_written_before_an_option_existed_matches_where_the_option_is_at_its_default(tiny_world, tmp_path):
+    import json
+
+    world = tmp_path / "world"
+    shutil.copytree(tiny_world, world)
+    meta = json.loads((world / "world.json").read_text())
+    del meta["config"]["world"]["first_event_m"], meta["config"]["world"]["block_offset_m"]  # as an older generator wrote it
+    (world / "world.json").write_text(json.dumps(meta))
+    assert stale_world(world, "tiny", 0) is None
+    meta["config"]["world"]["block_probability"] = 0.9  # a value the preset does not give
+    (world / "world.json").write_text(json.dumps(meta))
+    assert "world" in stale_world(world, "tiny", 0)
+
+
 def test_demo_stops_on_a_stale_world_before_running_anything(tiny_world, tmp_path, capsys):
     world = tmp_path / "synth-mini"
     shutil.copytree(tiny_world, world)

@@ -32,7 +32,9 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
     """Why a complete world in ``world`` is not the one ``preset`` and ``seed`` would write (None: it is).
 
     Compares the seed, the splits and the ``world`` block of its ``world.json`` with the synth config
-    composed for the preset, so a data folder left by an older preset is not reused silently."""
+    composed for the preset, so a data folder left by an older preset is not reused silently. A world option
+    that its ``world.json`` lacks (added to ``conf/synth.yaml`` since) counts as that option's default there,
+    whose value reproduces the generator the option did not exist in."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -46,6 +48,9 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
     except (OSError, ValueError) as exc:
         return f"{world / 'world.json'} is unreadable ({exc})"
     have = {"seed": written.get("seed"), **{k: written.get("config", {}).get(k) for k in ("splits", "world")}}
+    if isinstance(have["world"], dict):  # options added since it was written: the default is how it was written
+        defaults = OmegaConf.to_container(OmegaConf.load(Path(config_dir()) / "synth.yaml").world, resolve=True)
+        have["world"] = {**{k: v for k, v in defaults.items() if k not in have["world"]}, **have["world"]}
     for key in ("seed", "splits", "world"):
         if have[key] != wanted[key]:
             return f"{key} {have[key]!r} where preset {preset!r} with seed {seed} gives {wanted[key]!r}"
@@ -55,9 +60,12 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
 def final_checkpoint(train_dir: Path) -> str:
     """The checkpoint a training run ended with: the best of its last phase (phase 2 after phase 1, or the one phase
     of a one-phase experiment such as ``qformer_tiny``)."""
+    from wild_drive.training.run import finished_phase
+
     for phase_dir in sorted(train_dir.glob("phase*"), key=lambda p: p.name, reverse=True):
-        if (phase_dir / "done.json").is_file():
-            return json.loads((phase_dir / "done.json").read_text())["best"]
+        finished = finished_phase(phase_dir)
+        if finished is not None:
+            return finished["best"]
     raise FileNotFoundError(f"{train_dir}: no phase*/done.json, the training run finished no phase")
 
 

@@ -20,7 +20,7 @@ def scene_factory():
     cache = {}
 
     def make(weather="sunny", illumination="daylight", seed=11, **overrides):
-        key = (weather, illumination, seed, tuple(sorted(overrides.items())))
+        key = (weather, illumination, seed, repr(sorted(overrides.items())))  # lists (ranges) are not hashable
         if key not in cache:
             cfg = load_config("tiny", **overrides).world
             spec = SequenceSpec("training", "scene", 0, weather, illumination, seed, 1_700_000_000_000)

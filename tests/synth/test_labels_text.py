@@ -81,3 +81,43 @@ def test_make_world_is_deterministic(tmp_path):
         fb = sorted((b / "training").glob(f"*/{sub}/*"))
         assert [f.name for f in fa] == [f.name for f in fb] and fa
         assert all(x.read_bytes() == y.read_bytes() for x, y in zip(fa, fb))
+
+
+
+PLACEMENT = dict(first_event_m=[7.0, 7.0], partial_inset_m=[1.0, 1.0], beside_offset_m=[2.0, 2.0], block_at_m=[12.0, 12.0],
+                 block_offset_m=[0.6, 0.6], partial_probability=0.5, beside_probability=0.5, duration_s=30.0, frame_stride=10)
+
+
+def test_placement_options_put_the_events_where_asked(scene_factory):
+    """first_event_m, partial_inset_m and beside_offset_m (the mini preset's separable layout)."""
+    roles = set()
+    for seed in (5, 6, 7):
+        seq, _ = scene_factory("cloudy", "daylight", seed=seed, block_probability=0.0, **PLACEMENT)
+        half = seq.track.width / 2
+        events = [ob for ob in seq.obstacles if ob.role in ("partial", "beside")]
+        assert events and abs(min(ob.s for ob in events) - 7.0) < 1e-6
+        for ob in events:
+            clearance = -1.0 if ob.role == "partial" else 3.0 + 2.0 if ob.cls == "building" else 0.6 + 2.0
+            assert abs(abs(ob.d) - (half + clearance)) < 1e-6, (ob.role, ob.cls, ob.d, half)
+            roles.add(ob.role)
+    assert roles == {"partial", "beside"}
+
+
+def test_placement_options_put_the_block_where_asked(scene_factory):
+    """block_at_m and block_offset_m: the block stands there, still spans the track (the label stays 'blocked'), and the
+    free space is the side away from its offset."""
+    from wild_drive.synth.labels import drivable_labels
+
+    sides = set()
+    for seed in (5, 7, 8, 9):
+        seq, _ = scene_factory("cloudy", "daylight", seed=seed, block_probability=1.0, **PLACEMENT)
+        blocks = [ob for ob in seq.obstacles if ob.role == "block"]
+        if seq.impassable_from is not None:  # a terrain block: no obstacle, the same place
+            assert seq.impassable_from == 12.0 and not blocks
+            continue
+        assert len(blocks) == 1 and abs(blocks[0].s - 12.0) < 1e-6 and abs(abs(blocks[0].d) - 0.6) < 1e-6
+        k = int(np.argmin(np.abs(seq.ego.s - (seq.ego.s_stop - 1.0))))
+        availability, free_space = drivable_labels(seq.obstacles, seq.track, float(seq.ego.s[k]), seq.ego.pose[k], None)
+        assert availability == "blocked" and free_space == ("right" if blocks[0].d > 0 else "left")
+        sides.add(free_space)
+    assert sides == {"left", "right"}

@@ -199,8 +199,15 @@ def place(obstacles: list[Obstacle], parts: list[Parts], cls: str, role: str, s:
 
 def populate(track: Track, hf: HeightField, rng: np.random.Generator, *, events: list[tuple[float, str, str]],
              tree_spacing_m: float, pole_line: bool, buildings: int, block: tuple[float, str] | None,
-             end_s: float) -> tuple[list[Obstacle], Parts]:
-    """Place the events (s, role, class), an optional track block, and the background."""
+             end_s: float, beside_offset_m: tuple[float, float] = (0.3, 1.8),
+             partial_inset_m: tuple[float, float] = (0.2, 0.9),
+             block_offset_m: tuple[float, float] = (0.0, 0.4)) -> tuple[list[Obstacle], Parts]:
+    """Place the events (s, role, class), an optional track block, and the background.
+
+    A ``partial`` obstacle's centre stands ``partial_inset_m`` inside a track edge; a ``beside`` one's
+    ``beside_offset_m`` beyond the edge plus its clearance (0.6 m, a building 3 m); a block's
+    ``block_offset_m`` to either side of the centreline (the free space of a blocked track is the other side).
+    """
     half = track.width / 2
     obstacles: list[Obstacle] = []
     parts: list[Parts] = []
@@ -208,18 +215,21 @@ def populate(track: Track, hf: HeightField, rng: np.random.Generator, *, events:
     for s, role, cls in events:
         side = rng.choice([-1.0, 1.0])
         if role == "partial":
-            d = side * (half - rng.uniform(0.2, 0.9))
+            d = side * (half - rng.uniform(*partial_inset_m))
             yaw = 0.0 if cls == "vehicle" else rng.uniform(0, np.pi)
         else:
             extra = 3.0 if cls == "building" else 0.6
-            d = side * (half + extra + rng.uniform(0.3, 1.8))
+            d = side * (half + extra + rng.uniform(*beside_offset_m))
             yaw = rng.uniform(-0.3, 0.3) if cls in ("vehicle", "building") else rng.uniform(0, np.pi)
         place(obstacles, parts, cls, role, s, d, yaw, track, hf, rng)
         taken.append(s)
     if block is not None:
         s_b, cls = block
         yaw = np.pi / 2 if cls == "vehicle" else 0.0
-        place(obstacles, parts, cls, "block", s_b, rng.uniform(-0.4, 0.4), yaw, track, hf, rng, block=True)
+        lo, hi = block_offset_m
+        v = rng.uniform(-hi, hi)  # side and size of the offset; with lo = 0 exactly this draw, as before the option
+        d_b = np.sign(v) * (lo + abs(v) * (hi - lo) / hi) if hi > 0 else 0.0
+        place(obstacles, parts, cls, "block", s_b, float(d_b), yaw, track, hf, rng, block=True)
         taken.append(s_b)
     taken_arr = np.array(taken + [-1e9])
     for side in (-1.0, 1.0):

@@ -58,6 +58,14 @@ class Sequence:
     cache: dict = field(default_factory=dict)
 
 
+def block_position(rng: np.random.Generator, cfg) -> float:
+    """Arc length of a track block: ``block_at_m`` if set, else 15 m plus 45-80 % of the frames' reach at moderate speed."""
+    if cfg.block_at_m is not None:
+        return float(rng.uniform(*cfg.block_at_m))
+    frames_reach = 0.75 * cfg.speeds.moderate * cfg.duration_s
+    return float(rng.uniform(0.45, 0.8) * frames_reach + 15.0)
+
+
 def build_sequence(spec: SequenceSpec, cfg) -> Sequence:
     rng = np.random.default_rng(spec.seed)
     dt = 1.0 / cfg.rate_hz
@@ -69,12 +77,11 @@ def build_sequence(spec: SequenceSpec, cfg) -> Sequence:
     track = make_track(length, rng, width=rng.uniform(*cfg.track_width_m), max_curvature=cfg.max_curvature,
                        track_materials=dict(TRACK[key]), segment_m=tuple(cfg.segment_m), severity_p=cfg.severity_p)
     # Events on / beside the track, and perhaps a block the vehicle will stop at.
-    events, s = [], rng.uniform(15, 25)
-    frames_reach = 0.75 * cfg.speeds.moderate * cfg.duration_s
+    events, s = [], rng.uniform(*cfg.first_event_m)
     block = None
     if rng.random() < cfg.block_probability:
         cls = BLOCK_CLASSES[rng.integers(len(BLOCK_CLASSES))]
-        block = (float(rng.uniform(0.45, 0.8) * frames_reach + 15.0), cls)
+        block = (block_position(rng, cfg), cls)
     while s < length - 20:
         if block is not None and s > block[0] - 25:
             break
@@ -92,7 +99,8 @@ def build_sequence(spec: SequenceSpec, cfg) -> Sequence:
     obstacle_block = block if block is not None and block[1] != "terrain" else None
     obstacles, parts = populate(track, hf, rng, events=events, tree_spacing_m=cfg.tree_spacing_m,
                                 pole_line=bool(rng.random() < 0.5), buildings=int(rng.integers(0, 3)),
-                                block=obstacle_block, end_s=length)
+                                block=obstacle_block, end_s=length, beside_offset_m=tuple(cfg.beside_offset_m),
+                                partial_inset_m=tuple(cfg.partial_inset_m), block_offset_m=tuple(cfg.block_offset_m))
     speeds = {"easy": cfg.speeds.easy, "moderate": cfg.speeds.moderate, "hard": cfg.speeds.hard, "impassable": 0.0}
     ego = simulate(track, hf, obstacles, rng, n_ticks=n_ticks, dt=dt, speeds=speeds, lateral_accel=cfg.lateral_accel,
                    stop_gap_m=cfg.stop_gap_m, impassable_from=impassable_from)

@@ -143,6 +143,16 @@ def quiet_duplicate_logging() -> None:
         logger.propagate = True
 
 
+def finished_phase(phase_dir: Path) -> dict[str, Any] | None:
+    """What a finished phase left in ``phase_dir/done.json`` (``best``: its best checkpoint, ``metrics``), else None."""
+    done = Path(phase_dir) / "done.json"
+    return json.loads(done.read_text()) if done.is_file() else None
+
+
+def mark_finished(phase_dir: Path, best: str, metrics: dict[str, Any]) -> None:
+    (Path(phase_dir) / "done.json").write_text(json.dumps({"best": best, "metrics": metrics}, indent=2))
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
     import lightning as L
 
@@ -156,16 +166,15 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     init_from = cfg.get("init_from")
     for phase in cfg.phase.phases:
         phase_dir = out_dir / f"phase{phase}"
-        done = phase_dir / "done.json"
-        if cfg.ckpt_path == "last" and done.is_file():
-            finished = json.loads(done.read_text())
+        finished = finished_phase(phase_dir) if cfg.ckpt_path == "last" else None
+        if finished is not None:
             log.info("phase %s already finished in %s: skipped", phase, phase_dir)
             metrics.update(finished["metrics"])
             init_from = finished["best"]
             continue
         L.seed_everything(int(cfg.seed) + int(phase), workers=True)
         phase_metrics, best = run_phase(cfg, int(phase), phase_dir, init_from)
-        done.write_text(json.dumps({"best": best, "metrics": phase_metrics}, indent=2))
+        mark_finished(phase_dir, best, phase_metrics)
         metrics.update(phase_metrics)
         init_from = best
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
