@@ -65,6 +65,8 @@ scene_slot_head: {name: attention_pool}
 # tokens): terrain 33.3 % (seed 1), weather 75.0 % (seed 2), the same as the greedy captions: lost in reading.
 # Seed 1 resumed for 4 more epochs (trainer.max_epochs=16, phase 1 only): terrain 34.0 -> 71.5 %, mean 58.1 -> 63.6 %,
 # FDE@10s 9.57 -> 8.06 m (phase-1 checkpoints, stacked layout): the LLM's reading is limited by the step budget.
+# Twice the training scenes (a world with `splits.training=768`, `trainer.max_epochs=4` for the same 576 steps), seed 0,
+# CPU without AMX: 54.2 % / 10.05 m, weather 95.8, terrain 79.2, but obstacle 8.3, direction 9.0, distance 10.4 % (README).
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
