@@ -83,13 +83,12 @@ def test_make_world_is_deterministic(tmp_path):
         assert all(x.read_bytes() == y.read_bytes() for x, y in zip(fa, fb))
 
 
-
 PLACEMENT = dict(first_event_m=[7.0, 7.0], partial_inset_m=[1.0, 1.0], beside_offset_m=[2.0, 2.0], block_at_m=[12.0, 12.0],
                  block_offset_m=[0.6, 0.6], partial_probability=0.5, beside_probability=0.5, duration_s=30.0, frame_stride=10)
 
 
 def test_placement_options_put_the_events_where_asked(scene_factory):
-    """first_event_m, partial_inset_m and beside_offset_m (the mini preset's separable layout)."""
+    """first_event_m, partial_inset_m and beside_offset_m (world options; the README measures a layout made with them)."""
     roles = set()
     for seed in (5, 6, 7):
         seq, _ = scene_factory("cloudy", "daylight", seed=seed, block_probability=0.0, **PLACEMENT)
