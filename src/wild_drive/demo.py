@@ -49,7 +49,9 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
         return f"{world / 'world.json'} is unreadable ({exc})"
     have = {"seed": written.get("seed"), **{k: written.get("config", {}).get(k) for k in ("splits", "world")}}
     if isinstance(have["world"], dict):  # options added since it was written: the default is how it was written
-        defaults = OmegaConf.to_container(OmegaConf.load(Path(config_dir()) / "synth.yaml").world, resolve=True)
+        from wild_drive.synth.presets import base_config
+
+        defaults = OmegaConf.to_container(base_config().world, resolve=True)
         have["world"] = {**{k: v for k, v in defaults.items() if k not in have["world"]}, **have["world"]}
     for key in ("seed", "splits", "world"):
         if have[key] != wanted[key]:

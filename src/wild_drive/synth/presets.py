@@ -13,19 +13,26 @@ def preset_names() -> list[str]:
     return sorted(p.stem for p in (Path(config_dir()) / "preset").glob("*.yaml"))
 
 
+def base_config():
+    """``conf/synth.yaml`` without a preset (the defaults of every ``world`` option), less its Hydra keys."""
+    from omegaconf import OmegaConf
+
+    from wild_drive.config import config_dir
+
+    base = OmegaConf.load(Path(config_dir()) / "synth.yaml")
+    return OmegaConf.masked_copy(base, [k for k in base if k not in ("defaults", "hydra", "out_dir", "seed")])
+
+
 def load_config(preset: str = "tiny", **overrides: Any):
     """The resolved world config (an OmegaConf node): ``world`` keys, ``splits``, ``workers``."""
     from omegaconf import OmegaConf
 
     from wild_drive.config import config_dir
 
-    conf = Path(config_dir())
-    path = conf / "preset" / f"{preset}.yaml"
+    path = Path(config_dir()) / "preset" / f"{preset}.yaml"
     if not path.is_file():
         raise ValueError(f"unknown synth preset {preset!r} (known: {preset_names()})")
-    base = OmegaConf.load(conf / "synth.yaml")
-    base = OmegaConf.masked_copy(base, [k for k in base if k not in ("defaults", "hydra", "out_dir", "seed")])
-    cfg = OmegaConf.merge(base, OmegaConf.load(path))
+    cfg = OmegaConf.merge(base_config(), OmegaConf.load(path))
     OmegaConf.set_struct(cfg, True)
     for key, value in overrides.items():
         target = "world." + key if key in cfg.world else key
