@@ -3,12 +3,18 @@
 Fresh camera / LiDAR encoders of an experiment (``+experiment=wild_drive_tiny`` unless overridden) and a
 slot head with token positions on their fused tokens (``attention_pool``, ``positions=true``) train on the
 training split with the slot loss only (``--freespace W`` adds ``W * L_freespace`` of the ``cells`` free-space
-head, which needs ``gt_image`` masks); every ``--every`` steps the per-slot accuracy on ``--eval-split`` is
-printed next to the training split's majority class: how much of a slot these encoders learn from this
-many scenes when the slot loss reaches them directly.
+head, which needs ``gt_image`` masks; ``--obstacle W`` adds ``W * L_obstacle`` of the ``cells`` obstacle head,
+which needs the synthetic world's ``labels/`` locations); every ``--every`` steps the per-slot accuracy on
+``--eval-split`` is printed next to the training split's majority class: how much of a slot these encoders
+learn from this many scenes when the slot loss reaches them directly. With the obstacle head, the obstacle
+direction and distance bins of its decoded location are printed too, on ``--eval-split`` and on the
+training split's first batches (how well the encoder finds the obstacle, and whether that generalises).
+With ``data.augmentations`` set, the training batches are drawn again every epoch (new transform draws);
+without, one epoch's batches are kept in memory and repeated.
 
     .venv/bin/python benchmarks/slot_ceiling.py --data-dir DATA --steps 800 --every 200
     .venv/bin/python benchmarks/slot_ceiling.py --data-dir DATA --steps 800 --every 200 --freespace 1.0
+    .venv/bin/python benchmarks/slot_ceiling.py --data-dir DATA --steps 800 --every 400 --obstacle 1.0 'data.augmentations=[mirror]'
 """
 
 from __future__ import annotations
@@ -25,6 +31,18 @@ def accuracy_line(predicted: list, truth: list) -> str:
     return " ".join(f"{slot} {100 * scores[slot]:.1f}" for slot in (*SLOTS, "mean"))
 
 
+def location_bins(xy) -> dict[str, str]:
+    """The caption's obstacle direction / distance of a decoded ``(x, y)`` (NaN: "none")."""
+    import math
+
+    from wild_drive.synth.labels import direction_bin, distance_bin
+
+    x, y = float(xy[0]), float(xy[1])
+    if math.isnan(x):
+        return {"obstacle_direction": "none", "obstacle_distance": "none"}
+    return {"obstacle_direction": direction_bin(math.degrees(math.atan2(-x, y))), "obstacle_distance": distance_bin(math.hypot(x, y))}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
@@ -32,6 +50,8 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=200, help="evaluate every this many steps")
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--freespace", type=float, default=0.0, help="weight of L_freespace (0: off)")
+    parser.add_argument("--obstacle", type=float, default=0.0, help="weight of L_obstacle (0: off)")
+    parser.add_argument("--obstacle-sigma", type=float, default=1.0, help="the obstacle target's spread, in BEV cells")
     parser.add_argument("--eval-split", choices=("testing", "validation", "training"), default="testing")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("overrides", nargs="*",
@@ -58,14 +78,17 @@ def main() -> None:
     width = int(cfg.model_dim)
     head = registry.build("slot_head", {"name": "attention_pool", "positions": True}, in_dim=width)
     freespace = registry.build("freespace_head", {"name": "cells"}, in_dim=width) if args.freespace else None
-    modules = [m for m in (camera, lidar, head, freespace) if m is not None]
+    obstacle = (registry.build("obstacle_head", {"name": "cells", "sigma": args.obstacle_sigma}, in_dim=width)
+                if args.obstacle else None)
+    modules = [m for m in (camera, lidar, head, freespace, obstacle) if m is not None]
 
     start = time.perf_counter()
     data_args = OmegaConf.to_container(cfg.data, resolve=True)
-    train_data = ORC2PDataModule(**data_args, seed=args.seed, freespace=freespace is not None)
+    located = obstacle is not None
+    train_data = ORC2PDataModule(**data_args, seed=args.seed, freespace=freespace is not None, obstacle_location=located)
     train_data.setup("fit")
     train = list(train_data.train_dataloader())  # one epoch's batches, kept in memory
-    eval_data = ORC2PDataModule(**data_args, seed=args.seed, test_split=args.eval_split)
+    eval_data = ORC2PDataModule(**data_args, seed=args.seed, test_split=args.eval_split, obstacle_location=located)
     eval_data.setup("test")
     held_out = list(eval_data.test_dataloader())
     majority = majority_labels(label for batch in train for label in batch.labels)
@@ -83,23 +106,40 @@ def main() -> None:
                 scene = encode_scene(camera, lidar, batch)
                 predicted.extend(head.predict(scene.fused_tokens, scene.fused_valid, positions=scene.token_positions()))
         print(f"step {step} {args.eval_split}: {accuracy_line(predicted, truth)}", flush=True)
+        if obstacle is not None:
+            for name, batches in ((args.eval_split, held_out), ("training", train[: len(held_out)])):
+                decoded, labels = [], []
+                with torch.no_grad():
+                    for batch in batches:
+                        decoded.extend(location_bins(xy) for xy in obstacle.locate(encode_scene(camera, lidar, batch)))
+                        labels.extend(batch.labels)
+                hits = {key: sum(d[key] == t[key] for d, t in zip(decoded, labels)) / len(labels) for key in decoded[0]}
+                print(f"  obstacle head's location on {name}: " + " ".join(f"{k} {100 * v:.1f}" for k, v in hits.items()), flush=True)
         for m in modules:
             m.train()
 
     optimiser = torch.optim.AdamW([p for m in modules for p in m.parameters()], lr=args.lr, weight_decay=0.01)
     start = time.perf_counter()
     for step in range(1, args.steps + 1):
+        if cfg.data.get("augmentations") and step > 1 and (step - 1) % len(train) == 0:
+            loader = train_data.train_dataloader()
+            loader.sampler.set_epoch((step - 1) // len(train))  # new transform draws (and order) this epoch
+            train = list(loader)
         batch = train[(step - 1) % len(train)]
         scene = encode_scene(camera, lidar, batch)
         loss = head.loss(scene.fused_tokens, scene.fused_valid, batch.labels, positions=scene.token_positions())
         extra = freespace.loss(scene, batch) if freespace is not None else None
         if extra is not None:
             loss = loss + args.freespace * extra
+        located_loss = obstacle.loss(scene, batch) if obstacle is not None else None
+        if located_loss is not None:
+            loss = loss + args.obstacle * located_loss
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
         if step % 100 == 0:
             tail = f", L_freespace {extra.item():.3f}" if extra is not None else ""
+            tail += f", L_obstacle {located_loss.item():.3f}" if located_loss is not None else ""
             print(f"step {step}: loss {loss.item():.3f}{tail} ({time.perf_counter() - start:.0f} s)", flush=True)
         if step % args.every == 0 or step == args.steps:
             evaluate(step)

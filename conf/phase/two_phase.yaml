@@ -5,13 +5,13 @@ phases: [1, 2]
 phase1_train_routing: sampled
 # phase-1 epochs trained stacked ("all") after the encoder warm-up, before phase1_train_routing takes over (0: none)
 phase1_stacked_epochs: 0
-# phase-1 epochs at the start in which only the heads on the encoder tokens (scene_slot_head, freespace_head) train
+# phase-1 epochs at the start in which only the heads on the encoder tokens (scene_slot_head, freespace_head, obstacle_head) train
 # the encoders; the bridge, LLM and planner wait (not in the paper; 0: none). They count in max_epochs.
 phase1_encoder_epochs: 0
 # keep the encoders as the warm-up left them for the rest of phase 1 (no gradient, eval mode; not in the paper)
 phase1_freeze_encoders: false
 # optimizer.lr_scale: learning-rate factors per trainable group (phase 1: llm, bridge, planner, lidar_encoder,
-# camera_encoder, slot_head, scene_slot_head, freespace_head; phase 2: router), e.g. `{llm: 3.0}`; null: one rate
+# camera_encoder, slot_head, scene_slot_head, freespace_head, obstacle_head; phase 2: router), e.g. `{llm: 3.0}`; null: one rate
 # for all (not in the paper)
 settings:
   phase1:

@@ -27,6 +27,7 @@ KINDS: dict[str, str] = {
     "planner": "wild_drive.models.planners.base:Planner",
     "slot_head": "wild_drive.models.heads.base:SlotHead",
     "freespace_head": "wild_drive.models.heads.freespace:FreespaceHead",
+    "obstacle_head": "wild_drive.models.heads.obstacle:ObstacleHead",
     "corruption": "wild_drive.data.corruptions.base:Corruption",
     "annotator": "wild_drive.data.annotators.base:Annotator",
 }

@@ -79,10 +79,10 @@ def test_phase_two_has_no_warmup(smoke_components, at_epoch):
 
 def test_warmup_needs_a_head_on_the_encoder_tokens(smoke_components, batch):
     components = smoke_components("scene_slot_head=null")
-    with pytest.raises(ValueError, match="needs a scene_slot_head or a freespace_head"):
+    with pytest.raises(ValueError, match="needs a scene_slot_head, a freespace_head or an obstacle_head"):
         WildDriveModule(components=components, phase=1, phase1_encoder_epochs=1)
     WildDriveModule(components=components, phase=1)  # without the warm-up the heads are optional
-    with pytest.raises(ValueError, match="needs a scene_slot_head or a freespace_head"):
+    with pytest.raises(ValueError, match="needs a scene_slot_head, a freespace_head or an obstacle_head"):
         WildDriveModule(components=components, phase=1).model.encoder_losses(batch)
 
 

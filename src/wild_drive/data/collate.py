@@ -6,7 +6,9 @@ zero-padded to the largest cloud (at least one slot, so an all-LiDAR-dropped bat
 seeded by ``seed`` and the samples' timestamps, so a batch is reproducible. ``extras`` carries
 ``availability`` (B,) long, the router's phase-2 target ([lidar-only, camera-only, both] = 0, 1, 2;
 -1 where neither modality is present) and, when a sample has a free-space mask, ``freespace`` (B, H, W)
-float (zeros where a sample has none) with ``freespace_present`` (B,) bool.
+float (zeros where a sample has none) with ``freespace_present`` (B,) bool; when a sample has an obstacle
+location, ``obstacle_xy`` (B, 2) float (NaN where there is no obstacle or no location) with
+``obstacle_present`` (B,) bool (the sample has a location target, NaN or not).
 """
 
 from __future__ import annotations
@@ -57,6 +59,11 @@ def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int
         blank = torch.zeros(samples[0]["image"].shape[-2:])
         extras["freespace"] = torch.stack([blank if m is None else m for m in masks])  # (B, H, W)
         extras["freespace_present"] = torch.tensor([m is not None for m in masks])
+    located = [s.get("obstacle_xy") for s in samples]
+    if any(xy is not None for xy in located):
+        nowhere = torch.full((2,), float("nan"))
+        extras["obstacle_xy"] = torch.stack([nowhere if xy is None else xy for xy in located])  # (B, 2)
+        extras["obstacle_present"] = torch.tensor([xy is not None for xy in located])
     return Batch(
         image=torch.stack([s["image"] for s in samples]),                # (B, 3, H, W)
         points=points,                                                   # (B, N, 4)

@@ -12,7 +12,9 @@ ring in the vehicle frame (the ring stays for the beam corruptions; ``collate`` 
 ACTIONS); ``caption``, ``labels``, ``weather``, ``illumination``, ``sequence``, ``timestamp``;
 ``camera_present`` / ``lidar_present`` bools; ``freespace`` (H, W) float, the road fraction of each pixel
 of the returned image (``gt_image/<ts>_fillcolor.png``; read only with ``freespace=True``, else None, and None
-for a frame without one). Transforms
+for a frame without one); ``obstacle_xy`` (2,) float, the labelled obstacle's x, y in the vehicle frame
+(:mod:`wild_drive.data.obstacle_location`; NaN when the labels name no obstacle; read only with
+``obstacle_location=True``, else None, and None for a frame without such labels). Transforms
 (corruptions, ``ModalityDrop``) run in order as ``t(sample, seed=s)`` with ``s`` derived from (``seed``,
 epoch, index): deterministic for a seed, different per epoch after ``set_epoch``.
 """
@@ -110,9 +112,11 @@ class ORC2PDataset(torch.utils.data.Dataset):
         root: str | Path | None = None,
         seed: int = 0,
         freespace: bool = False,
+        obstacle_location: bool = False,
     ) -> None:
         self.manifest_path = Path(manifest_path)
         self.freespace = bool(freespace)  # read the gt_image masks (only a free-space head needs them)
+        self.obstacle_location = bool(obstacle_location)  # read labels/<ts>.json (only an obstacle head needs it)
         self.records = read_manifest(self.manifest_path)
         self.root = Path(root) if root is not None else manifest_root(self.manifest_path)
         self.transforms = build_transforms(transforms)
@@ -138,6 +142,12 @@ class ORC2PDataset(torch.utils.data.Dataset):
             self._sequences[key] = Sequence(self.root / record["split"] / record["sequence"], record["split"])
         return self._sequences[key].frame(int(record["timestamp"]))
 
+    @staticmethod
+    def obstacle_xy(frame) -> tuple[float, float] | None:
+        from wild_drive.data.obstacle_location import obstacle_location
+
+        return obstacle_location(frame.labels(), frame.paths.get("labels", "labels"))
+
     def __getitem__(self, index: int) -> dict:
         record = self.records[index]
         frame = self.frame(record)
@@ -145,9 +155,11 @@ class ORC2PDataset(torch.utils.data.Dataset):
         image = torch.from_numpy(np.array(frame.image(), copy=True)).permute(2, 0, 1).float() / 255.0  # (3, H, W)
         image, cam_K = resize_image(image, calib.cam_K, self.image_size)
         road = frame.freespace() if self.freespace else None  # (H0, W0) bool or None
+        where = self.obstacle_xy(frame) if self.obstacle_location else None
         sample = {
             "image": image,
             "freespace": None if road is None else resize_mask(torch.from_numpy(road), tuple(image.shape[-2:])),
+            "obstacle_xy": None if where is None else torch.tensor(where, dtype=torch.float32),  # (2,)
             "points": torch.from_numpy(frame.points()).float(),  # (N, 5) x, y, z, intensity, ring
             "cam_K": torch.as_tensor(cam_K, dtype=torch.float32),
             "cam_RT": torch.as_tensor(calib.cam_RT, dtype=torch.float32),

@@ -35,6 +35,7 @@ class ORC2PDataModule(L.LightningDataModule):
         image_size: tuple[int, int] | None = None,
         augmentations: list[Any] | None = None,
         freespace: bool = False,
+        obstacle_location: bool = False,
     ) -> None:
         super().__init__()
         self.manifest_dir = Path(manifest_dir)
@@ -43,6 +44,7 @@ class ORC2PDataModule(L.LightningDataModule):
         self.test_split, self.image_size = test_split, image_size
         self.augmentations = list(augmentations or [])
         self.freespace = freespace  # load the gt_image masks (a free-space head trains on them)
+        self.obstacle_location = obstacle_location  # load the labelled obstacle's location (an obstacle head trains on it)
         self.datasets: dict[str, Any] = {}
 
     def manifest(self, split: str) -> Path:
@@ -71,7 +73,7 @@ class ORC2PDataModule(L.LightningDataModule):
 
             self.datasets[split] = ORC2PDataset(
                 self.manifest(split), transforms=self._transforms(split), seed=self.seed, image_size=self.image_size,
-                freespace=self.freespace,
+                freespace=self.freespace, obstacle_location=self.obstacle_location,
             )
         return self.datasets[split]
 

@@ -28,8 +28,8 @@ class StepOutput:
     route_assignment: torch.Tensor | None = None
 
 
-ENCODER_WARMUP_NEEDS = ("the encoder warm-up (phase1_encoder_epochs) needs a scene_slot_head or a freespace_head "
-                        "(its only losses)")
+ENCODER_WARMUP_NEEDS = ("the encoder warm-up (phase1_encoder_epochs) needs a scene_slot_head, a freespace_head or an "
+                        "obstacle_head (its only losses)")
 
 
 def pool_scene(scene) -> torch.Tensor:
@@ -57,6 +57,7 @@ class WildDrive(nn.Module):
         slot_head: Any = None,
         scene_slot_head: Any = None,
         freespace_head: Any = None,
+        obstacle_head: Any = None,
     ) -> None:
         super().__init__()
         self.camera_encoder = _maybe_build("camera_encoder", camera_encoder)
@@ -82,6 +83,8 @@ class WildDrive(nn.Module):
         self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, in_dim=model_dim)
         # optional L_freespace: the road fraction of each encoder cell (batches with a gt_image mask)
         self.freespace_head = _maybe_build("freespace_head", freespace_head, in_dim=model_dim)
+        # optional L_obstacle: the BEV cell of the labelled obstacle (batches with its location)
+        self.obstacle_head = _maybe_build("obstacle_head", obstacle_head, in_dim=model_dim)
 
     # ---------------------------------------------------------------- pieces
     def encode(self, batch: Batch):
@@ -126,10 +129,11 @@ class WildDrive(nn.Module):
     @property
     def has_encoder_heads(self) -> bool:
         """Whether a head reads the encoder tokens directly (what the encoder warm-up trains)."""
-        return self.scene_slot_head is not None or self.freespace_head is not None
+        return any(h is not None for h in (self.scene_slot_head, self.freespace_head, self.obstacle_head))
 
     def encoder_head_losses(self, scene, batch: Batch, positions: torch.Tensor | None) -> dict[str, torch.Tensor]:
-        """The losses of the heads that read the encoder tokens directly: ``L_scene_slots``, ``L_freespace``."""
+        """The losses of the heads that read the encoder tokens directly: ``L_scene_slots``, ``L_freespace``,
+        ``L_obstacle`` (the last two only for batches with their targets)."""
         losses: dict[str, torch.Tensor] = {}
         if self.scene_slot_head is not None:
             losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels,
@@ -138,6 +142,10 @@ class WildDrive(nn.Module):
             freespace = self.freespace_head.loss(scene, batch)
             if freespace is not None:
                 losses["freespace"] = freespace
+        if self.obstacle_head is not None:
+            obstacle = self.obstacle_head.loss(scene, batch)
+            if obstacle is not None:
+                losses["obstacle"] = obstacle
         return losses
 
     def encoder_losses(self, batch: Batch) -> dict[str, torch.Tensor]:

@@ -3,8 +3,8 @@
 Phase 1: every MoRo-Former query goes through every expert, outputs stacked, no sensor drop;
 ``L_total = w_text * L_text + w_waypoint * L_waypoint`` (+ ``w_slots * L_slots`` when the experiment has a
 ``slot_head``, ``w_scene_slots * L_scene_slots`` with a ``scene_slot_head`` on the fused encoder tokens and
-``w_freespace * L_freespace`` with a ``freespace_head`` on the encoder cells: auxiliary terms that are not in
-the paper); trainable: LLM adapters (or the whole tiny
+``w_freespace * L_freespace`` with a ``freespace_head`` on the encoder cells, ``w_obstacle * L_obstacle`` with an
+``obstacle_head`` on the BEV cells: auxiliary terms that are not in the paper); trainable: LLM adapters (or the whole tiny
 LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrained (then only what it names in
 ``trainable_parameters``: DINOv3's projection to ``model_dim``, which would otherwise stay a random matrix).
 With ``phase1_encoder_epochs`` the first epochs of phase 1 are an encoder warm-up (not in the paper): only
@@ -70,7 +70,7 @@ class WildDriveModule(L.LightningModule):
         if phase == 2 and not self.model.routed:
             raise ValueError("phase 2 trains the MoRo-Former router; this bridge has none (run phase 1 only)")
         self.phase = phase
-        defaults = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0}
+        defaults = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0, "obstacle": 1.0}
         self.loss_weights = {**defaults, **(loss_weights or {})}
         self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, "lr_scale": None, **(optimizer or {})}
         self.max_new_tokens = max_new_tokens
@@ -134,6 +134,8 @@ class WildDriveModule(L.LightningModule):
             groups["scene_slot_head"] = list(m.scene_slot_head.parameters())
         if m.freespace_head is not None:
             groups["freespace_head"] = list(m.freespace_head.parameters())
+        if m.obstacle_head is not None:
+            groups["obstacle_head"] = list(m.obstacle_head.parameters())
         return groups
 
     def _set_trainable(self) -> None:

@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 log = logging.getLogger(__name__)
 
 COMPONENTS = ("camera_encoder", "lidar_encoder", "bridge", "llm", "planner", "slot_head", "scene_slot_head",
-              "freespace_head")
+              "freespace_head", "obstacle_head")
 
 
 def component_config(cfg: DictConfig) -> dict[str, Any]:
@@ -61,7 +61,8 @@ def build_phase(cfg: DictConfig, phase: int):
 
     settings = cfg.phase.settings[f"phase{phase}"]  # named keys, so `phase.settings.phase1.max_epochs=N` overrides
     datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed),
-                                 modality_drop=phase == 2, freespace=phase == 1 and cfg.get("freespace_head") is not None)
+                                 modality_drop=phase == 2, freespace=phase == 1 and cfg.get("freespace_head") is not None,
+                                 obstacle_location=phase == 1 and cfg.get("obstacle_head") is not None)
     module = WildDriveModule(
         components=component_config(cfg),
         phase=phase,

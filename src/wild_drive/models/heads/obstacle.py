@@ -1,0 +1,69 @@
+"""``obstacle_head`` ``cells``: which LiDAR BEV cell holds the labelled obstacle, a dense auxiliary target.
+
+A linear layer reads each BEV token and gives its logit; one more logit, from the mean BEV token, stands
+for "no obstacle". The loss (``L_obstacle``) is the cross-entropy of their softmax against
+:func:`.obstacle_targets.location_targets` (a Gaussian around the obstacle of ``labels/<ts>.json``,
+:mod:`wild_drive.data.obstacle_location`), over the samples that have a location and LiDAR. The caption's
+obstacle direction and distance are bins of that location; a frame-level slot loss says them once per frame,
+this says where the obstacle is, so the encoder learns to find it. Not in the paper (an auxiliary target of
+the synthetic world, which alone writes the locations).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import torch
+from torch import nn
+
+from wild_drive.registry import register
+
+from .obstacle_targets import decode_locations, location_targets
+
+if TYPE_CHECKING:
+    from wild_drive.batch import Batch
+    from wild_drive.models.scene import SceneFeatures
+
+
+class ObstacleHead(nn.Module):
+    """Base class of the ``obstacle_head`` kind: ``forward(scene)`` -> ``(B, H_l * W_l + 1)`` logits,
+    ``loss(scene, batch)``, ``locate(scene)`` -> ``(B, 2)`` x, y (NaN: no obstacle)."""
+
+    def forward(self, scene: "SceneFeatures") -> torch.Tensor:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def loss(self, scene: "SceneFeatures", batch: "Batch") -> torch.Tensor | None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def locate(self, scene: "SceneFeatures") -> torch.Tensor:
+        return decode_locations(self(scene).float(), scene.point_cloud_range, scene.bev_cell, scene.lidar_grid)
+
+
+@register("obstacle_head", "cells")
+class ObstacleCells(ObstacleHead):
+    def __init__(self, *, in_dim: int, sigma: float = 1.0) -> None:
+        super().__init__()
+        if sigma <= 0:
+            raise ValueError(f"obstacle_head cells: sigma must be > 0 cells, got {sigma}")
+        self.sigma = float(sigma)
+        self.cells = nn.Sequential(nn.LayerNorm(in_dim), nn.Linear(in_dim, 1))
+        self.nothing = nn.Sequential(nn.LayerNorm(in_dim), nn.Linear(in_dim, 1))
+
+    def forward(self, scene: "SceneFeatures") -> torch.Tensor:
+        if not scene.num_lidar:
+            raise ValueError("obstacle_head cells reads the LiDAR BEV tokens: the model has no LiDAR encoder")
+        tokens = scene.lidar_tokens  # (B, N_l, D)
+        return torch.cat((self.cells(tokens)[..., 0], self.nothing(tokens.mean(1))), dim=1)  # (B, N_l + 1)
+
+    def loss(self, scene: "SceneFeatures", batch: "Batch") -> torch.Tensor | None:
+        """Mean soft-target cross-entropy; None when no sample of the batch has a location and LiDAR."""
+        if "obstacle_xy" not in batch.extras:
+            return None
+        device = scene.lidar_tokens.device
+        use = batch.extras["obstacle_present"].to(device) & scene.lidar_present  # (B,)
+        if not bool(use.any()):
+            return None
+        target = location_targets(batch.extras["obstacle_xy"].to(device), scene.point_cloud_range, scene.bev_cell,
+                                  scene.lidar_grid, self.sigma)  # (B, N_l + 1)
+        log_p = self(scene).float().log_softmax(1)
+        return -(target * log_p).sum(1)[use].mean()

@@ -1,0 +1,66 @@
+"""``obstacle_head`` in the model: with ``obstacle_head={name: cells}`` phase 1 reads the obstacle locations,
+adds ``L_obstacle`` on batches that have them, trains the head, and its gradient reaches the LiDAR encoder only."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+import torch
+
+from wild_drive.training.module import WildDriveModule
+
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
+
+
+@pytest.fixture(scope="module")
+def module(smoke_components):
+    torch.manual_seed(0)
+    return WildDriveModule(components=smoke_components("obstacle_head={name: cells}"), phase=1)
+
+
+@pytest.fixture(scope="module")
+def batch(tiny_orc2p):
+    from wild_drive.data.collate import collate
+    from wild_drive.data.dataset import ORC2PDataset
+
+    dataset = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl", obstacle_location=True)
+    return collate([dataset[0], dataset[len(dataset) - 1]])
+
+
+def test_obstacle_loss_trains_the_head_and_the_lidar_encoder(module, batch):
+    assert batch.extras["obstacle_present"].all()
+    model = module.model
+    model.set_routing("all")
+    assert "obstacle_head" in module.trainable_modules()
+    losses = model(batch).losses
+    assert "obstacle" in losses and torch.isfinite(losses["obstacle"])
+    model.zero_grad()
+    losses["obstacle"].backward()
+
+    def reached(part) -> bool:
+        return any(p.grad is not None and p.grad.abs().sum() > 0 for p in part.parameters())
+
+    assert reached(model.obstacle_head) and reached(model.lidar_encoder)
+    assert not reached(model.camera_encoder) and not reached(model.planner)
+    model.zero_grad()
+    without = replace(batch, extras={"availability": batch.extras["availability"]})
+    with torch.no_grad():
+        assert "obstacle" not in model(without).losses
+
+
+def test_phase_one_reads_the_locations_only_with_the_head(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from wild_drive.config import config_dir
+    from wild_drive.training.run import build_phase
+
+    def datamodules(*overrides: str):
+        with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+            cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={tmp_path}", "paths.data_dir=/nonexistent",
+                                              *overrides])
+        return build_phase(cfg, 1)[1], build_phase(cfg, 2)[1]
+
+    phase1, phase2 = datamodules("obstacle_head={name: cells}")
+    assert phase1.obstacle_location and not phase2.obstacle_location
+    assert not datamodules()[0].obstacle_location
