@@ -40,7 +40,8 @@ def location_bins(xy) -> dict[str, str]:
     x, y = float(xy[0]), float(xy[1])
     if math.isnan(x):
         return {"obstacle_direction": "none", "obstacle_distance": "none"}
-    return {"obstacle_direction": direction_bin(math.degrees(math.atan2(-x, y))), "obstacle_distance": distance_bin(math.hypot(x, y))}
+    return {"obstacle_direction": direction_bin(math.degrees(math.atan2(-x, y))),
+            "obstacle_distance": distance_bin(math.hypot(x, y))}
 
 
 def main() -> None:
@@ -114,7 +115,8 @@ def main() -> None:
                         decoded.extend(location_bins(xy) for xy in obstacle.locate(encode_scene(camera, lidar, batch)))
                         labels.extend(batch.labels)
                 hits = {key: sum(d[key] == t[key] for d, t in zip(decoded, labels)) / len(labels) for key in decoded[0]}
-                print(f"  obstacle head's location on {name}: " + " ".join(f"{k} {100 * v:.1f}" for k, v in hits.items()), flush=True)
+                scores = " ".join(f"{k} {100 * v:.1f}" for k, v in hits.items())
+                print(f"  obstacle head's location on {name}: {scores}", flush=True)
         for m in modules:
             m.train()
 

@@ -1,12 +1,12 @@
 """``mirror``: the scene reflected left <-> right, sensors, calibration, trajectory and answers together.
 
 The vehicle frame is X right, Y forward, Z up, so the reflection is ``x -> -x``: the LiDAR points, the
-waypoints, the velocity and the obstacle's location (when read) change the sign of x; the image (and its free-space mask) is flipped horizontally
-and the calibration follows so that the flipped image still shows the reflected points where they project
-(:func:`mirror_calibration`); the slots that name a side swap it (:func:`mirror_labels`: free space,
-obstacle direction, action) and the caption is rendered again from the swapped labels. Weather, light,
-terrain, obstacle class and distance do not change. Not in the paper: an augmentation for small
-training sets (the embedded default).
+waypoints, the velocity and the obstacle's location (when read) change the sign of x; the image (and its
+free-space mask) is flipped horizontally and the calibration follows so that the flipped image still shows
+the reflected points where they project (:func:`mirror_calibration`); the slots that name a side swap it
+(:func:`mirror_labels`: free space, obstacle direction, action) and the caption is rendered again from the
+swapped labels. Weather, light, terrain, obstacle class and distance do not change. Not in the paper: an
+augmentation for small training sets (the embedded default).
 """
 
 from __future__ import annotations
