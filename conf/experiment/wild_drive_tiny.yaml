@@ -68,7 +68,7 @@ scene_slot_head: {name: attention_pool}
 # Twice the training scenes (a world with `splits.training=768`, `trainer.max_epochs=4` for the same 576 steps), seed 0,
 # CPU without AMX: 54.2 % / 10.05 m, weather 95.8, terrain 79.2, but obstacle 8.3, direction 9.0, distance 10.4 % (README).
 # `obstacle_head={name: cells}` (L_obstacle: the labelled obstacle's BEV cell), seed 0, CPU without AMX: 56.3 % / 10.42 m,
-# availability 59.0, free space 68.1 (above the majority in the captions for the first time), terrain 34.0; with
+# availability 59.0, free space 68.1 (both above the majority in the captions), terrain 34.0; with
 # `data.augmentations=[mirror]` as well: 55.1 % / 8.74 m, availability 57.6, free space 68.1, terrain 38.2 (README).
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
