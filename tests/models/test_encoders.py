@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from wild_drive import registry
+from wild_drive.models.encoders.base import bev_to_metric
 from wild_drive.models.encoders.dinov3 import MissingWeightsError
 from wild_drive.models.encoders.voxelize import voxelize
 
@@ -134,6 +135,7 @@ def test_metric_to_bev_agrees_with_voxel_cells():
     rows_cols = encoder.metric_to_bev(xy)
     expected = torch.stack(((xy[:, 1] + 8) // 2, (xy[:, 0] + 24) // 2), dim=1)  # 2 m cells
     assert torch.equal(rows_cols.round(), expected)
+    torch.testing.assert_close(bev_to_metric(rows_cols, encoder.point_cloud_range, encoder.bev_cell), xy)
 
 
 def test_scatter_max_matches_scatter_reduce_and_gives_ties_the_whole_gradient():

@@ -75,6 +75,13 @@ def metric_to_bev(xy: torch.Tensor, point_cloud_range, bev_cell: float) -> torch
     return torch.stack((row, col), dim=-1)
 
 
+def bev_to_metric(rows_cols: torch.Tensor, point_cloud_range, bev_cell: float) -> torch.Tensor:
+    """Inverse of :func:`metric_to_bev`: BEV grid ``(..., 2)`` [row, col] -> vehicle-frame ``(..., 2)`` [x, y] metres."""
+    x = float(point_cloud_range[0]) + (rows_cols[..., 1] + 0.5) * bev_cell
+    y = float(point_cloud_range[1]) + (rows_cols[..., 0] + 0.5) * bev_cell
+    return torch.stack((x, y), dim=-1)
+
+
 def normalize_imagenet(image: torch.Tensor) -> torch.Tensor:
     """``(B, 3, H, W)`` in [0, 1] -> ImageNet-normalised."""
     mean = image.new_tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
