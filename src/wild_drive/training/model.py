@@ -138,14 +138,10 @@ class WildDrive(nn.Module):
         if self.scene_slot_head is not None:
             losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels,
                                                               positions=positions)
-        if self.freespace_head is not None:
-            freespace = self.freespace_head.loss(scene, batch)
-            if freespace is not None:
-                losses["freespace"] = freespace
-        if self.obstacle_head is not None:
-            obstacle = self.obstacle_head.loss(scene, batch)
-            if obstacle is not None:
-                losses["obstacle"] = obstacle
+        for key, head in (("freespace", self.freespace_head), ("obstacle", self.obstacle_head)):  # dense targets
+            loss = head.loss(scene, batch) if head is not None else None  # None: the batch has no target
+            if loss is not None:
+                losses[key] = loss
         return losses
 
     def encoder_losses(self, batch: Batch) -> dict[str, torch.Tensor]:
