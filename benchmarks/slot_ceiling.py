@@ -31,19 +31,6 @@ def accuracy_line(predicted: list, truth: list) -> str:
     return " ".join(f"{slot} {100 * scores[slot]:.1f}" for slot in (*SLOTS, "mean"))
 
 
-def location_bins(xy) -> dict[str, str]:
-    """The caption's obstacle direction / distance of a decoded ``(x, y)`` (NaN: "none")."""
-    import math
-
-    from wild_drive.synth.labels import direction_bin, distance_bin
-
-    x, y = float(xy[0]), float(xy[1])
-    if math.isnan(x):
-        return {"obstacle_direction": "none", "obstacle_distance": "none"}
-    return {"obstacle_direction": direction_bin(math.degrees(math.atan2(-x, y))),
-            "obstacle_distance": distance_bin(math.hypot(x, y))}
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
@@ -68,6 +55,7 @@ def main() -> None:
     from wild_drive.metrics.captions import majority_labels
     from wild_drive.models.scene import encode_scene
     from wild_drive.plugins import discover
+    from wild_drive.synth.labels import location_bins
     from wild_drive.training.datamodule import ORC2PDataModule
 
     discover(None)
@@ -112,7 +100,7 @@ def main() -> None:
                 decoded, labels = [], []
                 with torch.no_grad():
                     for batch in batches:
-                        decoded.extend(location_bins(xy) for xy in obstacle.locate(encode_scene(camera, lidar, batch)))
+                        decoded.extend(location_bins(*xy.tolist()) for xy in obstacle.locate(encode_scene(camera, lidar, batch)))
                         labels.extend(batch.labels)
                 hits = {key: sum(d[key] == t[key] for d, t in zip(decoded, labels)) / len(labels) for key in decoded[0]}
                 scores = " ".join(f"{k} {100 * v:.1f}" for k, v in hits.items())

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from wild_drive.data.obstacle_location import obstacle_location
-from wild_drive.synth.labels import direction_bin, distance_bin
+from wild_drive.synth.labels import location_bins
 
 
 def test_range_and_bearing_become_vehicle_xy():
@@ -26,10 +26,8 @@ def test_range_and_bearing_become_vehicle_xy():
 
 
 def bins(xy: torch.Tensor) -> tuple[str, str]:
-    x, y = float(xy[0]), float(xy[1])
-    if math.isnan(x):
-        return "none", "none"
-    return direction_bin(math.degrees(math.atan2(-x, y))), distance_bin(math.hypot(x, y))
+    found = location_bins(*xy.tolist())
+    return found["obstacle_direction"], found["obstacle_distance"]
 
 
 @pytest.fixture(scope="module")

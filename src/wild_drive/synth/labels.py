@@ -50,6 +50,15 @@ def distance_bin(range_m: float) -> str:
     return "near" if range_m < 10 else "mid" if range_m < 25 else "far"
 
 
+def location_bins(x: float, y: float) -> dict[str, str]:
+    """The ``obstacle_direction`` / ``obstacle_distance`` answers of an obstacle at vehicle-frame ``(x, y)``, taking
+    the bearing and the range from that point; NaN -> "none" for both."""
+    if np.isnan(x) or np.isnan(y):
+        return {"obstacle_direction": "none", "obstacle_distance": "none"}
+    return {"obstacle_direction": direction_bin(float(bearing(np.array([x, y])))),
+            "obstacle_distance": distance_bin(float(np.hypot(x, y)))}
+
+
 def to_vehicle(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """(…, 2) world xy -> (…, 2) vehicle xy (ground-plane approximation)."""
     R, t = pose[:3, :3], pose[:3, 3]
