@@ -57,22 +57,28 @@ def one_thread():
 
 
 @pytest.fixture(scope="session")
-def smoke_components(tmp_path_factory: pytest.TempPathFactory):
-    """``smoke_components(*overrides)``: the component configs of ``+experiment=smoke`` with Hydra overrides."""
+def smoke_config(tmp_path_factory: pytest.TempPathFactory):
+    """``smoke_config(*overrides)``: the composed ``train`` config of ``+experiment=smoke`` with Hydra overrides."""
     from hydra import compose, initialize_config_dir
 
     from wild_drive.config import config_dir
-    from wild_drive.training.run import component_config
 
     cache_dir = tmp_path_factory.mktemp("cache")
 
-    def build(*overrides: str) -> dict:
+    def build(*overrides: str):
         with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-            cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent",
-                                              *overrides])
-        return component_config(cfg)
+            return compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent",
+                                               *overrides])
 
     return build
+
+
+@pytest.fixture(scope="session")
+def smoke_components(smoke_config):
+    """``smoke_components(*overrides)``: the component configs of ``+experiment=smoke`` with Hydra overrides."""
+    from wild_drive.training.run import component_config
+
+    return lambda *overrides: component_config(smoke_config(*overrides))
 
 
 def _at_epoch(module, epoch: int):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from _dense_heads import first_and_last, reached
 from wild_drive.training.module import WildDriveModule
 
 
@@ -20,11 +21,7 @@ def module(smoke_components):
 
 @pytest.fixture(scope="module")
 def batch(tiny_orc2p):
-    from wild_drive.data.collate import collate
-    from wild_drive.data.dataset import ORC2PDataset
-
-    dataset = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl", freespace=True)
-    return collate([dataset[0], dataset[len(dataset) - 1]])
+    return first_and_last(tiny_orc2p, freespace=True)
 
 
 def test_freespace_head_is_off_by_default(smoke_components):
@@ -40,9 +37,6 @@ def test_freespace_loss_trains_the_head_and_both_encoders(module, batch):
     assert "freespace" in losses and torch.isfinite(losses["freespace"])
     model.zero_grad()
     losses["freespace"].backward()
-
-    def reached(part) -> bool:
-        return any(p.grad is not None and p.grad.abs().sum() > 0 for p in part.parameters())
 
     assert reached(model.freespace_head) and reached(model.camera_encoder) and reached(model.lidar_encoder)
     assert not reached(model.planner)

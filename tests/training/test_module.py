@@ -3,19 +3,13 @@
 from __future__ import annotations
 
 import pytest
-from hydra import compose, initialize_config_dir
 
-from wild_drive.config import config_dir
 from wild_drive.training.module import WildDriveModule
-from wild_drive.training.run import component_config
 
 
 @pytest.fixture(scope="module")
-def components(tmp_path_factory):
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={tmp_path_factory.mktemp('cache')}",
-                                          "paths.data_dir=/nonexistent"])
-    return component_config(cfg)
+def components(smoke_components):
+    return smoke_components()
 
 
 def _trainable(module) -> set[str]:

@@ -8,6 +8,7 @@ from dataclasses import replace
 import pytest
 import torch
 
+from _dense_heads import first_and_last, reached
 from wild_drive.training.module import WildDriveModule
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
@@ -21,11 +22,7 @@ def module(smoke_components):
 
 @pytest.fixture(scope="module")
 def batch(tiny_orc2p):
-    from wild_drive.data.collate import collate
-    from wild_drive.data.dataset import ORC2PDataset
-
-    dataset = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl", obstacle_location=True)
-    return collate([dataset[0], dataset[len(dataset) - 1]])
+    return first_and_last(tiny_orc2p, obstacle_location=True)
 
 
 def test_obstacle_loss_trains_the_head_and_the_lidar_encoder(module, batch):
@@ -38,9 +35,6 @@ def test_obstacle_loss_trains_the_head_and_the_lidar_encoder(module, batch):
     model.zero_grad()
     losses["obstacle"].backward()
 
-    def reached(part) -> bool:
-        return any(p.grad is not None and p.grad.abs().sum() > 0 for p in part.parameters())
-
     assert reached(model.obstacle_head) and reached(model.lidar_encoder)
     assert not reached(model.camera_encoder) and not reached(model.planner)
     model.zero_grad()
@@ -49,16 +43,11 @@ def test_obstacle_loss_trains_the_head_and_the_lidar_encoder(module, batch):
         assert "obstacle" not in model(without).losses
 
 
-def test_phase_one_reads_the_locations_only_with_the_head(tmp_path):
-    from hydra import compose, initialize_config_dir
-
-    from wild_drive.config import config_dir
+def test_phase_one_reads_the_locations_only_with_the_head(smoke_config):
     from wild_drive.training.run import build_phase
 
     def datamodules(*overrides: str):
-        with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-            cfg = compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={tmp_path}", "paths.data_dir=/nonexistent",
-                                              *overrides])
+        cfg = smoke_config(*overrides)
         return build_phase(cfg, 1)[1], build_phase(cfg, 2)[1]
 
     phase1, phase2 = datamodules("obstacle_head={name: cells}")
