@@ -70,6 +70,9 @@ scene_slot_head: {name: attention_pool}
 # `obstacle_head={name: cells}` (L_obstacle: the labelled obstacle's BEV cell), seed 0, CPU without AMX: 56.3 % / 10.42 m,
 # availability 59.0, free space 68.1 (both above the majority in the captions), terrain 34.0; with
 # `data.augmentations=[mirror]` as well: 55.1 % / 8.74 m, availability 57.6, free space 68.1, terrain 38.2 (README).
+# The same with seed=1: 55.4 % / 9.92 m, availability 52.1, terrain 28.5; obstacle weight 0.3: 53.5 % / 10.24 m, availability
+# at the majority; with `bridge.expert_layers=2` and slot weight 3: 56.1 % / 12.25 m, availability 63.9, terrain 29.9. In all
+# of them the bridge tokens lose the terrain (head_reading.py: 24-35 % against 81 % in the default run; README).
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
