@@ -7,3 +7,4 @@ defaults:
   - override /phase: phase1
 
 task_name: camera_only_tiny
+obstacle_head: null  # it reads the LiDAR BEV cells

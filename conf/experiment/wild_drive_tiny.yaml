@@ -1,6 +1,7 @@
 # @package _global_
-# The CPU default (README demo): tiny camera CNN, VoxelNet (small), MoRo-Former (tiny), qwen2_tiny, GRU,
-# plus the auxiliary slot head (L_slots) that a randomly initialised LLM needs at this budget.
+# The CPU default (README demo): tiny camera CNN, VoxelNet (small), MoRo-Former (tiny: 4 queries a task, every query a
+# token), qwen2_tiny, GRU, plus the auxiliary slot head (L_slots) that a randomly initialised LLM needs at this budget,
+# the dense obstacle target (L_obstacle) and the mirror augmentation (both not in the paper).
 # Trains phase 1 then phase 2 on the synthetic mini world:
 #   python -m wild_drive.train +experiment=wild_drive_tiny
 defaults:
@@ -18,7 +19,13 @@ model_dim: 128
 # bridge passes it on (make demo, same recipe otherwise: mean slot accuracy 46.9 -> 49.4, weather 67.4 -> 80.6,
 # illumination 70.8 -> 91.0, FDE@10s 10.99 -> 11.23 m)
 scene_slot_head: {name: attention_pool}
-# Measured on `make demo` (384 x 3 s mini world, 48 test sequences; this recipe: 60.7 / 57.8 % mean slot
+# This recipe, `python -m wild_drive.demo --data-dir data6 --run-dir logs/NAME [seed=1]` on a 2-core CPU without AMX
+# (384 x 3 s mini world, 48 test sequences): seed 0: 63.1 % mean slot accuracy, FDE@10s 8.48 m, availability 61.1,
+# free space 68.1, terrain 58.3, difficulty 59.0 % (all four above the majority), training 1960 s; seed 1: 61.9 % / 8.87 m,
+# availability 75.0, free space 68.8, terrain 32.6, difficulty 36.8 % (README).
+# The recipe before it (no obstacle head, no mirror, 8 queries a task pooled into 2 tokens) on that CPU: 55.8 % /
+# 10.66 m, terrain 76.4, availability 42.4 (the majority). Measurements of that earlier recipe and its variants:
+# Measured on `make demo` (384 x 3 s mini world, 48 test sequences; that recipe: 60.7 / 57.8 % mean slot
 # accuracy with seeds 0 / 1, FDE@10s 10.14 / 11.57 m, terrain 66.7 / 69.4 % against 29.2 % for the majority,
 # training 747 s; 59.1 / 59.2 %, 10.09 / 10.29 m, 787 s before the in-place bf16 LM-head tiles and the bf16 BEV
 # CNN of 96ba5c1; `trainer.max_epochs=10` on that faster step, 847 s: 63.5 / 55.9 %, 11.21 / 10.23 m, not adopted;
@@ -85,8 +92,11 @@ scene_slot_head: {name: attention_pool}
 # bridge.compressed_tokens=4` 53.2 % / 10.62 m; `bridge.located_tasks=[drivable,terrain,obstacle,suggestion]
 # bridge.expert_windows=true bridge.query_positions=true` 56.5 % / 12.39 m, availability 37.5 (each figure is one run;
 # runs of one recipe differ by a few points).
+# L_obstacle: the labelled obstacle's LiDAR BEV cell (the synthetic world's labels/; frames without one add nothing)
+obstacle_head: {name: cells}
 data:
   batch_size: 16
+  augmentations: [mirror]   # the training scenes reflected left <-> right, answers swapped with them
 trainer:
   max_epochs: 8   # 8 x 72 = 576 phase-1 steps on the mini world's 1152 training frames (384 sequences)
 phase:
