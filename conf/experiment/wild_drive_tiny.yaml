@@ -80,11 +80,11 @@ scene_slot_head: {name: attention_pool}
 # The same with seed=1: 55.4 % / 9.92 m, availability 52.1, terrain 28.5; obstacle weight 0.3: 53.5 % / 10.24 m, availability
 # at the majority; with `bridge.expert_layers=2` and slot weight 3: 56.1 % / 12.25 m, availability 63.9, terrain 29.9. In all
 # of them the bridge tokens lose the terrain (head_reading.py: 24-35 % against 81 % in the default run; README).
-# The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where this recipe gave
+# The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where that recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
 # (57.2 % / 13.48 m with the tiled loss, 528 s of training instead of 749 s); 16 epochs at lr 2e-3: 56.5 % / 10.83 m)
-# and not adopted: `+scene_slot_head.positions=true` 56.7 % / 10.61 m on this recipe (availability 51.4 % against
+# and not adopted: `+scene_slot_head.positions=true` 56.7 % / 10.61 m on that recipe (availability 51.4 % against
 # the majority's 42.4; illumination 81.9, distance 67.4; with seed=1: 54.7 % / 12.21 m, availability 33.3), 57.8 % / 12.80 m
 # on the 11-epoch one (its head on the encoder tokens reads availability 58 % and free space 67 % against
 # 44 % / 60 % without, the captions do not follow); `data.augmentations=[mirror]` 56.6 % / 12.57 m; `bridge.expert_windows=true` 55.9 % / 10.15 m;
