@@ -7,6 +7,7 @@ queries_per_task: 64
 routed_tasks: [terrain, obstacle, suggestion]
 located_tasks: null              # tasks whose queries have reference points (null: the routed ones; not in the paper)
 query_positions: false          # true: located queries add the positional code of pi_l(r_i), pi_c(r_i) (not in the paper)
+proposal_tasks: []              # located tasks whose reference points are the obstacle head's best BEV cells (not in the paper)
 fixed_expert: fusion            # expert of the tasks that are not routed (or a task -> expert mapping)
 expert_layers: 2
 router_layers: 1

@@ -11,6 +11,7 @@ queries_per_task: 4
 routed_tasks: [terrain, obstacle, suggestion]
 located_tasks: null              # tasks whose queries have reference points (null: the routed ones; not in the paper)
 query_positions: false          # true: located queries add the positional code of pi_l(r_i), pi_c(r_i) (not in the paper)
+proposal_tasks: []              # located tasks whose reference points are the obstacle head's best BEV cells (not in the paper)
 fixed_expert: fusion
 expert_layers: 1
 router_layers: 1

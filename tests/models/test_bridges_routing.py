@@ -329,3 +329,31 @@ def test_output_of_decoded_queries_is_the_forward_pass():
         whole, split = bridge(scene), bridge.output(bridge.route_and_decode(scene))
     assert torch.equal(whole.tokens, split.tokens) and torch.equal(whole.mask, split.mask)
     assert torch.equal(whole.route_logits, split.route_logits)
+
+
+def test_proposal_tasks_put_their_queries_at_the_heatmaps_best_cells():
+    torch.manual_seed(0)
+    bridge = tiny_bridge(proposal_tasks=("obstacle",), query_positions=True, expert_windows=True).eval()
+    scene = random_scene(2, 16, lidar_grid=(12, 12), lidar_present=torch.tensor([True, False]))
+    with pytest.raises(ValueError, match="obstacle head"):
+        bridge(scene)
+    k, n_l = bridge.queries_per_task, scene.num_lidar
+    heatmap = torch.randn(2, n_l)
+    scene = replace(scene, bev_heatmap=heatmap)
+    bev, _, _ = bridge.project_references(scene)  # (B, Q_loc, 2): terrain, obstacle, suggestion
+    best = heatmap.topk(k, dim=1).indices  # (B, K)
+    cells = torch.stack((best // 12, best % 12), dim=-1).float()
+    assert torch.allclose(bev[0, k:2 * k], cells[0], atol=1e-4)  # the obstacle queries sit on the peaks
+    grid_bev, _, _ = tiny_bridge().project_references(scene)
+    assert torch.allclose(bev[0, :k], grid_bev[0, :k]) and torch.allclose(bev[0, 2 * k:], grid_bev[0, 2 * k:])
+    assert torch.allclose(bev[1], grid_bev[1])  # no LiDAR in sample 1: its heatmap means nothing, the grid stays
+    # the obstacle tokens follow the heatmap: moving its peaks changes them and nothing of the other tasks' windows
+    with torch.no_grad():
+        before = bridge.route_and_decode(scene).expert_outputs
+        after = bridge.route_and_decode(replace(scene, bev_heatmap=heatmap.flip(1))).expert_outputs
+    obstacle = bridge.task_of_query == bridge.tasks.index("obstacle")  # (Q,)
+    assert not torch.allclose(before[0][:, obstacle], after[0][:, obstacle], atol=1e-4)
+    assert torch.allclose(before[:, :, ~obstacle], after[:, :, ~obstacle], atol=1e-5)
+    assert torch.allclose(before[1], after[1], atol=1e-5)
+    with pytest.raises(ValueError, match="located"):
+        tiny_bridge(proposal_tasks=("weather",))

@@ -53,3 +53,28 @@ def test_phase_one_reads_the_locations_only_with_the_head(smoke_config):
     phase1, phase2 = datamodules("obstacle_head={name: cells}")
     assert phase1.obstacle_location and not phase2.obstacle_location
     assert not datamodules()[0].obstacle_location
+
+
+def test_the_scene_carries_the_heads_cell_logits_for_the_bridges_proposals(module, batch, smoke_components):
+    """``encode`` sets ``bev_heatmap`` (the head's logits without "no obstacle", no gradient); a MoRo-Former with
+    ``proposal_tasks`` puts its obstacle queries there, and without the head such a bridge says what it lacks."""
+    from wild_drive.models.bridges.masks import heatmap_peaks
+
+    scene = module.model.encode(batch)
+    logits = module.model.obstacle_head(scene)  # (B, N_l + 1)
+    assert torch.allclose(scene.bev_heatmap, logits[:, :-1]) and not scene.bev_heatmap.requires_grad
+
+    proposing = WildDriveModule(components=smoke_components("obstacle_head={name: cells}", "bridge.proposal_tasks=[obstacle]"),
+                                phase=1).model
+    scene = proposing.encode(batch)
+    bridge, k = proposing.bridge, proposing.bridge.queries_per_task
+    bev, _, _ = bridge.project_references(scene)  # (B, Q_loc, 2)
+    obstacle = bridge.located_tasks.index("obstacle")
+    peaks = heatmap_peaks(scene.bev_heatmap, k, scene.lidar_grid, scene.point_cloud_range, scene.bev_cell, 0.0)
+    assert torch.allclose(bev[:, obstacle * k:(obstacle + 1) * k], scene.project_to_bev(peaks), atol=1e-4)
+    assert torch.isfinite(proposing(batch).losses["text"])
+
+    no_head = WildDriveModule(components=smoke_components("bridge.proposal_tasks=[obstacle]"), phase=1).model
+    assert no_head.encode(batch).bev_heatmap is None
+    with pytest.raises(ValueError, match="obstacle head"):
+        no_head(batch)

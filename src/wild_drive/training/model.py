@@ -90,7 +90,11 @@ class WildDrive(nn.Module):
     def encode(self, batch: Batch):
         from wild_drive.models.scene import encode_scene
 
-        return encode_scene(self.camera_encoder, self.lidar_encoder, batch)
+        scene = encode_scene(self.camera_encoder, self.lidar_encoder, batch)
+        if self.obstacle_head is not None and scene.num_lidar:
+            with torch.no_grad():  # proposals only: L_obstacle alone trains the head
+                scene.bev_heatmap = self.obstacle_head(scene)[:, :-1]  # (B, N_l) without the "no obstacle" logit
+        return scene
 
     @property
     def routed(self) -> bool:

@@ -6,6 +6,8 @@ import math
 
 import torch
 
+from wild_drive.models.encoders.base import bev_to_metric
+
 
 def reference_grid(
     num: int, *, x_range=(-10.0, 10.0), y_range=(6.0, 36.0), z: float = -1.7, half_angle_deg: float | None = 20.0
@@ -33,6 +35,20 @@ def reference_grid(
     yy = ys[:, None].expand(rows, cols)
     points = torch.stack((xx, yy, torch.full_like(xx, float(z))), dim=-1).reshape(-1, 3)
     return points[:num]
+
+
+def heatmap_peaks(heatmap: torch.Tensor, num: int, grid: tuple[int, int], point_cloud_range, bev_cell: float,
+                  z: float) -> torch.Tensor:
+    """``(B, H * W)`` BEV cell scores -> ``(B, num, 3)`` vehicle-frame centres of the ``num`` best cells, best first,
+    at height ``z`` (the proposal reference points of ``proposal_tasks``; a grid with fewer cells repeats the last)."""
+    rows, cols = grid
+    if heatmap.shape[-1] != rows * cols:
+        raise ValueError(f"heatmap_peaks: {heatmap.shape[-1]} scores for a {rows} x {cols} BEV grid")
+    index = heatmap.topk(min(num, rows * cols), dim=-1).indices  # (B, k)
+    index = torch.cat((index, index[:, -1:].expand(-1, num - index.shape[1])), dim=1)  # (B, num)
+    cell = torch.stack((torch.div(index, cols, rounding_mode="floor"), index % cols), dim=-1)  # (B, num, 2) [row, col]
+    xy = bev_to_metric(cell.to(heatmap.dtype), point_cloud_range, bev_cell)  # (B, num, 2)
+    return torch.cat((xy, xy.new_full((*xy.shape[:-1], 1), float(z))), dim=-1)
 
 
 def window_mask(centres: torch.Tensor, coords: torch.Tensor, window: float) -> torch.Tensor:

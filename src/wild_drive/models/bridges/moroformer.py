@@ -17,7 +17,11 @@ Two options beyond the paper, off by default: ``located_tasks`` (default: the ro
 whose queries carry reference points (a task may be located and still use a fixed expert, e.g. the
 drivable area); with ``query_positions`` each located query adds the positional code of its projections
 ``pi_l(r_i)`` and ``pi_c(r_i)``, the same :meth:`TokenInput.encode_positions` code its keys carry, so a
-query can find the tokens around its point without a window (DETR-style anchors). Two more whose defaults
+query can find the tokens around its point without a window (DETR-style anchors). ``proposal_tasks`` (not in the
+paper, empty by default) are located tasks whose K queries take, per sample, the K best cells of the scene's
+``bev_heatmap`` (the obstacle head's detached cell logits) as their reference points instead of the fixed grid:
+queries initialised at heatmap peaks, as TransFusion's, so with ``query_positions`` and ``expert_windows`` an
+obstacle query says where the obstacle is and reads what lies there. Two more whose defaults
 are the paper's: ``group_embedding`` (true: eq. 1's ``E_g``; false: a task's queries share nothing but their
 place in the self-attention mask) and ``projector`` (``mlp``: eq. 5's MLP; ``linear``: one linear layer, as
 the Q-Former's).
@@ -61,7 +65,7 @@ from wild_drive.models.bridges.base import Bridge, BridgeOutput
 from wild_drive.models.bridges.compression import build_compression
 from wild_drive.models.bridges.layers import CrossAttentionBlock, DecoderLayer, TokenInput, linear_projector
 from wild_drive.models.bridges.layers import projector as mlp_projector
-from wild_drive.models.bridges.masks import local_mask, reference_grid
+from wild_drive.models.bridges.masks import heatmap_peaks, local_mask, reference_grid
 from wild_drive.registry import register
 
 EXPERTS = ("lidar", "camera", "fusion")
@@ -113,6 +117,7 @@ class MoRoFormer(Bridge):
         routed_tasks: Sequence[str] = ("terrain", "obstacle", "suggestion"),
         located_tasks: Sequence[str] | None = None,
         query_positions: bool = False,
+        proposal_tasks: Sequence[str] = (),
         fixed_expert: str | Mapping[str, str] = "fusion",
         expert_layers: int = 2,
         router_layers: int = 1,
@@ -151,6 +156,11 @@ class MoRoFormer(Bridge):
                 f"routed task (missing {unlocated}): a routed query needs a reference point"
             )
         self.located_tasks = tuple(t for t in self.tasks if t in located)
+        if sorted(set(proposal_tasks) - set(self.located_tasks)):
+            raise ValueError(f"moroformer: proposal_tasks {list(proposal_tasks)} must be among the located tasks "
+                             f"{list(self.located_tasks)}: a proposal replaces a query's reference point")
+        self.proposal_tasks = tuple(t for t in self.located_tasks if t in proposal_tasks)
+        self.reference_z = float(reference_z)
         self.query_positions = bool(query_positions)
         self.in_dim, self.d_llm, self.dim = int(in_dim), int(d_llm), int(dim)
         self.queries_per_task, self.compressed_tokens = int(queries_per_task), int(compressed_tokens)
@@ -203,6 +213,9 @@ class MoRoFormer(Bridge):
         # where each routed query sits among the located ones
         self.register_buffer("routed_in_located", routed[located_q].nonzero().squeeze(1), persistent=False)  # (Q_r,)
         self.register_buffer("reference_points", grid.repeat(len(self.located_tasks), 1), persistent=False)  # (Q_loc, 3)
+        proposed = torch.tensor([self.tasks[t] in self.proposal_tasks for t in task_of_query.tolist()])
+        # where the queries of the proposal tasks sit among the located ones, K per task in query order
+        self.register_buffer("proposed_in_located", proposed[located_q].nonzero().squeeze(1), persistent=False)  # (P*K,)
         self.register_buffer("self_mask", task_of_query[:, None] == task_of_query[None, :], persistent=False)  # (Q, Q)
         token_task = torch.tensor([TASKS.index(t) if t in TASKS else -1 for t in self.tasks])
         self.register_buffer("token_task", token_task.repeat_interleave(len(EXPERTS) * self.compressed_tokens), persistent=False)  # (N,)
@@ -228,8 +241,26 @@ class MoRoFormer(Bridge):
     def project_references(self, scene) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """pi_l and pi_c of the located queries' points: BEV ``(B, Q_loc, 2)``, camera ``(B, Q_loc, 2)``, in front ``(B, Q_loc)``."""
         points = self.reference_points[None].expand(scene.batch_size, -1, -1).to(scene.cam_K.dtype)  # (B, Q_loc, 3)
+        if self.proposal_tasks:
+            points = self.proposed_points(scene, points)
         camera_centres, visible = scene.project_to_camera(points)
         return scene.project_to_bev(points), camera_centres, visible
+
+    def proposed_points(self, scene, points: torch.Tensor) -> torch.Tensor:
+        """``proposal_tasks``: the K queries of each such task take the K best cells of ``scene.bev_heatmap`` as their
+        reference points, best first (samples without LiDAR keep the fixed grid): ``(B, Q_loc, 3)``."""
+        if scene.bev_heatmap is None:
+            raise ValueError(
+                f"moroformer: proposal_tasks {list(self.proposal_tasks)} take their reference points from the scene's "
+                "bev_heatmap, which only a model with an obstacle head sets (obstacle_head: {name: cells})"
+            )
+        peaks = heatmap_peaks(scene.bev_heatmap.float(), self.queries_per_task, scene.lidar_grid, scene.point_cloud_range,
+                              scene.bev_cell, self.reference_z).to(points.dtype)  # (B, K, 3)
+        proposed = peaks.repeat(1, len(self.proposal_tasks), 1)  # (B, P*K, 3)
+        keep = points[:, self.proposed_in_located]
+        points = points.clone()
+        points[:, self.proposed_in_located] = torch.where(scene.lidar_present[:, None, None], proposed, keep)
+        return points
 
     def local_windows(self, scene, projections=None) -> torch.Tensor:
         """Eq. 3 for the located queries of every sample, AND the tokens' validity: ``(B, Q_loc, N_l + N_c)``."""
