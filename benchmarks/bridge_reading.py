@@ -5,7 +5,8 @@ and test splits are computed once. Then either a fresh bridge plus the auxiliary
 (``--reader bridge``), or the slot head alone on the fused encoder tokens (``--reader encoders``, with
 ``--positions`` the head adds each token's grid cell), trains for ``--steps`` steps and the per-slot test
 accuracy is printed next to the majority class. So what is measured is how much of each slot the encoders
-carry and how much of it a bridge passes on within a number of steps.
+carry and how much of it a bridge passes on within a number of steps. A checkpoint with an obstacle head gives the
+encoded scenes its ``bev_heatmap``, so a fresh MoRo-Former can be read with ``bridge.proposal_tasks=[obstacle]``.
 
 MoRo-Former: ``--train-routing`` is the phase-1 training layout (``all``: stacked, ``sampled``: the
 default recipe's); ``--eval-layout fusion`` reads the test split the way a trained phase-2 router does on

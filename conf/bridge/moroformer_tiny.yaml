@@ -11,7 +11,9 @@ queries_per_task: 4
 routed_tasks: [terrain, obstacle, suggestion]
 located_tasks: null              # tasks whose queries have reference points (null: the routed ones; not in the paper)
 query_positions: false          # true: located queries add the positional code of pi_l(r_i), pi_c(r_i) (not in the paper)
-proposal_tasks: []              # located tasks whose reference points are the obstacle head's best BEV cells (not in the paper)
+proposal_tasks: []              # located tasks whose reference points are the obstacle head's best BEV cells (not in the paper;
+                                # [obstacle] with query_positions and expert_windows: the bridge tokens read the direction at
+                                # 64.6 / 71.5 % instead of 50.7 / 52.1 %, the captions at 53.5 / 48.6 %; README, "Obstacle queries")
 fixed_expert: fusion
 expert_layers: 1
 router_layers: 1
