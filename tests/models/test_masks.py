@@ -142,6 +142,7 @@ def test_heatmap_peaks_are_the_best_cells_centres_best_first():
     assert torch.allclose(rows_cols[1, 0], torch.tensor([3.0, 3.0]), atol=1e-5)
     assert torch.all(peaks[..., 2] == -1.7)
     # more peaks than cells repeats the last; a heatmap of another grid is refused
-    assert torch.equal(heatmap_peaks(heatmap[:, :4], 6, (2, 2), pcr, cell, 0.0)[:, 4:], heatmap_peaks(heatmap[:, :4], 6, (2, 2), pcr, cell, 0.0)[:, 3:4].expand(-1, 2, -1))
+    small = heatmap_peaks(heatmap[:, :4], 6, (2, 2), pcr, cell, 0.0)  # (B, 6, 3) from 4 cells
+    assert torch.equal(small[:, 4:], small[:, 3:4].expand(-1, 2, -1))
     with pytest.raises(ValueError, match="4 x 6"):
         heatmap_peaks(heatmap[:, :20], 2, grid, pcr, cell, 0.0)
