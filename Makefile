@@ -1,4 +1,4 @@
-# Quick start:  make demo   (set-up + synthetic world + OR-C2P + train + evaluate, CPU: ~20 min on 2 cores with AMX, ~56 without)
+# Quick start:  make demo   (set-up + synthetic world + OR-C2P + train + evaluate; about 50 min on a 2-core CPU without AMX, README)
 #               make test   (set-up + the test suite)
 PYTHON ?= python3
 VENV := .venv
