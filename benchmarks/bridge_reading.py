@@ -6,7 +6,8 @@ and test splits are computed once. Then either a fresh bridge plus the auxiliary
 ``--positions`` the head adds each token's grid cell), trains for ``--steps`` steps and the per-slot test
 accuracy is printed next to the majority class. So what is measured is how much of each slot the encoders
 carry and how much of it a bridge passes on within a number of steps. A checkpoint with an obstacle head gives the
-encoded scenes its ``bev_heatmap``, so a fresh MoRo-Former can be read with ``bridge.proposal_tasks=[obstacle]``.
+encoded scenes its heatmap (``WildDrive.obstacle_heatmap``), so a fresh MoRo-Former can be read with
+``bridge.proposal_tasks=[obstacle]``.
 
 MoRo-Former: ``--train-routing`` is the phase-1 training layout (``all``: stacked, ``sampled``: the
 default recipe's); ``--eval-layout fusion`` reads the test split the way a trained phase-2 router does on
@@ -54,7 +55,10 @@ def encode_split(model, cfg, split: str) -> list:
     data = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=0, test_split=split)
     data.setup("test")
     with torch.no_grad():
-        return [(model.encode(batch), list(batch.labels)) for batch in data.test_dataloader()]
+        encoded = [(model.encode(batch), list(batch.labels)) for batch in data.test_dataloader()]
+        for scene, _ in encoded:
+            scene.bev_heatmap = model.obstacle_heatmap(scene)  # for a fresh bridge with proposal_tasks
+        return encoded
 
 
 def always_fusion(bridge) -> None:
