@@ -6,7 +6,7 @@ import math
 
 import torch
 
-from wild_drive.models.encoders.base import bev_to_metric
+from wild_drive.models.encoders.base import bev_index_to_metric
 
 
 def reference_grid(
@@ -46,8 +46,7 @@ def heatmap_peaks(heatmap: torch.Tensor, num: int, grid: tuple[int, int], point_
         raise ValueError(f"heatmap_peaks: {heatmap.shape[-1]} scores for a {rows} x {cols} BEV grid")
     index = heatmap.topk(min(num, rows * cols), dim=-1).indices  # (B, k)
     index = torch.cat((index, index[:, -1:].expand(-1, num - index.shape[1])), dim=1)  # (B, num)
-    cell = torch.stack((torch.div(index, cols, rounding_mode="floor"), index % cols), dim=-1)  # (B, num, 2) [row, col]
-    xy = bev_to_metric(cell.to(heatmap.dtype), point_cloud_range, bev_cell)  # (B, num, 2)
+    xy = bev_index_to_metric(index, grid, point_cloud_range, bev_cell, heatmap.dtype)  # (B, num, 2)
     return torch.cat((xy, xy.new_full((*xy.shape[:-1], 1), float(z))), dim=-1)
 
 

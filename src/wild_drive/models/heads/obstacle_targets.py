@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import torch
 
-from wild_drive.models.encoders.base import bev_to_metric, metric_to_bev
+from wild_drive.models.encoders.base import bev_index_to_metric, metric_to_bev
 
 
 def location_targets(xy: torch.Tensor, point_cloud_range, bev_cell: float, grid: tuple[int, int],
@@ -32,6 +32,5 @@ def decode_locations(logits: torch.Tensor, point_cloud_range, bev_cell: float, g
     """``(B, H * W + 1)`` logits -> ``(B, 2)`` x, y of the argmax cell's centre, NaN where "no obstacle" wins."""
     rows, cols = grid
     index = logits.argmax(1)  # (B,)
-    cell = torch.stack((torch.div(index, cols, rounding_mode="floor"), index % cols), dim=1)  # (B, 2) [row, col]
-    out = bev_to_metric(cell.to(logits.dtype), point_cloud_range, bev_cell)  # (B, 2)
+    out = bev_index_to_metric(index, grid, point_cloud_range, bev_cell, logits.dtype)  # (B, 2)
     return torch.where((index == rows * cols)[:, None], torch.full_like(out, float("nan")), out)
