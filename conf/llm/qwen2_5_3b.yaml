@@ -26,3 +26,6 @@ gradient_checkpointing: false
 # matmul dtype of the LM head in the text loss (models/llm/head_loss.py): auto = bf16 where the hardware
 # has it (CUDA, CPUs with AVX512-BF16 / AMX), else float32; float32 = exact F.cross_entropy.
 head_dtype: auto
+# answer tokens whose loss is below this get no gradient (their part of the head's second pass is skipped;
+# models/llm/head_loss.py); 0: every token's exact gradient
+head_skip_below: 0.0

@@ -24,3 +24,6 @@ padding_side: right
 # matmul dtype of the LM head in the text loss (models/llm/head_loss.py): auto = bf16 where the hardware
 # has it (CUDA, CPUs with AVX512-BF16 / AMX), else float32; float32 = exact F.cross_entropy.
 head_dtype: auto
+# answer tokens whose loss is below this get no gradient, and the head's second pass over the vocabulary runs only
+# for the others (models/llm/head_loss.py; 0: every token's exact gradient)
+head_skip_below: 0.0

@@ -101,3 +101,30 @@ def test_token_log_probs_equal_the_full_log_softmax():
     result = head_loss.token_log_probs(hidden, weight, targets, vocab_chunk=CHUNK)
     torch.testing.assert_close(result, expected.detach(), rtol=1e-5, atol=1e-5)
     assert not result.requires_grad
+
+
+def test_skip_below_drops_only_the_confident_rows_gradients():
+    hidden, weight, targets = problem(scale=3.0)
+    with torch.no_grad():  # make the first 12 rows confident: their target logit far above the rest
+        hidden[:12] = 4.0 * weight[targets[:12]]
+    row_loss = F.cross_entropy(hidden @ weight.t(), targets, reduction="none")
+    skip = 1e-3
+    confident = row_loss < skip
+    assert 5 <= int(confident.sum()) < ROWS  # both kinds of rows are there
+    loss = linear_cross_entropy(hidden, weight, targets, vocab_chunk=CHUNK, skip_below=skip)
+    grad_h, grad_w = torch.autograd.grad(loss, (hidden, weight))
+    torch.testing.assert_close(loss.detach(), row_loss.mean().detach(), rtol=1e-5, atol=1e-6)  # the value: every row
+    # the gradients: those of the other rows' summed loss over every row's count (the mean's divisor)
+    kept = torch.where(confident, 0.0, row_loss).sum() / ROWS
+    ref_h, ref_w = torch.autograd.grad(kept, (hidden, weight), retain_graph=True)
+    torch.testing.assert_close(grad_h, ref_h, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(grad_w, ref_w, rtol=1e-5, atol=1e-6)
+    assert float(grad_h[confident].abs().max()) == 0.0
+    # and what was dropped is small: the exact gradient of the confident rows is bounded by their loss
+    exact_h = torch.autograd.grad(row_loss.mean(), hidden)[0]
+    assert float(exact_h[confident].abs().max()) < 2 * skip * float(weight.detach().abs().max()) / ROWS
+    # a threshold above every row's loss leaves no gradient at all, and a negative one is refused
+    loss = linear_cross_entropy(hidden, weight, targets, vocab_chunk=CHUNK, skip_below=1e9)
+    assert all(float(g.abs().max()) == 0.0 for g in torch.autograd.grad(loss, (hidden, weight)))
+    with pytest.raises(ValueError, match="skip_below"):
+        linear_cross_entropy(hidden, weight, targets, skip_below=-1.0)

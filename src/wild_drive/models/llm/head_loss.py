@@ -63,35 +63,51 @@ def _log_normaliser(hidden: torch.Tensor, weight: torch.Tensor, targets: torch.T
     return torch.logsumexp(partial, dim=-1), target_logit.float()
 
 
+def _gradient_pass(h: torch.Tensor, w: torch.Tensor, hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor,
+                   lse: torch.Tensor, rows: int, chunk: int, grad_weight: torch.Tensor | None) -> torch.Tensor:
+    """Pass 2 over the vocabulary tiles for k of the ``rows`` rows (``h``, ``hidden`` (k, H) in the compute dtype and
+    as given, their ``targets`` and ``lse`` (k,)): returns their ``(softmax - onehot) / rows @ weight`` (k, H) fp32 and
+    writes ``(softmax - onehot).T / rows @ hidden`` into ``grad_weight`` (V, H) fp32, when given.
+
+    softmax = exp(logits - shift) * fix per row: the shift is lse in the compute dtype, so each tile's exp runs in
+    place on its logits; fix = exp(shift - lse) (fp32, ~1) and 1 / rows (the mean) scale the (k, H) factors instead
+    of the (k, chunk) tiles."""
+    shift = lse.to(h.dtype)
+    fix = (shift.float() - lse).exp_() / rows  # (k,)
+    h_fixed = (h.float() * fix[:, None]).to(h.dtype)  # (k, H)
+    grad_hidden = torch.zeros(h.shape, dtype=torch.float32, device=h.device)
+    for start in _tiles(w.shape[0], chunk):
+        tile = w[start:start + chunk]
+        probs = (h @ tile.t()).sub_(shift[:, None]).exp_()  # (k, chunk), softmax / fix
+        grad_hidden += probs @ tile
+        if grad_weight is not None:
+            grad_weight[start:start + chunk] = probs.t() @ h_fixed  # every row of grad_weight is written
+    grad_hidden *= fix[:, None]
+    grad_hidden -= weight[targets].float() / rows  # the one-hot part of softmax - onehot, exactly
+    if grad_weight is not None:
+        grad_weight.index_add_(0, targets, hidden.float(), alpha=-1.0 / rows)
+    return grad_hidden
+
+
 class _LinearCrossEntropy(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, hidden, weight, targets, compute_dtype, chunk):
+    def forward(ctx, hidden, weight, targets, compute_dtype, chunk, skip_below):
         h, w = hidden.detach().to(compute_dtype), weight.detach().to(compute_dtype)  # (K, H), (V, H)
         lse, target_logit = _log_normaliser(h, w, targets, chunk)
         rows = hidden.shape[0]
-        # softmax = exp(logits - shift) * fix per row: the shift is lse in the compute dtype, so each tile's
-        # exp runs in place on its logits; fix = exp(shift - lse) (fp32, ~1) and 1 / K (the mean) scale the
-        # (K, H) factors instead of the (K, chunk) tiles
-        shift = lse.to(compute_dtype)
-        fix = (shift.float() - lse).exp_() / rows  # (K,)
-        h_fixed = (h.float() * fix[:, None]).to(compute_dtype)  # (K, H)
-        grad_hidden = torch.zeros(hidden.shape, dtype=torch.float32, device=hidden.device)
+        row_loss = lse - target_logit  # (K,) fp32
         grad_weight = torch.empty(weight.shape, dtype=torch.float32, device=weight.device) if ctx.needs_input_grad[1] else None
-        for start in _tiles(w.shape[0], chunk):
-            tile = w[start:start + chunk]
-            probs = (h @ tile.t()).sub_(shift[:, None]).exp_()  # (K, chunk), softmax / fix
-            grad_hidden += probs @ tile
-            if grad_weight is not None:
-                grad_weight[start:start + chunk] = probs.t() @ h_fixed  # every row is written
-        grad_hidden *= fix[:, None]
-        # the one-hot part of softmax - onehot, exactly
-        grad_hidden -= weight.detach()[targets].float() / rows
-        if grad_weight is not None:
-            grad_weight.index_add_(0, targets, hidden.detach().float(), alpha=-1.0 / rows)
+        if skip_below > 0:  # pass 2 only for the rows at or above skip_below; the others get no gradient
+            kept = (row_loss >= skip_below).nonzero().squeeze(1)  # (k,); a host sync on an accelerator
+            grad_hidden = torch.zeros(hidden.shape, dtype=torch.float32, device=hidden.device)
+            grad_hidden[kept] = _gradient_pass(h[kept], w, hidden.detach()[kept], weight.detach(), targets[kept],
+                                               lse[kept], rows, chunk, grad_weight)  # k = 0: grad_weight all zero
+        else:
+            grad_hidden = _gradient_pass(h, w, hidden.detach(), weight.detach(), targets, lse, rows, chunk, grad_weight)
         ctx.save_for_backward(grad_hidden, grad_weight if grad_weight is not None else torch.empty(0))
         ctx.has_weight_grad = grad_weight is not None
         ctx.dtypes = (hidden.dtype, weight.dtype)
-        return (lse - target_logit).mean()
+        return row_loss.mean()  # every row counts in the value and in the mean's divisor
 
     @staticmethod
     def backward(ctx, grad_output):
@@ -104,14 +120,18 @@ class _LinearCrossEntropy(torch.autograd.Function):
             return (grad if unit else grad * grad_output.float()).to(dtype)
 
         weight_grad = scaled(grad_weight, ctx.dtypes[1]) if ctx.has_weight_grad else None
-        return scaled(grad_hidden, ctx.dtypes[0]), weight_grad, None, None, None
+        return scaled(grad_hidden, ctx.dtypes[0]), weight_grad, None, None, None, None
 
 
 def linear_cross_entropy(
     hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor, *,
-    compute_dtype: torch.dtype = torch.float32, vocab_chunk: int = 1024,
+    compute_dtype: torch.dtype = torch.float32, vocab_chunk: int = 1024, skip_below: float = 0.0,
 ) -> torch.Tensor:
-    """Mean cross-entropy of ``hidden (K, H) @ weight (V, H).T`` against ``targets (K,)`` (no bias, no ignore index)."""
+    """Mean cross-entropy of ``hidden (K, H) @ weight (V, H).T`` against ``targets (K,)`` (no bias, no ignore index).
+
+    ``skip_below`` > 0: rows whose loss is below it get no gradient (their ``softmax - onehot`` has an L1 norm of
+    ``2 (1 - exp(-loss))`` < ``2 skip_below``), so the second pass over the vocabulary runs only for the others; the
+    value, and the gradient of every other row, stay exact. 0: every row's exact gradient."""
     if hidden.dim() != 2 or weight.dim() != 2 or hidden.shape[1] != weight.shape[1]:
         raise ValueError(f"linear_cross_entropy: hidden (K, H) and weight (V, H), got {tuple(hidden.shape)} and {tuple(weight.shape)}")
     if targets.shape != hidden.shape[:1]:
@@ -120,8 +140,10 @@ def linear_cross_entropy(
         raise ValueError("linear_cross_entropy: no target rows (every label is ignored)")
     if vocab_chunk < 1:
         raise ValueError(f"linear_cross_entropy: vocab_chunk must be positive, got {vocab_chunk}")
+    if not skip_below >= 0:
+        raise ValueError(f"linear_cross_entropy: skip_below must be >= 0, got {skip_below}")
     if torch.is_grad_enabled() and (hidden.requires_grad or weight.requires_grad):
-        return _LinearCrossEntropy.apply(hidden, weight, targets, compute_dtype, int(vocab_chunk))
+        return _LinearCrossEntropy.apply(hidden, weight, targets, compute_dtype, int(vocab_chunk), float(skip_below))
     return -token_log_probs(hidden, weight, targets, compute_dtype=compute_dtype, vocab_chunk=vocab_chunk).mean()
 
 

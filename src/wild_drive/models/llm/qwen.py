@@ -34,7 +34,9 @@ class QwenBackbone(LLMBackbone):
 
     ``lora``: ``None`` trains every weight; a mapping (``r``, ``alpha``, ``dropout``,
     ``target_modules``) freezes the model and trains LoRA adapters. ``head_dtype`` is the matmul dtype of
-    the LM head in the text loss (``auto``: bf16 where the hardware has it; ``float32``: exact). The planning token's input
+    the LM head in the text loss (``auto``: bf16 where the hardware has it; ``float32``: exact); ``head_skip_below`` > 0
+gives the answer tokens whose loss is already below it no gradient, and saves their part of the head's second pass
+(``linear_cross_entropy``; 0: every token's exact gradient). The planning token's input
     embedding is a separate parameter (``plan_embedding``), trainable in both cases, so LoRA runs
     never need the whole (vocabulary x hidden) embedding matrix to be trainable.
     """
@@ -52,10 +54,14 @@ class QwenBackbone(LLMBackbone):
         padding_side: str = "right",
         gradient_checkpointing: bool = False,
         head_dtype: str = "auto",
+        head_skip_below: float = 0.0,
     ) -> None:
         super().__init__()
         resolve_head_dtype(head_dtype, torch.device("cpu"))  # an unknown name fails here, not at the first step
+        if not head_skip_below >= 0:
+            raise ValueError(f"llm.head_skip_below must be >= 0, got {head_skip_below}")
         self.head_dtype = head_dtype
+        self.head_skip_below = float(head_skip_below)
         self.tokenizer = tokenizer
         self.pretrained = bool(pretrained)
         self.padding_side = padding_side
@@ -122,7 +128,7 @@ class QwenBackbone(LLMBackbone):
         # head is most of the cost.
         loss = linear_cross_entropy(
             hidden[rows, cols], self.causal_lm.lm_head.weight, targets,  # (K, hidden), (V, hidden)
-            compute_dtype=resolve_head_dtype(self.head_dtype, hidden.device),
+            compute_dtype=resolve_head_dtype(self.head_dtype, hidden.device), skip_below=self.head_skip_below,
         )
         batch_index = torch.arange(hidden.shape[0], device=hidden.device)
         plan_state = hidden[batch_index, layout.plan_index.to(hidden.device)]  # (B, hidden)

@@ -122,6 +122,7 @@ class PretrainedQwen(QwenBackbone):
         padding_side: str = "right",
         gradient_checkpointing: bool = False,
         head_dtype: str = "auto",
+        head_skip_below: float = 0.0,
     ) -> None:
         if init == "pretrained":
             model, tokenizer = self._load(weights_dir, hf_cache_dir, dtype, load_in_4bit)
@@ -148,6 +149,7 @@ class PretrainedQwen(QwenBackbone):
             model=model, tokenizer=tokenizer, pretrained=init == "pretrained", lora=lora, questions=questions,
             system_prompt=system_prompt, instruction=instruction, padding_side=padding_side,
             gradient_checkpointing=gradient_checkpointing, head_dtype=head_dtype,
+            head_skip_below=head_skip_below,
         )
 
     def _load(
@@ -201,6 +203,7 @@ class Qwen2Tiny(QwenBackbone):
         instruction: str | None = None,
         padding_side: str = "right",
         head_dtype: str = "auto",
+        head_skip_below: float = 0.0,
     ) -> None:
         from wild_drive.models.llm.qwen_tokenizer import build_qwen2_5_tokenizer
 
@@ -216,5 +219,5 @@ class Qwen2Tiny(QwenBackbone):
         super().__init__(
             model=_random_model(config, dtype, seed), tokenizer=build_qwen2_5_tokenizer(cache_dir), pretrained=False,
             lora=lora, questions=questions, system_prompt=system_prompt, instruction=instruction,
-            padding_side=padding_side, head_dtype=head_dtype,
+            padding_side=padding_side, head_dtype=head_dtype, head_skip_below=head_skip_below,
         )
