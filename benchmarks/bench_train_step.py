@@ -4,7 +4,7 @@ Runs ``WildDriveModule.training_step`` (the real code path, ``+experiment=wild_d
 batches of an OR-C2P training split; each component's forward is timed by hooks, the backward and the fused AdamW
 step around them. Prints medians over ``--steps`` after two warm-up steps.
 
-    .venv/bin/python benchmarks/bench_train_step.py --data-dir DATA [--steps 6] [overrides ...]
+    .venv/bin/python benchmarks/bench_train_step.py --data-dir DATA [--steps 6] [--weights CKPT] [overrides ...]
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
     parser.add_argument("--steps", type=int, default=6)
+    parser.add_argument("--weights", help="a phase-1 checkpoint of the same recipe to start from (a trained model's "
+                        "step: e.g. its confident answer tokens, which llm.head_skip_below skips)")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml (+experiment=wild_drive_tiny applied first)")
     args = parser.parse_args()
 
@@ -31,6 +33,8 @@ def main() -> None:
     cfg = tiny_config(args.data_dir, *args.overrides)
     torch.manual_seed(0)
     module, data = build_phase(cfg, 1)
+    if args.weights:
+        module.load_state_dict(torch.load(args.weights, map_location="cpu", weights_only=False)["state_dict"])
     module.log = lambda *a, **k: None  # no trainer here
     module.train()
     data.setup("fit")

@@ -25,5 +25,9 @@ padding_side: right
 # has it (CUDA, CPUs with AVX512-BF16 / AMX), else float32; float32 = exact F.cross_entropy.
 head_dtype: auto
 # answer tokens whose loss is below this get no gradient, and the head's second pass over the vocabulary runs only
-# for the others (models/llm/head_loss.py; 0: every token's exact gradient)
-head_skip_below: 0.0
+# for the others (models/llm/head_loss.py; 0: every token's exact gradient). The trained tiny default answers about
+# half its caption tokens below 0.01 (the template words); its phase-1 step, CPU without AMX: 3.35 / 3.47 s at 0,
+# 2.88 / 2.93 s at 0.01 (`benchmarks/bench_train_step.py --data-dir data6 --steps 8 --weights <phase-1 ckpt>
+# llm.head_skip_below=...`, alternated); `python -m wild_drive.demo` seed 0: 63.3 % mean slot accuracy, FDE@10s 8.52 m
+# (63.1 % / 8.48 m at 0; README)
+head_skip_below: 0.01

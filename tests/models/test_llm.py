@@ -213,6 +213,25 @@ def test_built_by_name_from_its_config(cache_dir):
         assert pretrained["weights_dir"].endswith(registry.get("llm", name).model_id.split("/")[-1])
 
 
+def test_head_skip_below_reaches_the_text_loss(tiny, cache_dir):
+    """The backbone hands ``head_skip_below`` to the head's loss: above every answer token's loss nothing gets a
+    gradient from L_text (the value stays the same), at 0 every trainable weight does."""
+    embeds, mask = prefix(tiny)
+    embeds.requires_grad_()
+    try:
+        grads = {}
+        for skip in (0.0, 1e9):
+            tiny.head_skip_below = skip
+            loss = tiny(embeds, mask, ANSWERS).loss
+            grads[skip] = (float(loss), torch.autograd.grad(loss, embeds)[0])
+    finally:
+        tiny.head_skip_below = 0.0
+    assert grads[0.0][0] == pytest.approx(grads[1e9][0], rel=1e-6)
+    assert float(grads[0.0][1].abs().max()) > 0 and float(grads[1e9][1].abs().max()) == 0.0
+    with pytest.raises(ValueError, match="head_skip_below"):
+        Qwen2Tiny(cache_dir=cache_dir, **TINY, head_skip_below=-1.0)
+
+
 def reference_log_likelihood(llm, embeds, mask, text):
     """log p(text | prompt, bridge tokens) of one sample, built without the splice code (fp32 full logits)."""
     ids = llm.tokenizer.encode(text, add_special_tokens=False)
