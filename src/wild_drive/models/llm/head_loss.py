@@ -10,6 +10,9 @@ rows of ``weight``, small enough to stay in cache:
    accumulates ``d loss / d hidden`` and ``d loss / d weight`` (fp32), so ``backward`` only scales them
    (not at all for the usual upstream gradient of 1 on the CPU; on an accelerator always, reading it would sync).
 
+With ``skip_below`` > 0 the second pass runs only for the rows whose loss is at or above it; the others (a trained
+model's confident tokens, e.g. a caption's template words) get no gradient, the value stays exact.
+
 The matmuls, and the elementwise passes over each ``(K, chunk)`` tile (done in place on its logits), run
 in ``compute_dtype`` (``head_dtype``: bf16 where the hardware has it, see :func:`resolve_head_dtype`);
 sums accumulate in fp32 and everything per row is fp32. In bf16 the logits carry bf16 rounding, as they

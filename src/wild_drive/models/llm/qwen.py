@@ -35,8 +35,8 @@ class QwenBackbone(LLMBackbone):
     ``lora``: ``None`` trains every weight; a mapping (``r``, ``alpha``, ``dropout``,
     ``target_modules``) freezes the model and trains LoRA adapters. ``head_dtype`` is the matmul dtype of
     the LM head in the text loss (``auto``: bf16 where the hardware has it; ``float32``: exact); ``head_skip_below`` > 0
-gives the answer tokens whose loss is already below it no gradient, and saves their part of the head's second pass
-(``linear_cross_entropy``; 0: every token's exact gradient). The planning token's input
+    gives the answer tokens whose loss is already below it no gradient, and saves their part of the head's second
+    pass (``linear_cross_entropy``; 0: every token's exact gradient). The planning token's input
     embedding is a separate parameter (``plan_embedding``), trainable in both cases, so LoRA runs
     never need the whole (vocabulary x hidden) embedding matrix to be trainable.
     """
