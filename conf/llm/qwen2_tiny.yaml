@@ -28,6 +28,6 @@ head_dtype: auto
 # for the others (models/llm/head_loss.py; 0: every token's exact gradient). The trained tiny default answers about
 # half its caption tokens below 0.01 (the template words); its phase-1 step, CPU without AMX: 3.35 / 3.47 s at 0,
 # 2.88 / 2.93 s at 0.01 (`benchmarks/bench_train_step.py --data-dir data6 --steps 8 --weights <phase-1 ckpt>
-# llm.head_skip_below=...`, alternated); `python -m wild_drive.demo` seed 0: 63.3 % mean slot accuracy, FDE@10s 8.52 m
-# (63.1 % / 8.48 m at 0; README)
+# llm.head_skip_below=...`, alternated); `python -m wild_drive.demo` seeds 0 / 1: 63.3 / 61.8 % mean slot accuracy,
+# FDE@10s 8.52 / 8.80 m (63.1 / 61.9 %, 8.48 / 8.87 m at 0; README)
 head_skip_below: 0.01
