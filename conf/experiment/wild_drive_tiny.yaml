@@ -22,7 +22,8 @@ scene_slot_head: {name: attention_pool}
 # This recipe, `python -m wild_drive.demo --data-dir data6 --run-dir logs/NAME [seed=1]` on a 2-core CPU without AMX
 # (384 x 3 s mini world, 48 test sequences): seed 0: 63.1 % mean slot accuracy, FDE@10s 8.48 m, availability 61.1,
 # free space 68.1, terrain 58.3, difficulty 59.0 % (all four above the majority), training 1960 s; seed 1: 61.9 % / 8.87 m,
-# availability 75.0, free space 68.8, terrain 32.6, difficulty 36.8 % (README).
+# availability 75.0, free space 68.8, terrain 32.6, difficulty 36.8 % (README). Both with the exact text loss; with qwen2_tiny's
+# head_skip_below 0.01 since: 63.3 / 61.8 %, 8.52 / 8.80 m (conf/llm/qwen2_tiny.yaml).
 # The recipe before it (no obstacle head, no mirror, 8 queries a task pooled into 2 tokens) on that CPU: 55.8 % /
 # 10.66 m, terrain 76.4, availability 42.4 (the majority). Measurements of that earlier recipe and its variants:
 # Measured on `make demo` (384 x 3 s mini world, 48 test sequences; that recipe: 60.7 / 57.8 % mean slot
