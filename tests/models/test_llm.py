@@ -214,8 +214,8 @@ def test_built_by_name_from_its_config(cache_dir):
 
 
 def test_head_skip_below_reaches_the_text_loss(tiny, cache_dir):
-    """The backbone hands ``head_skip_below`` to the head's loss: above every answer token's loss nothing gets a
-    gradient from L_text (the value stays the same), at 0 every trainable weight does."""
+    """The backbone hands ``head_skip_below`` to the head's loss: above every answer token's loss the bridge tokens
+    get no gradient from L_text (the value stays the same), at 0 they get one."""
     embeds, mask = prefix(tiny)
     embeds.requires_grad_()
     try:
