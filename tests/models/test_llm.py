@@ -223,7 +223,7 @@ def test_head_skip_below_reaches_the_text_loss(tiny, cache_dir):
         for skip in (0.0, 1e9):
             tiny.head_skip_below = skip
             loss = tiny(embeds, mask, ANSWERS).loss
-            grads[skip] = (float(loss), torch.autograd.grad(loss, embeds)[0])
+            grads[skip] = (float(loss.detach()), torch.autograd.grad(loss, embeds)[0])
     finally:
         tiny.head_skip_below = 0.0
     assert grads[0.0][0] == pytest.approx(grads[1e9][0], rel=1e-6)
