@@ -27,6 +27,7 @@ scene_slot_head: {name: attention_pool}
 # On a 2-core CPU with AMX (bf16 LM head and BEV CNN; `make demo` on a fresh clone, 22.7 min in all, training 843 s
 # with one router epoch): seed 0: 65.6 % / 8.96 m, terrain 67.4, difficulty 61.8 %; seed 1: 58.5 % / 9.48 m, terrain
 # 20.1, difficulty 31.2 % (below the majority), availability 64.6, free space 69.4 % (README).
+# Seed 2 there: 59.2 % / 10.26 m, terrain 44.4, difficulty 50.7 %, availability and free space at the majority (42.4 / 62.5).
 # The recipe before it (no obstacle head, no mirror, 8 queries a task pooled into 2 tokens) on that CPU: 55.8 % /
 # 10.66 m, terrain 76.4, availability 42.4 (the majority). Measurements of that earlier recipe and its variants:
 # Measured on `make demo` (384 x 3 s mini world, 48 test sequences; that recipe: 60.7 / 57.8 % mean slot
@@ -66,6 +67,10 @@ scene_slot_head: {name: attention_pool}
 # CPU without AMX (float32 kernels; the default there: 55.8 % / 10.66 m): 60.1 % / 11.73 m, illumination 100.0,
 # availability / free space / action at the majority, direction 35.4, distance 52.8 (below it): within the
 # seeds' spread, not adopted.
+# Today's recipe with it, seed 1, CPU with AMX (the seed whose captions miss the terrain: 20.1 %, 58.5 % mean): 60.8 % /
+# 9.20 m, terrain 26.4, difficulty 39.6 % (still below the majority), distance 75.7 %: not adopted. That seed's LLM
+# misses the terrain on the training split too (28.0 %, `python -m wild_drive.eval split=training`; seed 0: 69.0 %)
+# while the slot head reads it off the same bridge tokens at 54.9 % on the test split (`benchmarks/head_reading.py`).
 # Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
 # trainer.max_epochs=12` with the free-space head, two expert layers and slot weight 3), seeds 0 / 1 / 2: 66.5 / 58.8 /
 # 60.0 %, FDE@10s 10.93 / 10.06 / 10.14 m, availability 50.0 / 48.6 / 38.9 (majority 42.4), training 929 / 855 s
