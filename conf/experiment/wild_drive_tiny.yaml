@@ -122,8 +122,9 @@ phase:
       # with it the tokens carry the scene (CE 0.275 real / 0.301 shuffled, 40 %, weather 25 -> 75 %).
       loss_weights: {text: 1.0, waypoint: 0.02, slots: 1.0, scene_slots: 1.0}
     # One router epoch (two_phase's default is 3): the router reads the availability label at 100 % on its
-    # training batches by step 20 of 72, and on the validation split (modality drop on) after the epoch. The seed-1 run's phase 1 (CPU with AMX)
-    # with 1 router epoch (25 s) and with 3 (~70 s) gives the same test-split metrics: clean 58.5 % / 9.48 m,
-    # camera_blackout 43.6 % / 10.45 m (all LiDAR-routed), lidar_failure 53.8 % / 12.10 m (all camera-routed).
+    # training batches by step 20 of 72, and on the validation split (modality drop on) after the epoch. The
+    # seed-1 run's phase 1 (CPU with AMX) with 1 router epoch (25 s) and with 3 (~70 s) gives the same
+    # test-split metrics: clean 58.5 % / 9.48 m, camera_blackout 43.6 % / 10.45 m (all LiDAR-routed),
+    # lidar_failure 53.8 % / 12.10 m (all camera-routed).
     phase2:
       max_epochs: 1
