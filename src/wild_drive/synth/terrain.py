@@ -8,9 +8,11 @@ hold a smooth height (hills + the carved track; used for the vehicle's attitude)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from .height_bound import MaxPyramid
 from .materials import MATERIAL_INDEX, MATERIALS, difficulty_of
 
 SENSOR_HEIGHT_M = 1.7  # vehicle-frame origin (the LiDAR) above the ground, as measured on ORFD
@@ -113,15 +115,12 @@ class HeightField:
     def height(self, x, y, smooth: bool = False) -> np.ndarray:
         """Bilinear height at world (x, y); outside the grid the edge value continues.
 
-        Works in the dtype of ``x`` (float32 in the ray marcher, for speed)."""
+        The grid coordinates are in the dtype of ``x`` (float32 in the ray marcher); the interpolation weights, and
+        so the result, are float64 (the int32 cell indices promote them)."""
         grid = self.smooth if smooth else self.rough
-        h, w = grid.shape
+        w = grid.shape[1]
         x = np.asarray(x)
-        dt = np.float32 if x.dtype == np.float32 else np.float64
-        fx = np.atleast_1d((x.astype(dt) - dt(self.x0)) * dt(1 / self.res))
-        fy = np.atleast_1d((np.asarray(y, dtype=dt) - dt(self.y0)) * dt(1 / self.res))
-        np.clip(fx, 0, w - 1.001, out=fx)
-        np.clip(fy, 0, h - 1.001, out=fy)
+        fx, fy = self.grid_coords(x, y)
         ix = fx.astype(np.int32)
         iy = fy.astype(np.int32)
         ax = fx - ix
@@ -134,6 +133,23 @@ class HeightField:
         bottom += (flat[idx + w + 1] - bottom) * ax
         out = top + (bottom - top) * ay
         return out.reshape(x.shape) if x.ndim else out[0]
+
+    def grid_coords(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """(fx, fy) fractional grid coordinates of world (x, y), at least 1-D, clipped into the grid as
+        :meth:`height` reads it (so ``int(fx)`` is the interpolation cell); in the dtype of ``x`` (float32 or float64)."""
+        x = np.asarray(x)
+        h, w = self.rough.shape
+        dt = np.float32 if x.dtype == np.float32 else np.float64
+        fx = np.atleast_1d((x.astype(dt) - dt(self.x0)) * dt(1 / self.res))
+        fy = np.atleast_1d((np.asarray(y, dtype=dt) - dt(self.y0)) * dt(1 / self.res))
+        np.clip(fx, 0, w - 1.001, out=fx)
+        np.clip(fy, 0, h - 1.001, out=fy)
+        return fx, fy
+
+    @cached_property
+    def rough_bound(self) -> MaxPyramid:
+        """Upper bounds of the rough surface over cell ranges (the ray marcher's skip test)."""
+        return MaxPyramid(self.rough)
 
     def lookup(self, name: str, x, y) -> np.ndarray:
         grid = getattr(self, name)
