@@ -79,6 +79,10 @@ class WildDrive(nn.Module):
         self.planner = registry.build("planner", planner, context_dim=context_dim)
         # optional L_slots on the tokens the LLM reads (the bridge's; the fused scene tokens without an LLM)
         self.slot_head = _maybe_build("slot_head", slot_head, in_dim=context_dim)
+        if hasattr(self.slot_head, "bind_llm"):  # a head that scores values with the LLM's word embeddings
+            if self.llm is None:
+                raise ValueError(f"slot_head={slot_head.get('name')} reads the LLM's word embeddings: the experiment has no LLM")
+            self.slot_head.bind_llm(self.llm)
         # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge)
         self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, in_dim=model_dim)
         # optional L_freespace: the road fraction of each encoder cell (batches with a gt_image mask)

@@ -63,5 +63,9 @@ class AttentionPoolSlotHead(SlotHead):
             allowed = allowed & (token_task.to(self.slot_task.device)[None, None] == self.slot_task[None, :, None])  # (B, S, N)
         scores = scores.masked_fill(~allowed, float("-inf"))
         weights = scores.softmax(-1).nan_to_num(0.0)  # a sample without valid tokens pools nothing
-        pooled = torch.einsum("bsn,bnc->bsc", weights, x)  # (B, S, C)
+        return self.classify(weights, x, tokens)
+
+    def classify(self, weights: torch.Tensor, normed: torch.Tensor, tokens: torch.Tensor) -> list[torch.Tensor]:
+        """Per-slot logits from the pooling weights (B, S, N), the normalised (B, N, C) and the given tokens."""
+        pooled = torch.einsum("bsn,bnc->bsc", weights, normed)  # (B, S, C)
         return [head(pooled[:, i]) for i, head in enumerate(self.classifiers)]  # S x (B, |vocab_s|)
