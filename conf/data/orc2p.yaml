@@ -9,3 +9,7 @@ max_points: null
 # Training-split augmentations, applied in order at load time (wild_drive.data.dataset.augmentations):
 # e.g. [mirror] or [{name: mirror, p: 0.5}] (the scene reflected left <-> right, answers swapped with it).
 augmentations: []
+# Keep each frame's decoded arrays (image, points, masks, calibration) in memory after its first read, so with
+# num_workers 0 the epochs after the first read no file again (the mini world's 1152 training frames: 380 MiB;
+# a training epoch's loading 6.5 s from the files, 1.0 s from the cache on a 2-core CPU).
+cache_frames: false

@@ -106,6 +106,7 @@ obstacle_head: {name: cells}
 data:
   batch_size: 16
   augmentations: [mirror]   # the training scenes reflected left <-> right, answers swapped with them
+  cache_frames: true        # the frames decoded once (380 MiB), not again in every epoch
 trainer:
   max_epochs: 8   # 8 x 72 = 576 phase-1 steps on the mini world's 1152 training frames (384 sequences)
 phase:

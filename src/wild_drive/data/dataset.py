@@ -5,6 +5,9 @@ points and the calibration are read through the ORAD-3D reader (``wild_drive.dat
 real and synthetic roots share one path. The root is the ``root`` argument, else the ``root`` of
 the ``metadata.json`` beside the manifest (record paths are relative to it).
 
+With ``cache_frames`` each frame's decoded arrays (:class:`FrameArrays`) stay in memory after its first read; a
+sample always gets copies of them.
+
 A sample is a dict: ``image`` (3, H, W) float [0, 1]; ``points`` (N, 5) float x, y, z, intensity,
 ring in the vehicle frame (the ring stays for the beam corruptions; ``collate`` drops it);
 ``cam_K`` (3, 3) scaled to the returned image size; ``cam_RT`` (4, 4) vehicle -> camera;
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -102,6 +106,18 @@ def resize_mask(mask: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor:
     return F.interpolate(mask[None, None], size=size_hw, mode="area")[0, 0]
 
 
+@dataclass(frozen=True)
+class FrameArrays:
+    """One frame as read from its files: calibration, (H, W, 3) uint8 image, (N, 5) points, (H, W) bool road mask or
+    None, the labelled obstacle's (x, y) or None."""
+
+    calib: Any
+    image: np.ndarray
+    points: np.ndarray
+    road: np.ndarray | None
+    obstacle_xy: tuple[float, float] | None
+
+
 class ORC2PDataset(torch.utils.data.Dataset):
     def __init__(
         self,
@@ -113,8 +129,13 @@ class ORC2PDataset(torch.utils.data.Dataset):
         seed: int = 0,
         freespace: bool = False,
         obstacle_location: bool = False,
+        cache_frames: bool = False,
     ) -> None:
         self.manifest_path = Path(manifest_path)
+        # keep each frame's decoded arrays after its first read (in this process: with num_workers 0 every epoch after
+        # the first reads none of the files again)
+        self.cache_frames = bool(cache_frames)
+        self._frames: dict[int, FrameArrays] = {}
         self.freespace = bool(freespace)  # read the gt_image masks (only a free-space head needs them)
         self.obstacle_location = bool(obstacle_location)  # read labels/<ts>.json (only an obstacle head needs it)
         self.records = read_manifest(self.manifest_path)
@@ -148,19 +169,32 @@ class ORC2PDataset(torch.utils.data.Dataset):
 
         return obstacle_location(frame.labels(), frame.paths.get("labels", "labels"))
 
+    def frame_arrays(self, index: int) -> FrameArrays:
+        """What sample ``index`` reads from its files: decoded once, then kept with ``cache_frames``."""
+        if index in self._frames:
+            return self._frames[index]
+        frame = self.frame(self.records[index])
+        arrays = FrameArrays(calib=frame.calib, image=frame.image(), points=frame.points(),
+                             road=frame.freespace() if self.freespace else None,
+                             obstacle_xy=self.obstacle_xy(frame) if self.obstacle_location else None)
+        if self.cache_frames:
+            self._frames[index] = arrays
+        return arrays
+
     def __getitem__(self, index: int) -> dict:
         record = self.records[index]
-        frame = self.frame(record)
-        calib = frame.calib
-        image = torch.from_numpy(np.array(frame.image(), copy=True)).permute(2, 0, 1).float() / 255.0  # (3, H, W)
+        read = self.frame_arrays(index)
+        calib = read.calib
+        # copies of the arrays throughout: transforms may work in place, and a cached frame must stay as read
+        image = torch.from_numpy(np.array(read.image, copy=True)).permute(2, 0, 1).float() / 255.0  # (3, H, W)
         image, cam_K = resize_image(image, calib.cam_K, self.image_size)
-        road = frame.freespace() if self.freespace else None  # (H0, W0) bool or None
-        where = self.obstacle_xy(frame) if self.obstacle_location else None
+        road, where = read.road, read.obstacle_xy  # (H0, W0) bool or None; (x, y) or None
         sample = {
             "image": image,
-            "freespace": None if road is None else resize_mask(torch.from_numpy(road), tuple(image.shape[-2:])),
+            "freespace": None if road is None else resize_mask(torch.from_numpy(np.array(road, copy=True)),
+                                                               tuple(image.shape[-2:])),
             "obstacle_xy": None if where is None else torch.tensor(where, dtype=torch.float32),  # (2,)
-            "points": torch.from_numpy(frame.points()).float(),  # (N, 5) x, y, z, intensity, ring
+            "points": torch.tensor(read.points, dtype=torch.float32),  # (N, 5) x, y, z, intensity, ring
             "cam_K": torch.as_tensor(cam_K, dtype=torch.float32),
             "cam_RT": torch.as_tensor(calib.cam_RT, dtype=torch.float32),
             "waypoints": torch.tensor(record["waypoints"], dtype=torch.float32),       # (T, 2)

@@ -36,6 +36,7 @@ class ORC2PDataModule(L.LightningDataModule):
         augmentations: list[Any] | None = None,
         freespace: bool = False,
         obstacle_location: bool = False,
+        cache_frames: bool = False,
     ) -> None:
         super().__init__()
         self.manifest_dir = Path(manifest_dir)
@@ -45,6 +46,7 @@ class ORC2PDataModule(L.LightningDataModule):
         self.augmentations = list(augmentations or [])
         self.freespace = freespace  # load the gt_image masks (a free-space head trains on them)
         self.obstacle_location = obstacle_location  # load the labelled obstacle's location (an obstacle head trains on it)
+        self.cache_frames = cache_frames  # keep decoded frames in memory after their first read (ORC2PDataset)
         self.datasets: dict[str, Any] = {}
 
     def manifest(self, split: str) -> Path:
@@ -73,7 +75,7 @@ class ORC2PDataModule(L.LightningDataModule):
 
             self.datasets[split] = ORC2PDataset(
                 self.manifest(split), transforms=self._transforms(split), seed=self.seed, image_size=self.image_size,
-                freespace=self.freespace, obstacle_location=self.obstacle_location,
+                freespace=self.freespace, obstacle_location=self.obstacle_location, cache_frames=self.cache_frames,
             )
         return self.datasets[split]
 
