@@ -24,8 +24,8 @@ scene_slot_head: {name: attention_pool}
 # free space 68.1, terrain 58.3, difficulty 59.0 % (all four above the majority), training 1960 s; seed 1: 61.9 % / 8.87 m,
 # availability 75.0, free space 68.8, terrain 32.6, difficulty 36.8 % (README). Both with the exact text loss; with qwen2_tiny's
 # head_skip_below 0.01 since: 63.3 / 61.8 %, 8.52 / 8.80 m (conf/llm/qwen2_tiny.yaml).
-# On a 2-core CPU with AMX (bf16 LM head and BEV CNN; `make demo` on a fresh clone, 22.7 min in all, training 843 s
-# with one router epoch): seed 0: 65.6 % / 8.96 m, terrain 67.4, difficulty 61.8 %; seed 1: 58.5 % / 9.48 m, terrain
+# On a 2-core CPU with AMX (bf16 LM head and BEV CNN; `make demo` on a fresh clone, 22.7 min in all (22.2 since;
+# README), training 843 s with one router epoch): seed 0: 65.6 % / 8.96 m, terrain 67.4, difficulty 61.8 %; seed 1: 58.5 % / 9.48 m, terrain
 # 20.1, difficulty 31.2 % (below the majority), availability 64.6, free space 69.4 % (README).
 # Seed 2 there: 59.2 % / 10.26 m, terrain 44.4, difficulty 50.7 %, availability and free space at the majority (42.4 / 62.5).
 # The recipe before it (no obstacle head, no mirror, 8 queries a task pooled into 2 tokens) on that CPU: 55.8 % /
