@@ -158,7 +158,7 @@ def test_multipath_regresses_the_nearest_anchor():
     loss = anchor_loss({"trajs": trajs, "logits": torch.zeros(1, 4)}, SET, target, torch.ones(1, T, dtype=torch.bool))
     loss.backward()
     assert trajs.grad[0, 2].abs().sum() > 0 and trajs.grad[0, [0, 1, 3]].abs().sum() == 0
-    assert float(loss) == pytest.approx(2 * 0.2**2 + math.log(4.0), rel=1e-5)
+    assert float(loss.detach()) == pytest.approx(2 * 0.2**2 + math.log(4.0), rel=1e-5)
 
 
 def test_trajectory_set_from_a_npy_path_and_bad_shapes(tmp_path):
