@@ -14,3 +14,5 @@ split: testing
 corruption: null
 severity: 3
 output_file: ${hydra:runtime.output_dir}/metrics.json
+# One JSON line per frame: predicted and reference captions, their parsed slot values, trajectories (null: none).
+predictions_file: ${hydra:runtime.output_dir}/predictions.jsonl

@@ -61,11 +61,17 @@ def test_phase_two_changes_only_the_router(smoke_run: Path):
 def test_eval_writes_every_slot(smoke_run: Path, tiny_orc2p: Path, tmp_path: Path):
     ckpt = smoke_run / "phase2" / "checkpoints" / "last.ckpt"
     for corruption in ([], ["corruption=camera_blackout", "severity=5"]):
-        out = tmp_path / f"metrics{len(corruption)}.json"
+        out, lines = tmp_path / f"metrics{len(corruption)}.json", tmp_path / f"predictions{len(corruption)}.jsonl"
         _run("wild_drive.eval", f"ckpt={ckpt}", f"paths.data_dir={tiny_orc2p}", f"output_file={out}",
-             f"hydra.run.dir={tmp_path / 'eval'}", "+trainer.limit_test_batches=2", *corruption)
+             f"predictions_file={lines}", f"hydra.run.dir={tmp_path / 'eval'}", "+trainer.limit_test_batches=2", *corruption)
         report = json.loads(out.read_text())
         assert set(SLOTS) | {"mean"} <= set(report["slot_accuracy"])
+        frames = [json.loads(line) for line in lines.read_text().splitlines()]
+        assert len(frames) == report["samples"] > 0
+        for slot in SLOTS:  # the per-frame answers are the ones the accuracy and the confusion count
+            hits = sum(f["predicted_labels"].get(slot) == f["labels"][slot] for f in frames)
+            assert hits / len(frames) == pytest.approx(report["slot_accuracy"][slot])
+            assert sum(sum(row.values()) for row in report["slot_confusion"][slot].values()) == len(frames)
         assert set(SLOTS) <= set(report["baselines"]["majority_class"]["slot_accuracy"])
         assert {"fde_10s", "min_ade"} <= set(report["planning"])
         assert {"fde_10s", "min_ade"} <= set(report["baselines"]["constant_velocity"]["planning"])

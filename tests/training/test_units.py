@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from wild_drive.batch import SLOTS
-from wild_drive.metrics.captions import bleu, majority_labels, slot_accuracy
+from wild_drive.metrics.captions import UNREAD, bleu, majority_labels, slot_accuracy, slot_confusion
 from wild_drive.training.model import pool_scene
 from wild_drive.training.module import availability_targets, route_loss
 from wild_drive.training.records import constant_velocity_records
@@ -60,6 +60,19 @@ def test_slot_accuracy_and_majority():
     assert scores["weather"] == pytest.approx(2 / 3) and scores["terrain"] == 1.0
     unparsed = slot_accuracy([None, {**truth[1], "weather": None}, truth[2]], truth)
     assert unparsed["weather"] == pytest.approx(1 / 3) and unparsed["terrain"] == pytest.approx(2 / 3)
+
+
+def test_slot_confusion_counts_each_answer_under_its_true_value():
+    truth = [_labels(weather="sunny"), _labels(weather="rainy"), _labels(weather="sunny"), _labels(weather="sunny")]
+    predicted = [_labels(weather="sunny"), _labels(weather="sunny"), None, {**truth[3], "weather": None}]
+    table = slot_confusion(predicted, truth)
+    assert table["weather"] == {"rainy": {"sunny": 1}, "sunny": {"sunny": 1, UNREAD: 2}}
+    assert table["terrain"] == {"x": {"x": 3, UNREAD: 1}}
+    accuracy = slot_accuracy(predicted, truth)
+    for slot, rows in table.items():  # the diagonal is the accuracy
+        assert sum(row.get(value, 0) for value, row in rows.items()) / len(truth) == pytest.approx(accuracy[slot])
+    with pytest.raises(ValueError, match="3 predictions for 4"):
+        slot_confusion(predicted[:3], truth)
 
 
 def test_bleu_is_100_for_identical_and_lower_otherwise():

@@ -1,4 +1,4 @@
-"""Caption metrics: per-slot accuracy of parsed answers, BLEU-n, and the majority-class baseline."""
+"""Caption metrics: per-slot accuracy and confusion of parsed answers, BLEU-n, and the majority-class baseline."""
 
 from __future__ import annotations
 
@@ -23,6 +23,24 @@ def slot_accuracy(predicted: Sequence[dict[str, str] | None], truth: Sequence[di
         scores[slot] = hits / len(truth)
     scores["mean"] = sum(scores[s] for s in SLOTS) / len(SLOTS)
     return scores
+
+
+UNREAD = "<unread>"  # the confusion's predicted value where a caption gives none for the slot
+
+
+def slot_confusion(predicted: Sequence[dict[str, str] | None], truth: Sequence[dict[str, str]]) -> dict[str, dict[str, dict[str, int]]]:
+    """Per slot, ``{true value: {predicted value: count}}`` over the samples (counts of every cell that occurs).
+
+    A prediction that could not be parsed (``None``) or lacks a slot is counted as :data:`UNREAD`. The diagonal
+    divided by the sample count is :func:`slot_accuracy`; the rows say which values an answer falls back on."""
+    if len(predicted) != len(truth):
+        raise ValueError(f"{len(predicted)} predictions for {len(truth)} references")
+    table: dict[str, dict[str, Counter]] = {slot: {} for slot in SLOTS}
+    for p, t in zip(predicted, truth):
+        for slot in SLOTS:
+            answer = (p or {}).get(slot) or UNREAD
+            table[slot].setdefault(t[slot], Counter())[answer] += 1
+    return {slot: {value: dict(row.most_common()) for value, row in sorted(rows.items())} for slot, rows in table.items()}
 
 
 def majority_labels(train_labels: Iterable[dict[str, str]]) -> dict[str, str]:

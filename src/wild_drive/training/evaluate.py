@@ -1,4 +1,5 @@
-"""``evaluate(cfg)``: a checkpoint on a split (optionally under a named corruption) -> metrics JSON."""
+"""``evaluate(cfg)``: a checkpoint on a split (optionally under a named corruption) -> metrics JSON (and per-frame
+predictions as JSON lines)."""
 
 from __future__ import annotations
 
@@ -46,4 +47,10 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     output.write_text(json.dumps(report, indent=2))
     print(format_table(report))
     log.info("metrics written to %s", output)
+    if cfg.get("predictions_file"):  # one JSON line per frame (records.prediction_records)
+        from wild_drive.build.manifest import write_jsonl
+
+        predictions = Path(cfg.predictions_file)
+        predictions.parent.mkdir(parents=True, exist_ok=True)
+        log.info("%d per-frame predictions written to %s", write_jsonl(predictions, module.test_records), predictions)
     return report

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from wild_drive.batch import SLOTS
-from wild_drive.metrics.captions import bleu, majority_labels, slot_accuracy
+from wild_drive.metrics.captions import bleu, majority_labels, slot_accuracy, slot_confusion
 from wild_drive.training.records import constant_velocity_records, trajectory_metrics
 
 
@@ -18,7 +18,7 @@ def read_manifest_labels(manifest: Path) -> list[dict[str, str]]:
 
 
 def summarize(records: Sequence[dict], *, train_manifest: Path, horizons: Sequence[float]) -> dict[str, Any]:
-    """Per-slot accuracy, BLEU, FDE / minADE of the model and of the baselines, on ``records``."""
+    """Per-slot accuracy and confusion, BLEU, FDE / minADE of the model and of the baselines, on ``records``."""
     if not records:
         raise ValueError("no test records to summarise")
     truth = [r["labels"] for r in records]
@@ -34,6 +34,7 @@ def summarize(records: Sequence[dict], *, train_manifest: Path, horizons: Sequen
     if "predicted_caption" in records[0]:
         predicted = [r["predicted_labels"] for r in records]
         report["slot_accuracy"] = slot_accuracy(predicted, truth)
+        report["slot_confusion"] = slot_confusion(predicted, truth)
         report["unparsed_captions"] = sum(all(v is None for v in p.values()) for p in predicted)
         report["captioning"] = bleu([r["predicted_caption"] for r in records], [r["caption"] for r in records])
     if "route_counts" in records[0]:
