@@ -45,6 +45,25 @@ def tiny_config(data_dir: str, *overrides: str):
         return compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={data_dir}", *overrides])
 
 
+def captioning_checkpoint(ckpt: str, data_dir: str, split: str):
+    """``(module, data)``: a trained checkpoint with an LLM in its evaluation routing, in eval mode, and the
+    ``split`` of ``data_dir`` as a set-up test datamodule (``wild_drive_tiny``'s data settings)."""
+    from omegaconf import OmegaConf
+
+    from wild_drive.plugins import discover
+    from wild_drive.training.datamodule import ORC2PDataModule
+    from wild_drive.training.evaluate import load_module
+
+    discover(None)
+    module = load_module(ckpt).eval()
+    if module.model.llm is None:
+        raise SystemExit(f"{ckpt}: the model has no LLM to read")
+    module.model.set_routing(module.routing["eval"])
+    data = ORC2PDataModule(**OmegaConf.to_container(tiny_config(data_dir).data, resolve=True), seed=0, test_split=split)
+    data.setup("test")
+    return module, data
+
+
 def encode_split(model, cfg, split: str) -> list:
     """``[(SceneFeatures, labels)]`` per batch of ``split``, from the frozen encoders."""
     import torch

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 
-from bridge_reading import checkpoint_parser, tiny_config
+from bridge_reading import captioning_checkpoint, checkpoint_parser
 
 
 def main() -> None:
@@ -24,25 +24,14 @@ def main() -> None:
     args = parser.parse_args()
 
     import torch
-    from omegaconf import OmegaConf
 
     from wild_drive.batch import SLOTS
     from wild_drive.build.qa import caption_prefix, default_spec, parse_caption
     from wild_drive.metrics.captions import majority_labels, slot_accuracy
-    from wild_drive.plugins import discover
-    from wild_drive.training.datamodule import ORC2PDataModule
-    from wild_drive.training.evaluate import load_module
     from wild_drive.training.report import read_manifest_labels
 
-    discover(None)
-    cfg = tiny_config(args.data_dir)
-    module = load_module(args.ckpt).eval()
+    module, data = captioning_checkpoint(args.ckpt, args.data_dir, args.split)
     model, spec = module.model, default_spec()
-    if model.llm is None:
-        raise SystemExit(f"{args.ckpt}: the model has no LLM to read")
-    model.set_routing(module.routing["eval"])
-    data = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=0, test_split=args.split)
-    data.setup("test")
     # every slot's candidates of one sample in one batch: (slot, value) pairs
     candidates = [(slot, value) for slot in SLOTS for value in spec.vocab[slot]]
 

@@ -258,3 +258,19 @@ def test_text_log_likelihood_scores_each_answer_alone(tiny):
     torch.testing.assert_close(-closed[0] / tokens, loss.float(), rtol=2e-2, atol=2e-2)  # the loss's head may be bf16
     with pytest.raises(ValueError, match="empty text"):
         tiny.text_log_likelihood(embeds[:1], mask[:1], [""])
+
+
+def test_text_log_likelihood_given_text_is_read_and_not_scored(tiny):
+    embeds, mask = prefix(tiny)
+    given, texts = "Weather: sunny,", [" illumination: daylight.", " illumination: darkness.", " illumination: twilight."]
+    with torch.no_grad():
+        scores = tiny.text_log_likelihood(embeds, mask, texts, given=given)  # (3,)
+        whole = tiny.text_log_likelihood(embeds, mask, [given + t for t in texts])
+        alone = tiny.text_log_likelihood(embeds, mask, [given] * 3)
+        per_row = tiny.text_log_likelihood(embeds, mask, texts, given=[given, "", given])
+    torch.testing.assert_close(scores, whole - alone, rtol=1e-4, atol=1e-4)  # log p(given, text) = log p(given) + log p(text | given)
+    torch.testing.assert_close(per_row[[0, 2]], scores[[0, 2]], rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(per_row[1], tiny.text_log_likelihood(embeds[1:2], mask[1:2], texts[1:2])[0], rtol=1e-4, atol=1e-4)
+    assert not torch.allclose(per_row[1], scores[1])  # the given text changes what follows
+    with pytest.raises(ValueError, match="2 given texts for 3"):
+        tiny.text_log_likelihood(embeds, mask, texts, given=[given, given])

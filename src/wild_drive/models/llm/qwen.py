@@ -136,15 +136,29 @@ class QwenBackbone(LLMBackbone):
 
     @torch.no_grad()
     def text_log_likelihood(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, texts: Sequence[str], *,
-                            end: bool = False) -> torch.Tensor:
+                            end: bool = False, given: str | Sequence[str] = "") -> torch.Tensor:
         """(B,) fp32 summed log-probability of each answer text (teacher-forced, exact fp32 head), after the prompt
         and the bridge tokens; ``end``: with the end-of-turn token that closes an answer. Scoring candidate
-        answers with it reads what the LLM believes without decoding (``benchmarks/caption_reading.py``)."""
+        answers with it reads what the LLM believes without decoding (``benchmarks/caption_reading.py``).
+
+        ``given``: answer text that comes before each text (one for all rows, or one per row), read teacher-forced
+        and not scored: ``log p(text | prompt, tokens, given)``. Its tokens are encoded apart from the text's, so
+        start each text at a word boundary (e.g. with the separating space)."""
+        given_texts = [given] * len(texts) if isinstance(given, str) else list(given)
+        if len(given_texts) != len(texts):
+            raise ValueError(f"text_log_likelihood: {len(given_texts)} given texts for {len(texts)} texts")
         ids = self.tokenizer(list(texts), add_special_tokens=False)["input_ids"]
         ids = [row + [self.end_token_id] for row in ids] if end else ids
         if not all(ids):
             raise ValueError("text_log_likelihood: an empty text has nothing to score")
-        hidden, _, (rows, cols, targets) = self._teacher_forced(prefix_embeds, prefix_mask, ids, plan=False)
+        context = self.tokenizer(given_texts, add_special_tokens=False)["input_ids"] if any(given_texts) else [[] for _ in ids]
+        hidden, _, (rows, cols, targets) = self._teacher_forced(prefix_embeds, prefix_mask,
+                                                                [c + row for c, row in zip(context, ids)], plan=False)
+        # label_positions lists each row's targets in order: the first len(context[row]) of them are the given text
+        counts = torch.bincount(rows, minlength=len(ids))  # (B,)
+        ordinal = torch.arange(rows.numel(), device=rows.device) - (counts.cumsum(0) - counts)[rows]  # (K,)
+        scored = ordinal >= torch.tensor([len(c) for c in context], device=rows.device)[rows]
+        rows, cols, targets = rows[scored], cols[scored], targets[scored]
         log_probs = token_log_probs(hidden[rows, cols], self.causal_lm.lm_head.weight, targets)  # (K,)
         return torch.zeros(hidden.shape[0], device=hidden.device).index_add_(0, rows, log_probs)
 
