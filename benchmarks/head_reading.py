@@ -9,7 +9,7 @@ runs in ``--layout fusion`` (every routed query to the fusion expert, as a phase
 (:func:`wild_drive.models.bridges.diagnostics.query_collapse` of the fusion expert's decoded queries: 1 = the
 task's queries vary together, so the task reads one pooled view of the scene).
 
-    .venv/bin/python benchmarks/head_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA
+    .venv/bin/python benchmarks/head_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA [--confusion obstacle]
 """
 
 from __future__ import annotations
@@ -20,17 +20,22 @@ from bridge_reading import always_fusion, checkpoint_parser, encode_split, tiny_
 def main() -> None:
     parser = checkpoint_parser(__doc__, "a phase-1 checkpoint with slot_head and scene_slot_head")
     parser.add_argument("--layout", choices=("fusion", "stacked"), default="fusion")
+    parser.add_argument("--confusion", action="append", default=[], metavar="SLOT",
+                        help="also print each head's confusion {true value: {answer: count}} for SLOT (repeatable)")
     args = parser.parse_args()
 
     import torch
 
     from wild_drive.batch import SLOTS
-    from wild_drive.metrics.captions import majority_labels, slot_accuracy
+    from wild_drive.metrics.captions import majority_labels, slot_accuracy, slot_confusion
     from wild_drive.models.bridges.diagnostics import query_collapse
     from wild_drive.models.bridges.moroformer import FUSION_EXPERT
     from wild_drive.plugins import discover
     from wild_drive.training.evaluate import load_module
 
+    unknown = sorted(set(args.confusion) - set(SLOTS))
+    if unknown:
+        parser.error(f"--confusion: unknown slots {unknown}; the slots are {list(SLOTS)}")
     discover(None)
     cfg = tiny_config(args.data_dir)
     model = load_module(args.ckpt).model.eval()
@@ -63,6 +68,9 @@ def main() -> None:
     print(f"  {'slot':20s} " + " ".join(f"{name[:24]:>24s}" for name in rows))
     for slot in (*SLOTS, "mean"):
         print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:24.1f}" for scores in rows.values()))
+    for slot in args.confusion:
+        for name, answers in (("encoder tokens", encoder_side), (f"bridge tokens, {args.layout}", bridge_side)):
+            print(f"{slot} confusion, {name}: {slot_confusion(answers, truth)[slot]}")
     if decoded:
         collapse = query_collapse(torch.cat(decoded), model.bridge.task_of_query)
         print("query collapse of the fusion expert (1 = a task's queries vary together): "
