@@ -75,6 +75,8 @@ scene_slot_head: {name: attention_pool}
 # 33.3, difficulty 42.4, direction 41.7, distance 60.4 %; seed 0: 62.5 % / 11.23 m (this recipe: 65.6 % / 8.96 m): not adopted
 # (conf/slot_head/lexical_pool.yaml).
 # `phase.settings.phase1.loss_weights.text=3.0`, seed 0, CPU with AMX: 56.3 % / 8.60 m, terrain 31.9, action 52.8 %: not adopted.
+# `+scene_slot_head.positions=true` on this recipe, seed 0, CPU with AMX: 59.1 % / 10.30 m; its heads still do not tell
+# left from right (README): not adopted.
 # Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
 # trainer.max_epochs=12` with the free-space head, two expert layers and slot weight 3), seeds 0 / 1 / 2: 66.5 / 58.8 /
 # 60.0 %, FDE@10s 10.93 / 10.06 / 10.14 m, availability 50.0 / 48.6 / 38.9 (majority 42.4), training 929 / 855 s
