@@ -68,9 +68,12 @@ def main() -> None:
     print(f"  {'slot':20s} " + " ".join(f"{name[:24]:>24s}" for name in rows))
     for slot in (*SLOTS, "mean"):
         print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:24.1f}" for scores in rows.values()))
-    for slot in args.confusion:
-        for name, answers in (("encoder tokens", encoder_side), (f"bridge tokens, {args.layout}", bridge_side)):
-            print(f"{slot} confusion, {name}: {slot_confusion(answers, truth)[slot]}")
+    if args.confusion:
+        tables = {name: slot_confusion(answers, truth)
+                  for name, answers in (("encoder tokens", encoder_side), (f"bridge tokens, {args.layout}", bridge_side))}
+        for slot in args.confusion:
+            for name, table in tables.items():
+                print(f"{slot} confusion, {name}: {table[slot]}")
     if decoded:
         collapse = query_collapse(torch.cat(decoded), model.bridge.task_of_query)
         print("query collapse of the fusion expert (1 = a task's queries vary together): "

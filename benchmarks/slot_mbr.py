@@ -42,6 +42,7 @@ def main() -> None:
     combos = sorted({tuple(labels[s] for s in slots) for labels in read_manifest_labels(data.manifest("training"))})
     sentences = [render_answer(args.task, dict(zip(slots, combo)), spec) for combo in combos]
     sentences = [spec.separator + text for text in sentences] if earlier else sentences
+    needed, n = [s for t in earlier for s in spec.task_slots(t)], len(sentences)
 
     start = time.perf_counter()
     decided = {"greedy captions": [], "joint MAP": [], "slot MBR": []}
@@ -53,14 +54,12 @@ def main() -> None:
                 greedy = parse_caption(text, spec, strict=False)
                 truth.append(batch.labels[i])
                 decided["greedy captions"].append(greedy)
-                needed = [s for t in earlier for s in spec.task_slots(t)]
                 if any(greedy.get(s) is None for s in needed):  # no readable earlier answers to condition on
                     skipped += 1
                     decided["joint MAP"].append(greedy)
                     decided["slot MBR"].append(greedy)
                     continue
                 given = spec.separator.join(render_answer(t, greedy, spec) for t in earlier)
-                n = len(sentences)
                 scores = model.llm.text_log_likelihood(bridged.tokens[i:i + 1].expand(n, -1, -1),
                                                        bridged.mask[i:i + 1].expand(n, -1), sentences, given=given)
                 posterior = torch.softmax(scores, dim=0).tolist()  # (n,) over the combinations

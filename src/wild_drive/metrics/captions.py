@@ -8,13 +8,17 @@ from collections.abc import Iterable, Sequence
 from wild_drive.batch import SLOTS
 
 
+def _check_paired(predicted: Sequence, truth: Sequence) -> None:
+    if len(predicted) != len(truth):
+        raise ValueError(f"{len(predicted)} predictions for {len(truth)} references")
+
+
 def slot_accuracy(predicted: Sequence[dict[str, str] | None], truth: Sequence[dict[str, str]]) -> dict[str, float]:
     """Fraction of samples whose predicted slot value equals the truth, per slot, plus ``mean``.
 
     A prediction that could not be parsed (``None``) or lacks a slot counts as wrong for it.
     """
-    if len(predicted) != len(truth):
-        raise ValueError(f"{len(predicted)} predictions for {len(truth)} references")
+    _check_paired(predicted, truth)
     if not truth:
         raise ValueError("slot_accuracy of an empty set")
     scores = {}
@@ -33,8 +37,7 @@ def slot_confusion(predicted: Sequence[dict[str, str] | None], truth: Sequence[d
 
     A prediction that could not be parsed (``None``) or lacks a slot is counted as :data:`UNREAD`. The diagonal
     divided by the sample count is :func:`slot_accuracy`; the rows say which values an answer falls back on."""
-    if len(predicted) != len(truth):
-        raise ValueError(f"{len(predicted)} predictions for {len(truth)} references")
+    _check_paired(predicted, truth)
     table: dict[str, dict[str, Counter]] = {slot: {} for slot in SLOTS}
     for p, t in zip(predicted, truth):
         for slot in SLOTS:

@@ -144,14 +144,16 @@ class QwenBackbone(LLMBackbone):
         ``given``: answer text that comes before each text (one for all rows, or one per row), read teacher-forced
         and not scored: ``log p(text | prompt, tokens, given)``. Its tokens are encoded apart from the text's, so
         start each text at a word boundary (e.g. with the separating space)."""
-        given_texts = [given] * len(texts) if isinstance(given, str) else list(given)
-        if len(given_texts) != len(texts):
-            raise ValueError(f"text_log_likelihood: {len(given_texts)} given texts for {len(texts)} texts")
+        if not isinstance(given, str) and len(given) != len(texts):
+            raise ValueError(f"text_log_likelihood: {len(given)} given texts for {len(texts)} texts")
         ids = self.tokenizer(list(texts), add_special_tokens=False)["input_ids"]
         ids = [row + [self.end_token_id] for row in ids] if end else ids
         if not all(ids):
             raise ValueError("text_log_likelihood: an empty text has nothing to score")
-        context = self.tokenizer(given_texts, add_special_tokens=False)["input_ids"] if any(given_texts) else [[] for _ in ids]
+        if isinstance(given, str):  # one given text for every row: encoded once
+            context = [self.tokenizer.encode(given, add_special_tokens=False) if given else []] * len(ids)
+        else:
+            context = [self.tokenizer.encode(text, add_special_tokens=False) if text else [] for text in given]
         hidden, _, (rows, cols, targets) = self._teacher_forced(prefix_embeds, prefix_mask,
                                                                 [c + row for c, row in zip(context, ids)], plan=False)
         # label_positions lists each row's targets in order: the first len(context[row]) of them are the given text
