@@ -13,7 +13,11 @@ captions' accuracy:
   distance, so "none" can win over eight classes that share the mass, and "none" decides the two slots after it;
   this rule weighs all three.
 
-    .venv/bin/python benchmarks/slot_mbr.py --ckpt RUN/train/phase2/checkpoints/last.ckpt --data-dir DATA [--task obstacle]
+For a task whose sentences include the all-"none" one (the obstacle), the posterior of that sentence is printed too, for
+the samples whose true answer is "none" and for the others; ``--confusion`` prints each rule's confusion of the
+task's slots (``{true value: {answer: count}}``).
+
+    .venv/bin/python benchmarks/slot_mbr.py --ckpt RUN/train/phase2/checkpoints/last.ckpt --data-dir DATA [--task obstacle] [--confusion]
 """
 
 from __future__ import annotations
@@ -26,13 +30,17 @@ from bridge_reading import captioning_checkpoint, checkpoint_parser
 def main() -> None:
     parser = checkpoint_parser(__doc__, "a checkpoint of an experiment with an LLM")
     parser.add_argument("--task", default="obstacle", help="the OR-C2P task whose answer sentence is re-decided")
+    parser.add_argument("--confusion", action="store_true", help="print each rule's confusion of the task's slots")
     args = parser.parse_args()
+
+    import json
+    import statistics
 
     import torch
 
     from wild_drive.batch import TASKS
     from wild_drive.build.qa import default_spec, parse_caption, render_answer
-    from wild_drive.metrics.captions import slot_accuracy
+    from wild_drive.metrics.captions import slot_accuracy, slot_confusion
     from wild_drive.training.report import read_manifest_labels
 
     module, data = captioning_checkpoint(args.ckpt, args.data_dir, args.split)
@@ -43,6 +51,8 @@ def main() -> None:
     sentences = [render_answer(args.task, dict(zip(slots, combo)), spec) for combo in combos]
     sentences = [spec.separator + text for text in sentences] if earlier else sentences
     needed, n = [s for t in earlier for s in spec.task_slots(t)], len(sentences)
+    nothing = combos.index(("none",) * len(slots)) if ("none",) * len(slots) in combos else None
+    nothing_posterior = {True: [], False: []}  # true answer all "none" -> that sentence's posterior per sample
 
     start = time.perf_counter()
     decided = {"greedy captions": [], "joint MAP": [], "slot MBR": []}
@@ -63,6 +73,8 @@ def main() -> None:
                 scores = model.llm.text_log_likelihood(bridged.tokens[i:i + 1].expand(n, -1, -1),
                                                        bridged.mask[i:i + 1].expand(n, -1), sentences, given=given)
                 posterior = torch.softmax(scores, dim=0).tolist()  # (n,) over the combinations
+                if nothing is not None:
+                    nothing_posterior[all(truth[-1][s] == "none" for s in slots)].append(posterior[nothing])
                 marginals = [{} for _ in slots]
                 for combo, p in zip(combos, posterior):
                     for k, value in enumerate(combo):
@@ -77,6 +89,16 @@ def main() -> None:
     print(f"  {'slot':20s} " + " ".join(f"{name:>16s}" for name in rows))
     for slot in (*slots, "mean"):
         print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:16.1f}" for scores in rows.values()))
+    for absent, values in nothing_posterior.items():
+        if len(values) >= 2:
+            deciles = " ".join(f"{q:.2f}" for q in statistics.quantiles(values, n=10))
+            print(f"posterior of the all-none sentence, {len(values)} samples whose true answer is "
+                  f"{'none' if absent else 'not none'}: mean {statistics.mean(values):.3f}, max {max(values):.3f}, deciles {deciles}")
+    if args.confusion:
+        for name, answers in decided.items():
+            table = slot_confusion(answers, truth)
+            for slot in slots:
+                print(f"{name}, {slot}: {json.dumps(table[slot])}")
 
 
 if __name__ == "__main__":

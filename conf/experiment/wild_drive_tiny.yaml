@@ -77,6 +77,9 @@ scene_slot_head: {name: attention_pool}
 # `phase.settings.phase1.loss_weights.text=3.0`, seed 0, CPU with AMX: 56.3 % / 8.60 m, terrain 31.9, action 52.8 %: not adopted.
 # `+scene_slot_head.positions=true` on this recipe, seed 0, CPU with AMX: 59.1 % / 10.30 m; its heads still do not tell
 # left from right (README): not adopted.
+# Seed 0, CPU with AMX, not adopted (README): `llm.num_heads=8 llm.num_kv_heads=4` 61.7 % / 10.75 m; `slot_head.llm_tokens=true`
+# (the slot head's per-slot tokens appended for the LLM) 58.8 % / 9.32 m, terrain 30.6 %; `+phase.settings.phase1.loss_weights.obstacle=3.0`
+# 58.0 % / 8.91 m, terrain 36.1 %.
 # Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
 # trainer.max_epochs=12` with the free-space head, two expert layers and slot weight 3), seeds 0 / 1 / 2: 66.5 / 58.8 /
 # 60.0 %, FDE@10s 10.93 / 10.06 / 10.14 m, availability 50.0 / 48.6 / 38.9 (majority 42.4), training 929 / 855 s

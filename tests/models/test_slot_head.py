@@ -139,3 +139,21 @@ def test_positions_let_the_head_say_where():
     head = registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB, "positions": True}, in_dim=16)
     with pytest.raises(ValueError, match="without token positions"):
         head(torch.randn(1, 4, 16), torch.ones(1, 4, dtype=torch.bool))
+
+
+def test_llm_tokens_weigh_each_slots_value_embeddings_by_its_softmax():
+    torch.manual_seed(0)
+    head = registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB, "llm_tokens": True}, in_dim=8)
+    assert head.feeds_llm
+    assert not registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB}, in_dim=8).feeds_llm
+    sure = [torch.tensor([[50.0, 0.0, 0.0], [0.0, 0.0, 50.0]]) for _ in SLOTS]  # (B=2, 3) per slot: value a, value c
+    tokens = head.value_tokens(sure)
+    assert tokens.shape == (2, len(SLOTS), 8)
+    tables = head.value_embeddings.detach().split(head.sizes)
+    for s, table in enumerate(tables):
+        assert torch.allclose(tokens[0, s], table[0], atol=1e-6) and torch.allclose(tokens[1, s], table[2], atol=1e-6)
+    even = head.value_tokens([torch.zeros(1, 3) for _ in SLOTS])  # no preference: the mean of the slot's values
+    assert torch.allclose(even[0, 1], tables[1].mean(0), atol=1e-6)
+    assert not torch.allclose(even[0, 0], even[0, 1])  # every slot has its own embeddings
+    with pytest.raises(RuntimeError, match="llm_tokens=true"):
+        registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB}, in_dim=8).value_tokens(sure)

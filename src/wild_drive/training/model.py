@@ -38,6 +38,17 @@ def pool_scene(scene) -> torch.Tensor:
     return (tokens * valid[..., None]).sum(1) / valid.sum(1, keepdim=True).clamp(min=1.0)
 
 
+def append_tokens(bridged, extra: torch.Tensor, extra_task: torch.Tensor):
+    """``BridgeOutput`` with ``extra (B, S, d_llm)`` appended after its tokens (always attended); ``extra_task (S,)``
+    names their tasks in ``token_task`` where the bridge names its own."""
+    from dataclasses import replace
+
+    tokens = torch.cat((bridged.tokens, extra.to(bridged.tokens.dtype)), dim=1)  # (B, N + S, d_llm)
+    mask = torch.cat((bridged.mask, bridged.mask.new_ones(extra.shape[:2])), dim=1)  # (B, N + S)
+    token_task = None if bridged.token_task is None else torch.cat((bridged.token_task, extra_task.to(bridged.token_task.device)))
+    return replace(bridged, tokens=tokens, mask=mask, token_task=token_task)
+
+
 def _maybe_build(kind: str, cfg: Any, **extra: Any) -> nn.Module | None:
     if cfg is None or (hasattr(cfg, "get") and cfg.get("name") is None):
         return None
@@ -83,6 +94,8 @@ class WildDrive(nn.Module):
             if self.llm is None:
                 raise ValueError(f"slot_head={slot_head.get('name')} reads the LLM's word embeddings: the experiment has no LLM")
             self.slot_head.bind_llm(self.llm)
+        if self.slot_head is not None and self.slot_head.feeds_llm and self.llm is None:
+            raise ValueError("slot_head.llm_tokens writes tokens for the LLM: the experiment has no LLM")
         # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge)
         self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, in_dim=model_dim)
         # optional L_freespace: the road fraction of each encoder cell (batches with a gt_image mask)
@@ -124,8 +137,9 @@ class WildDrive(nn.Module):
         route_logits = route_assignment = None
         # (N_l + N_c, 3) where each encoder token lies, for the heads that read the encoder tokens
         positions = scene.token_positions() if self.slot_head is not None or self.scene_slot_head is not None else None
+        slot_logits = None
         if self.llm is not None:
-            bridged = self.bridge(scene)
+            bridged, slot_logits = self.bridge_for_llm(scene)
             out = self.llm(bridged.tokens, bridged.mask, list(batch.caption))
             losses["text"] = out.loss
             context = out.plan_state  # (B, d_llm)
@@ -134,7 +148,9 @@ class WildDrive(nn.Module):
         else:
             context = pool_scene(scene)  # (B, D)
             read_tokens, read_mask, token_task, read_positions = scene.fused_tokens, scene.fused_valid, None, positions
-        if self.slot_head is not None:
+        if slot_logits is not None:  # the head already read the bridge tokens for the LLM's slot tokens
+            losses["slots"] = self.slot_head.loss_from_logits(slot_logits, batch.labels)
+        elif self.slot_head is not None:
             losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task, read_positions)
         losses.update(self.encoder_head_losses(scene, batch, positions))
         pred = self.planner(context)
@@ -168,6 +184,15 @@ class WildDrive(nn.Module):
         positions = scene.token_positions() if self.scene_slot_head is not None else None  # (N_l + N_c, 3)
         return self.encoder_head_losses(scene, batch, positions)
 
+    def bridge_for_llm(self, scene) -> tuple[Any, list[torch.Tensor] | None]:
+        """The prefix the LLM reads: the bridge's output, plus the slot head's per-slot tokens when it feeds the LLM
+        (``slot_head.llm_tokens``; then also the head's logits, S x ``(B, |vocab_s|)``, else None)."""
+        bridged = self.bridge(scene)
+        if self.slot_head is None or not self.slot_head.feeds_llm:
+            return bridged, None
+        logits = self.slot_head(bridged.tokens, bridged.mask, bridged.token_task)
+        return append_tokens(bridged, self.slot_head.value_tokens(logits), self.slot_head.slot_task), logits
+
     def route(self, batch: Batch):
         """Router logits only (phase 2): (B, Q, 3) over [LiDAR, camera, fusion]."""
         return self.bridge(self.encode(batch))
@@ -178,6 +203,6 @@ class WildDrive(nn.Module):
         scene = self.encode(batch)
         if self.llm is None:
             return None, self.planner(pool_scene(scene)), None
-        bridged = self.bridge(scene)
+        bridged, _ = self.bridge_for_llm(scene)
         texts, plan_state = self.llm.generate(bridged.tokens, bridged.mask, max_new_tokens=max_new_tokens)
         return texts, self.planner(plan_state), bridged

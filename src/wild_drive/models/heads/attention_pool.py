@@ -9,6 +9,13 @@ With ``positions`` the head adds an embedding of each token's place (Fourier fea
 its modality, ``SceneFeatures.token_positions``) before pooling, so a slot can depend on where something is
 (the obstacle's direction and distance, the free space's side): encoder tokens of a CNN carry what they see
 but not where (translation equivariance), and a pooled average of them cannot say left from right.
+
+With ``llm_tokens`` (not in the paper; for the head on the bridge tokens) the head also writes what it read as one
+token per slot for the LLM (:meth:`value_tokens`): its softmax over the slot's values weighs a learned embedding
+of each value, so the LLM finds every slot's answer in one place instead of learning to read it out of the bridge
+tokens, which a randomly initialised LLM does slowly (``WildDrive`` appends these tokens to the bridge's). Off in
+the tiny default: on it (seed 0) the captions fell to 58.8 % mean slot accuracy from 65.6 %, the LLM reading the
+terrain at 31.9 % teacher-forced while the head read 50.0 % (README).
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from wild_drive.registry import register
 @register("slot_head", "attention_pool")
 class AttentionPoolSlotHead(SlotHead):
     def __init__(self, *, in_dim: int, vocab: Mapping[str, Sequence[str]] | None = None, task_aligned: bool = False,
-                 positions: bool = False, frequencies: int = 6) -> None:
+                 positions: bool = False, frequencies: int = 6, llm_tokens: bool = False) -> None:
         super().__init__()
         from wild_drive.build.qa import default_spec
 
@@ -48,6 +55,21 @@ class AttentionPoolSlotHead(SlotHead):
         if positions:
             self.register_buffer("freqs", fourier_frequencies(frequencies), persistent=False)
             self.position = nn.Linear(4 * frequencies + 1, in_dim)  # Fourier features of (row, col) + modality
+        self.sizes = [len(self.vocab[slot]) for slot in SLOTS]
+        self.value_embeddings = None
+        if llm_tokens:  # (V_all, C): every slot's values in SLOTS order, at the LLM's embedding scale
+            self.value_embeddings = nn.Parameter(torch.randn(sum(self.sizes), in_dim) * 0.02)
+
+    @property
+    def feeds_llm(self) -> bool:
+        return self.value_embeddings is not None
+
+    def value_tokens(self, logits: Sequence[torch.Tensor]) -> torch.Tensor:
+        """S x ``(B, |vocab_s|)`` logits -> ``(B, S, C)``: per slot, the value embeddings weighted by their softmax."""
+        if self.value_embeddings is None:
+            raise RuntimeError("attention_pool: value_tokens needs a head built with llm_tokens=true")
+        tables = self.value_embeddings.split(self.sizes)  # S x (|vocab_s|, C)
+        return torch.stack([z.softmax(-1).to(t.dtype) @ t for z, t in zip(logits, tables)], dim=1)
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
                 positions: torch.Tensor | None = None) -> list[torch.Tensor]:

@@ -41,6 +41,11 @@ class SlotHead(nn.Module):
 
     vocab: dict[str, tuple[str, ...]]
 
+    @property
+    def feeds_llm(self) -> bool:
+        """Whether the head writes one token per slot for the LLM (``value_tokens(logits) -> (B, S, C)``)."""
+        return False
+
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
                 positions: torch.Tensor | None = None) -> list[torch.Tensor]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -48,8 +53,11 @@ class SlotHead(nn.Module):
     def loss(self, tokens: torch.Tensor, mask: torch.Tensor, labels: Sequence[Mapping[str, str]],
              token_task: torch.Tensor | None = None, positions: torch.Tensor | None = None) -> torch.Tensor:
         """Mean over slots of the cross-entropy against the canonical labels."""
-        logits = self(tokens, mask, token_task, positions)
-        targets = slot_targets(labels, self.vocab).to(tokens.device)  # (B, S)
+        return self.loss_from_logits(self(tokens, mask, token_task, positions), labels)
+
+    def loss_from_logits(self, logits: Sequence[torch.Tensor], labels: Sequence[Mapping[str, str]]) -> torch.Tensor:
+        """:meth:`loss` of logits already computed (S x ``(B, |vocab_s|)``)."""
+        targets = slot_targets(labels, self.vocab).to(logits[0].device)  # (B, S)
         return torch.stack([F.cross_entropy(z.float(), targets[:, i]) for i, z in enumerate(logits)]).mean()
 
     @torch.no_grad()

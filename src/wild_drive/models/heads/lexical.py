@@ -44,7 +44,6 @@ class LexicalSlotHead(AttentionPoolSlotHead):
         del self.classifiers  # the LLM's word embeddings score the values
         self.log_scale = nn.Parameter(torch.tensor(float(scale)).log())
         self.detach_words = bool(detach_words)
-        self.sizes = [len(self.vocab[slot]) for slot in SLOTS]
         self._words: _Words | None = None
 
     def bind_llm(self, llm: Any) -> None:
