@@ -79,7 +79,7 @@ scene_slot_head: {name: attention_pool}
 # left from right (README): not adopted.
 # Seed 0, CPU with AMX, not adopted (README): `llm.num_heads=8 llm.num_kv_heads=4` 61.7 % / 10.75 m; `slot_head.llm_tokens=true`
 # (the slot head's per-slot tokens appended for the LLM) 58.8 % / 9.32 m, terrain 30.6 %; `+phase.settings.phase1.loss_weights.obstacle=3.0`
-# 58.0 % / 8.91 m, terrain 36.1 %.
+# 58.0 % / 8.91 m, terrain 36.1 %; `phase.settings.phase1.optimizer.lr_scale={llm: 3.0}` 58.0 % / 10.89 m, terrain 43.8 %.
 # Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
 # trainer.max_epochs=12` with the free-space head, two expert layers and slot weight 3), seeds 0 / 1 / 2: 66.5 / 58.8 /
 # 60.0 %, FDE@10s 10.93 / 10.06 / 10.14 m, availability 50.0 / 48.6 / 38.9 (majority 42.4), training 929 / 855 s
