@@ -38,8 +38,7 @@ def test_the_llm_reads_the_bridge_tokens_then_one_token_per_slot(model, batch):
 def test_the_text_loss_trains_the_slot_tokens_and_the_head_loss_reuses_their_logits(model, batch):
     model.train()
     model.zero_grad()
-    out = model(batch)
-    out.losses["text"].backward(retain_graph=True)
+    model(batch).losses["text"].backward()
     assert model.slot_head.value_embeddings.grad is not None and model.slot_head.value_embeddings.grad.abs().sum() > 0
     assert reached(model.slot_head)
     model.zero_grad()
@@ -55,7 +54,10 @@ def test_prediction_reads_the_same_prefix(model, batch):
     model.eval()
     texts, _, bridged = model.predict(batch, max_new_tokens=4)
     assert len(texts) == 2
+    with torch.no_grad():
+        expected, _ = model.bridge_for_llm(model.encode(batch))
     assert bridged.tokens.shape[1] == model.bridge(model.encode(batch)).tokens.shape[1] + len(SLOTS)
+    assert torch.allclose(bridged.tokens, expected.tokens)
 
 
 def test_slot_tokens_need_an_llm(smoke_components):
