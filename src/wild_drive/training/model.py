@@ -10,7 +10,7 @@ encoder features, no captions).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
@@ -41,8 +41,6 @@ def pool_scene(scene) -> torch.Tensor:
 def append_tokens(bridged, extra: torch.Tensor, extra_task: torch.Tensor):
     """``BridgeOutput`` with ``extra (B, S, d_llm)`` appended after its tokens (always attended); ``extra_task (S,)``
     names their tasks in ``token_task`` where the bridge names its own."""
-    from dataclasses import replace
-
     tokens = torch.cat((bridged.tokens, extra.to(bridged.tokens.dtype)), dim=1)  # (B, N + S, d_llm)
     mask = torch.cat((bridged.mask, bridged.mask.new_ones(extra.shape[:2])), dim=1)  # (B, N + S)
     token_task = None if bridged.token_task is None else torch.cat((bridged.token_task, extra_task.to(bridged.token_task.device)))
