@@ -18,7 +18,14 @@ model_dim: 128
 # a second slot head on the fused encoder tokens (L_scene_slots): the encoders learn the scene before the
 # bridge passes it on (make demo, same recipe otherwise: mean slot accuracy 46.9 -> 49.4, weather 67.4 -> 80.6,
 # illumination 70.8 -> 91.0, FDE@10s 10.99 -> 11.23 m)
-scene_slot_head: {name: attention_pool}
+# Today it also reads where each token lies (positions) and writes the LLM's slot tokens (llm_tokens, not in the paper):
+# one token per slot, its argmax value's learned embedding (hard_tokens), appended after the bridge's tokens; in
+# training the true value's (token_teacher_forcing 1.0), so the LLM learns to put into words what the head read, as
+# it does not learn to read the local slots out of the bridge tokens within this budget (README, "The captions copy a
+# perception head"). With the 6-epoch encoder warm-up and the restarted schedule below, CPU with AMX, seeds 0 / 1:
+# 71.1 / 65.9 % mean slot accuracy, FDE@10s 8.94 / 11.20 m, direction 59.7 / 53.5 %, action 68.8 / 79.2 % (the recipe
+# before: 65.6 / 58.5 %, 8.96 / 9.48 m, direction 45.8 / 47.9 %, action 68.8 / 69.4 %).
+scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_tokens: true, token_teacher_forcing: 1.0}
 # This recipe, `python -m wild_drive.demo --data-dir data6 --run-dir logs/NAME [seed=1]` on a 2-core CPU without AMX
 # (384 x 3 s mini world, 48 test sequences): seed 0: 63.1 % mean slot accuracy, FDE@10s 8.48 m, availability 61.1,
 # free space 68.1, terrain 58.3, difficulty 59.0 % (all four above the majority), training 1960 s; seed 1: 61.9 % / 8.87 m,
@@ -117,8 +124,16 @@ data:
   augmentations: [mirror]   # the training scenes reflected left <-> right, answers swapped with them
   cache_frames: true        # the frames decoded once (380 MiB), not again in every epoch
 trainer:
-  max_epochs: 8   # 8 x 72 = 576 phase-1 steps on the mini world's 1152 training frames (384 sequences)
+  # 6 + 7 epochs of 72 phase-1 steps on the mini world's 1152 training frames (384 sequences): 432 warm-up steps
+  # (the encoders and their heads only, about 0.3 s each), then 504 steps of the whole model
+  max_epochs: 13
 phase:
+  # the encoder warm-up (L_scene_slots, L_obstacle): the head that writes the slot tokens first learns the scene from
+  # the encoders alone; then the learning-rate schedule starts again for the bridge, LLM and planner. Without the
+  # restart the LLM did not learn to copy the slot tokens within its 504 steps (seed 0: 61.1 %, terrain 38.2 % in the
+  # captions against 86.8 % in the head; text CE with the true values' tokens on a training batch 0.305, with it 0.081)
+  phase1_encoder_epochs: 6
+  phase1_restart_schedule: true
   settings:
     phase1:
       # everything trains from scratch at this size: a higher learning rate than LoRA fine-tuning

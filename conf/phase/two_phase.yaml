@@ -10,6 +10,9 @@ phase1_stacked_epochs: 0
 phase1_encoder_epochs: 0
 # keep the encoders as the warm-up left them for the rest of phase 1 (no gradient, eval mode; not in the paper)
 phase1_freeze_encoders: false
+# start the learning-rate schedule (linear warm-up, cosine to 10 %) again when the encoder warm-up ends, so the bridge,
+# LLM and planner start at the full rate (not in the paper; false: one schedule over all of phase 1)
+phase1_restart_schedule: false
 # optimizer.lr_scale: learning-rate factors per trainable group (phase 1: llm, bridge, planner, lidar_encoder,
 # camera_encoder, slot_head, scene_slot_head, freespace_head, obstacle_head; phase 2: router), e.g. `{llm: 3.0}`; null: one rate
 # for all (not in the paper)

@@ -157,3 +157,34 @@ def test_llm_tokens_weigh_each_slots_value_embeddings_by_its_softmax():
     assert not torch.allclose(even[0, 0], even[0, 1])  # every slot has its own embeddings
     with pytest.raises(RuntimeError, match="llm_tokens=true"):
         registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB}, in_dim=8).value_tokens(sure)
+
+
+def test_hard_tokens_write_the_argmax_values_embedding_and_teacher_forcing_the_true_ones():
+    torch.manual_seed(0)
+    spec = {"name": "attention_pool", "vocab": VOCAB, "llm_tokens": True, "hard_tokens": True}
+    head = registry.build("slot_head", spec, in_dim=8)
+    leaning = [torch.tensor([[1.0, 0.9, 0.0], [0.0, 0.2, 0.3]]) for _ in SLOTS]  # argmax a, c: not sure of either
+    tables = head.value_embeddings.detach().split(head.sizes)
+    tokens = head.value_tokens(leaning)
+    for s, table in enumerate(tables):
+        assert torch.allclose(tokens[0, s], table[0]) and torch.allclose(tokens[1, s], table[2])
+    truth = slot_targets(_labels([1, 1]), VOCAB)  # (2, S): value b everywhere
+    assert torch.allclose(head.value_tokens(leaning, truth), tokens)  # no teacher forcing by default
+    forced = registry.build("slot_head", {**spec, "token_teacher_forcing": 1.0}, in_dim=8)
+    forced.load_state_dict(head.state_dict())
+    written = forced.value_tokens(leaning, truth)
+    for s, table in enumerate(tables):
+        assert torch.allclose(written[:, s], table[1].expand(2, -1))
+    assert torch.allclose(forced.value_tokens(leaning), tokens)  # without targets (prediction): the head's own
+    half = registry.build("slot_head", {**spec, "token_teacher_forcing": 0.5}, in_dim=8)
+    half.load_state_dict(head.state_dict())
+    many = [torch.tensor([[1.0, 0.0, 0.0]]).expand(2000, -1) for _ in SLOTS]  # argmax a in 2000 samples
+    share = (half.value_tokens(many, torch.ones(2000, len(SLOTS), dtype=torch.long)) - tables[0][1]).abs().sum(-1)[:, 0]
+    assert 0.4 < (share < 1e-6).float().mean() < 0.6  # about half the samples' tokens are the true value's
+
+
+@pytest.mark.parametrize("options, message", [({"token_teacher_forcing": 1.5}, "probability"),
+                                              ({"llm_tokens": False, "hard_tokens": True}, "llm_tokens=true")])
+def test_slot_token_options_are_checked(options, message):
+    with pytest.raises(ValueError, match=message):
+        registry.build("slot_head", {"name": "attention_pool", "vocab": VOCAB, "llm_tokens": True, **options}, in_dim=8)

@@ -124,3 +124,26 @@ def test_fixed_encoders_need_a_warmup(smoke_components, at_epoch):
     assert {n for n, p in phase2.named_parameters() if p.requires_grad} == {
         n for n, p in phase2.named_parameters() if n.startswith("model.bridge.") and p.requires_grad}
     assert not any(p.requires_grad for e in phase2.encoders() for p in e.parameters())
+
+
+def test_the_schedule_restart_needs_a_warmup(smoke_components):
+    with pytest.raises(ValueError, match="phase1_restart_schedule .* needs phase1_encoder_epochs >= 1"):
+        WildDriveModule(components=smoke_components(), phase=1, phase1_restart_schedule=True)
+
+
+def test_the_schedule_restarts_where_the_warmup_ends(smoke_components, tiny_orc2p):
+    import lightning as L
+
+    from wild_drive.training.datamodule import ORC2PDataModule
+
+    torch.manual_seed(0)
+    built = WildDriveModule(components=smoke_components("freespace_head={name: cells}"), phase=1, phase1_encoder_epochs=1,
+                            phase1_restart_schedule=True, optimizer={"lr": 1e-3, "warmup_steps": 2})
+    rates = []
+    built.on_train_batch_start = lambda batch, index: rates.append(built.trainer.optimizers[0].param_groups[0]["lr"])
+    data = ORC2PDataModule(manifest_dir=str(tiny_orc2p / "orc2p"), batch_size=2, freespace=True)
+    trainer = L.Trainer(max_epochs=2, limit_train_batches=4, limit_val_batches=0, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False)
+    trainer.fit(built, datamodule=data)
+    assert len(rates) == 8
+    assert rates[3] < rates[4] == pytest.approx(rates[0])  # step 4, the first after the warm-up: the full rate again

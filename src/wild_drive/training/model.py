@@ -18,6 +18,7 @@ from torch import nn
 
 from wild_drive import registry
 from wild_drive.batch import Batch
+from wild_drive.models.heads.base import slot_targets
 
 
 @dataclass
@@ -92,10 +93,17 @@ class WildDrive(nn.Module):
             if self.llm is None:
                 raise ValueError(f"slot_head={slot_head.get('name')} reads the LLM's word embeddings: the experiment has no LLM")
             self.slot_head.bind_llm(self.llm)
-        if self.slot_head is not None and self.slot_head.feeds_llm and self.llm is None:
-            raise ValueError("slot_head.llm_tokens writes tokens for the LLM: the experiment has no LLM")
-        # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge)
-        self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, in_dim=model_dim)
+        # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge); its slot tokens for the LLM
+        # (llm_tokens) are the LLM's width
+        writes_tokens = self.llm is not None and hasattr(scene_slot_head, "get") and scene_slot_head.get("llm_tokens")
+        self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, in_dim=model_dim,
+                                            **({"token_dim": self.llm.hidden_size} if writes_tokens else {}))
+        feeding = [key for key, head in (("slot_head", self.slot_head), ("scene_slot_head", self.scene_slot_head))
+                   if head is not None and head.feeds_llm]
+        if feeding and self.llm is None:
+            raise ValueError(f"{feeding[0]}.llm_tokens writes tokens for the LLM: the experiment has no LLM")
+        if len(feeding) > 1:
+            raise ValueError("slot_head and scene_slot_head both set llm_tokens: one head writes the LLM's slot tokens")
         # optional L_freespace: the road fraction of each encoder cell (batches with a gt_image mask)
         self.freespace_head = _maybe_build("freespace_head", freespace_head, in_dim=model_dim)
         # optional L_obstacle: the BEV cell of the labelled obstacle (batches with its location)
@@ -135,10 +143,11 @@ class WildDrive(nn.Module):
         route_logits = route_assignment = None
         # (N_l + N_c, 3) where each encoder token lies, for the heads that read the encoder tokens
         positions = scene.token_positions() if self.slot_head is not None or self.scene_slot_head is not None else None
-        slot_logits = None
+        token_logits = None  # the logits of the head that wrote the LLM's slot tokens, if one did
         if self.llm is not None:
-            bridged, slot_logits = self.bridge_for_llm(scene)
-            out = self.llm(bridged.tokens, bridged.mask, list(batch.caption))
+            bridged = self.bridge(scene)
+            prefix, token_logits = self.with_slot_tokens(scene, bridged, batch.labels)
+            out = self.llm(prefix.tokens, prefix.mask, list(batch.caption))
             losses["text"] = out.loss
             context = out.plan_state  # (B, d_llm)
             route_logits, route_assignment = bridged.route_logits, bridged.route_assignment
@@ -146,11 +155,13 @@ class WildDrive(nn.Module):
         else:
             context = pool_scene(scene)  # (B, D)
             read_tokens, read_mask, token_task, read_positions = scene.fused_tokens, scene.fused_valid, None, positions
-        if slot_logits is not None:  # the head already read the bridge tokens for the LLM's slot tokens
-            losses["slots"] = self.slot_head.loss_from_logits(slot_logits, batch.labels)
+        token_head = self.token_head if token_logits is not None else None
+        if token_head is not None and token_head is self.slot_head:  # it already read the bridge tokens
+            losses["slots"] = self.slot_head.loss_from_logits(token_logits, batch.labels)
         elif self.slot_head is not None:
             losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task, read_positions)
-        losses.update(self.encoder_head_losses(scene, batch, positions))
+        scene_logits = token_logits if token_head is not None and token_head is self.scene_slot_head else None
+        losses.update(self.encoder_head_losses(scene, batch, positions, scene_logits))
         pred = self.planner(context)
         losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
         return StepOutput(pred, losses, route_logits, route_assignment)
@@ -160,11 +171,15 @@ class WildDrive(nn.Module):
         """Whether a head reads the encoder tokens directly (what the encoder warm-up trains)."""
         return any(h is not None for h in (self.scene_slot_head, self.freespace_head, self.obstacle_head))
 
-    def encoder_head_losses(self, scene, batch: Batch, positions: torch.Tensor | None) -> dict[str, torch.Tensor]:
-        """The losses of the heads that read the encoder tokens directly: ``L_scene_slots``, ``L_freespace``,
-        ``L_obstacle`` (the last two only for batches with their targets)."""
+    def encoder_head_losses(self, scene, batch: Batch, positions: torch.Tensor | None,
+                            scene_logits: list[torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+        """The losses of the heads that read the encoder tokens directly: ``L_scene_slots`` (from ``scene_logits``
+        where the scene head already read them for the LLM), ``L_freespace``, ``L_obstacle`` (the last two only for
+        batches with their targets)."""
         losses: dict[str, torch.Tensor] = {}
-        if self.scene_slot_head is not None:
+        if scene_logits is not None:
+            losses["scene_slots"] = self.scene_slot_head.loss_from_logits(scene_logits, batch.labels)
+        elif self.scene_slot_head is not None:
             losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels,
                                                               positions=positions)
         for key, head in (("freespace", self.freespace_head), ("obstacle", self.obstacle_head)):  # dense targets
@@ -182,14 +197,32 @@ class WildDrive(nn.Module):
         positions = scene.token_positions() if self.scene_slot_head is not None else None  # (N_l + N_c, 3)
         return self.encoder_head_losses(scene, batch, positions)
 
-    def bridge_for_llm(self, scene) -> tuple[Any, list[torch.Tensor] | None]:
-        """The prefix the LLM reads: the bridge's output, plus the slot head's per-slot tokens when it feeds the LLM
-        (``slot_head.llm_tokens``; then also the head's logits, S x ``(B, |vocab_s|)``, else None)."""
-        bridged = self.bridge(scene)
-        if self.slot_head is None or not self.slot_head.feeds_llm:
+    @property
+    def token_head(self):
+        """The slot head that writes one token per slot for the LLM (``llm_tokens``), or None: ``slot_head`` reads
+        the bridge's tokens, ``scene_slot_head`` the encoders'."""
+        return next((h for h in (self.slot_head, self.scene_slot_head) if h is not None and h.feeds_llm), None)
+
+    def bridge_for_llm(self, scene, labels=None) -> tuple[Any, list[torch.Tensor] | None]:
+        """The prefix the LLM reads: the bridge's output, then the :attr:`token_head`'s per-slot tokens (then also its
+        logits, S x ``(B, |vocab_s|)``, else None; :meth:`with_slot_tokens`)."""
+        return self.with_slot_tokens(scene, self.bridge(scene), labels)
+
+    def with_slot_tokens(self, scene, bridged, labels=None) -> tuple[Any, list[torch.Tensor] | None]:
+        """``bridged`` with the :attr:`token_head`'s per-slot tokens appended, and that head's logits; ``bridged`` and
+        None without one. ``labels`` (the batch's, in training) let the head write the true values instead of its own
+        (``token_teacher_forcing``); no other head reads the appended tokens."""
+        head = self.token_head
+        if head is None:
             return bridged, None
-        logits = self.slot_head(bridged.tokens, bridged.mask, bridged.token_task)
-        return append_tokens(bridged, self.slot_head.value_tokens(logits), self.slot_head.slot_task), logits
+        if head is self.slot_head:
+            logits = head(bridged.tokens, bridged.mask, bridged.token_task)
+        else:
+            logits = head(scene.fused_tokens, scene.fused_valid, positions=scene.token_positions())
+        targets = None
+        if labels is not None and self.training:
+            targets = slot_targets(labels, head.vocab).to(logits[0].device)  # (B, S)
+        return append_tokens(bridged, head.value_tokens(logits, targets), head.slot_task), logits
 
     def route(self, batch: Batch):
         """Router logits only (phase 2): (B, Q, 3) over [LiDAR, camera, fusion]."""

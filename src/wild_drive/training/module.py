@@ -27,6 +27,7 @@ from torch.nn import functional as F
 
 from wild_drive.batch import Batch
 from wild_drive.training.model import ENCODER_WARMUP_NEEDS, WildDrive
+from wild_drive.training.schedule import lr_factor
 
 
 def availability_targets(batch: Batch) -> torch.Tensor:
@@ -61,6 +62,7 @@ class WildDriveModule(L.LightningModule):
         phase1_stacked_epochs: int = 0,
         phase1_encoder_epochs: int = 0,
         phase1_freeze_encoders: bool = False,
+        phase1_restart_schedule: bool = False,
     ) -> None:
         super().__init__()
         if phase not in (1, 2):
@@ -91,6 +93,11 @@ class WildDriveModule(L.LightningModule):
         if self.phase1_freeze_encoders and not self.phase1_encoder_epochs:
             raise ValueError("phase1_freeze_encoders keeps the encoders as the warm-up left them: it needs "
                              "phase1_encoder_epochs >= 1 (fixed random encoders would carry nothing)")
+        # and the learning-rate schedule may start again when it ends, so what first trains then starts at the full rate
+        self.phase1_restart_schedule = bool(phase1_restart_schedule) and phase == 1
+        if self.phase1_restart_schedule and not self.phase1_encoder_epochs:
+            raise ValueError("phase1_restart_schedule starts the schedule again after the encoder warm-up: it needs "
+                             "phase1_encoder_epochs >= 1")
         self.model.set_routing(self.routing["eval"])
         self._set_trainable()
         self.parameter_groups()  # a bad optimizer.lr_scale fails here, not at the first step
@@ -211,13 +218,12 @@ class WildDriveModule(L.LightningModule):
             "mixed" in str(self.trainer.precision) and (self.trainer.gradient_clip_val or 0) > 0)
         optimiser = torch.optim.AdamW(groups, lr=cfg["lr"], weight_decay=cfg["weight_decay"], fused=fused)
         total = max(int(self.trainer.estimated_stepping_batches), 1)
-        warmup = min(int(cfg["warmup_steps"]), max(total // 10, 1))
+        restart_at = 0
+        if self.phase1_restart_schedule:  # the encoder warm-up's epochs are the first segment
+            restart_at = total // max(int(self.trainer.max_epochs or 1), 1) * self.phase1_encoder_epochs
 
-        def schedule(step: int) -> float:  # linear warm-up, then cosine to 10 %
-            if step < warmup:
-                return (step + 1) / warmup
-            progress = min((step - warmup) / max(total - warmup, 1), 1.0)
-            return 0.1 + 0.45 * (1 + np.cos(np.pi * progress))
+        def schedule(step: int) -> float:
+            return lr_factor(step, total, int(cfg["warmup_steps"]), restart_at)
 
         scheduler = torch.optim.lr_scheduler.LambdaLR(optimiser, schedule)
         return {"optimizer": optimiser, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

@@ -73,6 +73,7 @@ def build_phase(cfg: DictConfig, phase: int):
         phase1_stacked_epochs=int(cfg.phase.get("phase1_stacked_epochs", 0)),
         phase1_encoder_epochs=int(cfg.phase.get("phase1_encoder_epochs", 0)),
         phase1_freeze_encoders=bool(cfg.phase.get("phase1_freeze_encoders", False)),
+        phase1_restart_schedule=bool(cfg.phase.get("phase1_restart_schedule", False)),
     )
     return module, datamodule
 

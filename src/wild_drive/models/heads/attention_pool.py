@@ -10,12 +10,16 @@ its modality, ``SceneFeatures.token_positions``) before pooling, so a slot can d
 (the obstacle's direction and distance, the free space's side): encoder tokens of a CNN carry what they see
 but not where (translation equivariance), and a pooled average of them cannot say left from right.
 
-With ``llm_tokens`` (not in the paper; for the head on the bridge tokens) the head also writes what it read as one
-token per slot for the LLM (:meth:`value_tokens`): its softmax over the slot's values weighs a learned embedding
-of each value, so the LLM finds every slot's answer in one place instead of learning to read it out of the bridge
-tokens, which a randomly initialised LLM does slowly (``WildDrive`` appends these tokens to the bridge's). Off in
-the tiny default: on it (seed 0) the captions fell to 58.8 % mean slot accuracy from 65.6 %, the LLM reading the
-terrain at 31.9 % teacher-forced while the head read 50.0 % (README).
+With ``llm_tokens`` (not in the paper) the head also writes what it read as one token per slot for the LLM
+(:meth:`value_tokens`, ``WildDrive.with_slot_tokens`` appends them after the bridge's tokens): its softmax over the
+slot's values weighs a learned embedding of each value (``hard_tokens``: its argmax value's embedding), so the LLM
+finds every slot's answer in one place instead of learning to read it out of the bridge tokens, which a randomly
+initialised LLM does slowly. With ``token_teacher_forcing`` p, a training sample's token of a slot is the true
+value's embedding with probability p, so the LLM learns to put the token into words from the start and not to
+discount a head that is still learning. The tiny default writes them from the head on the encoder tokens
+(``scene_slot_head``, with positions; hard tokens, p = 1; after an encoder warm-up): seeds 0 / 1 give 71.1 / 65.9 %
+mean slot accuracy, the recipe before it 65.6 / 58.5 % (README); the soft tokens of the head on the bridge tokens
+(``slot_head.llm_tokens=true``, p = 0) gave 58.8 % with seed 0.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from collections.abc import Mapping, Sequence
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from wild_drive.batch import SLOTS, TASKS
 from wild_drive.models.bridges.layers import fourier_features, fourier_frequencies
@@ -34,7 +39,8 @@ from wild_drive.registry import register
 @register("slot_head", "attention_pool")
 class AttentionPoolSlotHead(SlotHead):
     def __init__(self, *, in_dim: int, vocab: Mapping[str, Sequence[str]] | None = None, task_aligned: bool = False,
-                 positions: bool = False, frequencies: int = 6, llm_tokens: bool = False) -> None:
+                 positions: bool = False, frequencies: int = 6, llm_tokens: bool = False, hard_tokens: bool = False,
+                 token_teacher_forcing: float = 0.0, token_dim: int | None = None) -> None:
         super().__init__()
         from wild_drive.build.qa import default_spec
 
@@ -57,19 +63,38 @@ class AttentionPoolSlotHead(SlotHead):
             self.position = nn.Linear(4 * frequencies + 1, in_dim)  # Fourier features of (row, col) + modality
         self.sizes = [len(self.vocab[slot]) for slot in SLOTS]
         self.value_embeddings = None
-        if llm_tokens:  # (V_all, C): every slot's values in SLOTS order, at the LLM's embedding scale
-            self.value_embeddings = nn.Parameter(torch.randn(sum(self.sizes), in_dim) * 0.02)
+        if llm_tokens:  # (V_all, d_llm): every slot's values in SLOTS order, at the LLM's embedding scale
+            self.value_embeddings = nn.Parameter(torch.randn(sum(self.sizes), token_dim or in_dim) * 0.02)
+        if not 0.0 <= token_teacher_forcing <= 1.0:
+            raise ValueError(f"attention_pool: token_teacher_forcing={token_teacher_forcing} is a probability, in [0, 1]")
+        if (hard_tokens or token_teacher_forcing) and not llm_tokens:
+            raise ValueError("attention_pool: hard_tokens and token_teacher_forcing shape the LLM's slot tokens: set llm_tokens=true")
+        self.hard_tokens = bool(hard_tokens)
+        self.token_teacher_forcing = float(token_teacher_forcing)
 
     @property
     def feeds_llm(self) -> bool:
         return self.value_embeddings is not None
 
-    def value_tokens(self, logits: Sequence[torch.Tensor]) -> torch.Tensor:
-        """S x ``(B, |vocab_s|)`` logits -> ``(B, S, C)``: per slot, the value embeddings weighted by their softmax."""
+    def value_tokens(self, logits: Sequence[torch.Tensor], targets: torch.Tensor | None = None) -> torch.Tensor:
+        """S x ``(B, |vocab_s|)`` logits -> ``(B, S, C)``: per slot, the value embeddings weighted by the head's
+        softmax (``hard_tokens``: its argmax, one value's embedding). ``targets (B, S)`` (the true values' indices,
+        training only) replace each (sample, slot)'s weights by the true value with probability
+        ``token_teacher_forcing``."""
         if self.value_embeddings is None:
             raise RuntimeError("attention_pool: value_tokens needs a head built with llm_tokens=true")
         tables = self.value_embeddings.split(self.sizes)  # S x (|vocab_s|, C)
-        return torch.stack([z.softmax(-1).to(t.dtype) @ t for z, t in zip(logits, tables)], dim=1)
+        forced = None
+        if targets is not None and self.token_teacher_forcing > 0:
+            forced = torch.rand(targets.shape, device=targets.device) < self.token_teacher_forcing  # (B, S)
+        tokens = []
+        for s, (z, table) in enumerate(zip(logits, tables)):
+            weights = F.one_hot(z.argmax(-1), z.shape[-1]).to(table.dtype) if self.hard_tokens else z.softmax(-1).to(table.dtype)
+            if forced is not None:  # (B, |vocab_s|): the true value where forced
+                truth = F.one_hot(targets[:, s], z.shape[-1]).to(table.dtype)
+                weights = torch.where(forced[:, s, None], truth, weights)
+            tokens.append(weights @ table)  # (B, C)
+        return torch.stack(tokens, dim=1)
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
                 positions: torch.Tensor | None = None) -> list[torch.Tensor]:
