@@ -3,6 +3,9 @@
     camera / LiDAR encoders -> SceneFeatures -> bridge (MoRo-Former, Q-Former, MLP) -> LLM
     -> planning-token state ``s`` -> planner
 
+A slot head built with ``llm_tokens`` (not in the paper) appends one token per caption slot to what the LLM reads
+(:meth:`WildDrive.with_slot_tokens`).
+
 Baselines are the same class with components left out by config: ``lidar_encoder: null``
 (camera-only), ``camera_encoder: null`` (LiDAR-only), ``llm: null`` (a classical planner on pooled
 encoder features, no captions).

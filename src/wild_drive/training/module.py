@@ -10,7 +10,9 @@ LLM), bridge, planner, LiDAR encoder, camera encoder unless it is frozen pretrai
 With ``phase1_encoder_epochs`` the first epochs of phase 1 are an encoder warm-up (not in the paper): only
 those encoder-token losses are computed (:meth:`WildDrive.encoder_losses`), so the bridge first meets
 encoder tokens that already say where things are; with ``phase1_freeze_encoders`` the encoders then stay as the
-warm-up left them (no gradient, eval mode), so the bridge learns to read tokens that do not move under it.
+warm-up left them (no gradient, eval mode), so the bridge learns to read tokens that do not move under it; with
+``phase1_restart_schedule`` the learning-rate schedule starts again when the warm-up ends (:func:`lr_factor`), so the
+parts that wait for it start at the full rate.
 Phase 2: everything frozen but the router; camera or LiDAR dropped with p = 1/3 each (data side);
 ``L_route = CE(p_i, y)`` with y the availability label ([LiDAR-only, camera-only, both] = 0, 1, 2).
 """
