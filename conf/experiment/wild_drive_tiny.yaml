@@ -22,9 +22,10 @@ model_dim: 128
 # one token per slot, its argmax value's learned embedding (hard_tokens), appended after the bridge's tokens; in
 # training the true value's (token_teacher_forcing 1.0), so the LLM learns to put into words what the head read, as
 # it does not learn to read the local slots out of the bridge tokens within this budget (README, "The captions copy a
-# perception head"). With the 6-epoch encoder warm-up and the restarted schedule below, CPU with AMX, seeds 0 / 1:
-# 71.1 / 65.9 % mean slot accuracy, FDE@10s 8.94 / 11.20 m, direction 59.7 / 53.5 %, action 68.8 / 79.2 % (the recipe
-# before: 65.6 / 58.5 %, 8.96 / 9.48 m, direction 45.8 / 47.9 %, action 68.8 / 69.4 %).
+# perception head"). With the 6-epoch encoder warm-up and the restarted schedule below, CPU with AMX, seeds 0 / 1 / 2:
+# 71.1 / 65.9 / 67.4 % mean slot accuracy, FDE@10s 8.94 / 11.20 / 8.72 m, direction 59.7 / 53.5 / 59.7 %, action
+# 68.8 / 79.2 / 80.6 % (the recipe before: 65.6 / 58.5 / 59.2 %, 8.96 / 9.48 / 10.26 m, direction 45.8 / 47.9 / 46.5 %,
+# action 68.8 / 69.4 / 68.1 %).
 scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_tokens: true, token_teacher_forcing: 1.0}
 # This recipe, `python -m wild_drive.demo --data-dir data6 --run-dir logs/NAME [seed=1]` on a 2-core CPU without AMX
 # (384 x 3 s mini world, 48 test sequences): seed 0: 63.1 % mean slot accuracy, FDE@10s 8.48 m, availability 61.1,
@@ -131,7 +132,8 @@ phase:
   # the encoder warm-up (L_scene_slots, L_obstacle): the head that writes the slot tokens first learns the scene from
   # the encoders alone; then the learning-rate schedule starts again for the bridge, LLM and planner. Without the
   # restart the LLM did not learn to copy the slot tokens within its 504 steps (seed 0: 61.1 %, terrain 38.2 % in the
-  # captions against 86.8 % in the head; text CE with the true values' tokens on a training batch 0.305, with it 0.081)
+  # captions against 86.8 % in the head; text CE with the true values' tokens 0.291, with the head's own 0.314, against
+  # 0.064 / 0.239 with the restart: benchmarks/slot_token_copy.py --split training)
   phase1_encoder_epochs: 6
   phase1_restart_schedule: true
   settings:
