@@ -134,6 +134,8 @@ phase:
   # restart the LLM did not learn to copy the slot tokens within its 504 steps (seed 0: 61.1 %, terrain 38.2 % in the
   # captions against 86.8 % in the head; text CE with the true values' tokens 0.291, with the head's own 0.314, against
   # 0.064 / 0.239 with the restart: benchmarks/slot_token_copy.py --split training)
+  # (8 warm-up epochs and 6 of the whole model, `phase.phase1_encoder_epochs=8 trainer.max_epochs=14`, seed 0: 65.3 %,
+  # FDE@10s 16.83 m, direction 48.6 %: not adopted)
   phase1_encoder_epochs: 6
   phase1_restart_schedule: true
   settings:
