@@ -46,19 +46,11 @@ def main() -> None:
             own, logits = model.with_slot_tokens(scene, bridged)  # eval mode: the head's answers
             truth = slot_targets(batch.labels, head.vocab).to(logits[0].device)  # (B, S)
             forced = own.tokens.clone()
-            forced[:, -truth.shape[1]:] = _true_tokens(head, truth).to(forced.dtype)  # the last S tokens: the slots'
+            forced[:, -truth.shape[1]:] = head.true_tokens(truth).to(forced.dtype)  # the last S tokens: the slots'
             for name, tokens in (("true values' tokens", forced), ("the head's own tokens", own.tokens)):
                 losses[name].append(float(model.llm(tokens, own.mask, list(batch.caption)).loss))
     for name, values in losses.items():
         print(f"{args.split}, {len(values)} batches: L_text with {name}: {sum(values) / len(values):.3f}")
-
-
-def _true_tokens(head, truth):
-    """``(B, S, C)`` the value embeddings of the true values ``truth (B, S)``."""
-    import torch
-
-    tables = head.value_embeddings.split(head.sizes)  # S x (|vocab_s|, C)
-    return torch.stack([table[truth[:, s]] for s, table in enumerate(tables)], dim=1)
 
 
 if __name__ == "__main__":

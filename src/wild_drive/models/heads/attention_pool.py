@@ -84,17 +84,20 @@ class AttentionPoolSlotHead(SlotHead):
         if self.value_embeddings is None:
             raise RuntimeError("attention_pool: value_tokens needs a head built with llm_tokens=true")
         tables = self.value_embeddings.split(self.sizes)  # S x (|vocab_s|, C)
-        forced = None
-        if targets is not None and self.token_teacher_forcing > 0:
-            forced = torch.rand(targets.shape, device=targets.device) < self.token_teacher_forcing  # (B, S)
         tokens = []
-        for s, (z, table) in enumerate(zip(logits, tables)):
-            weights = F.one_hot(z.argmax(-1), z.shape[-1]).to(table.dtype) if self.hard_tokens else z.softmax(-1).to(table.dtype)
-            if forced is not None:  # (B, |vocab_s|): the true value where forced
-                truth = F.one_hot(targets[:, s], z.shape[-1]).to(table.dtype)
-                weights = torch.where(forced[:, s, None], truth, weights)
-            tokens.append(weights @ table)  # (B, C)
-        return torch.stack(tokens, dim=1)
+        for z, table in zip(logits, tables):
+            weights = F.one_hot(z.argmax(-1), z.shape[-1]) if self.hard_tokens else z.softmax(-1)  # (B, |vocab_s|)
+            tokens.append(weights.to(table.dtype) @ table)  # (B, C)
+        tokens = torch.stack(tokens, dim=1)  # (B, S, C)
+        if targets is None or self.token_teacher_forcing == 0:
+            return tokens
+        forced = torch.rand(targets.shape, device=targets.device) < self.token_teacher_forcing  # (B, S)
+        return torch.where(forced[..., None], self.true_tokens(targets).to(tokens.dtype), tokens)
+
+    def true_tokens(self, targets: torch.Tensor) -> torch.Tensor:
+        """``targets (B, S)`` value indices -> ``(B, S, C)`` those values' embeddings (what teacher forcing writes)."""
+        tables = self.value_embeddings.split(self.sizes)  # S x (|vocab_s|, C)
+        return torch.stack([table[targets[:, s]] for s, table in enumerate(tables)], dim=1)
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
                 positions: torch.Tensor | None = None) -> list[torch.Tensor]:
