@@ -22,10 +22,14 @@ model_dim: 128
 # one token per slot, its argmax value's learned embedding (hard_tokens), appended after the bridge's tokens; in
 # training the true value's (token_teacher_forcing 1.0), so the LLM learns to put into words what the head read, as
 # it does not learn to read the local slots out of the bridge tokens within this budget (README, "The captions copy a
-# perception head"). With the 6-epoch encoder warm-up and the restarted schedule below, CPU with AMX, seeds 0 / 1 / 2:
-# 71.1 / 65.9 / 67.4 % mean slot accuracy, FDE@10s 8.94 / 11.20 / 8.72 m, direction 59.7 / 53.5 / 59.7 %, action
-# 68.8 / 79.2 / 80.6 % (the recipe before: 65.6 / 58.5 / 59.2 %, 8.96 / 9.48 / 10.26 m, direction 45.8 / 47.9 / 46.5 %,
-# action 68.8 / 69.4 / 68.1 %).
+# perception head"). With the 12-epoch encoder warm-up, the encoders fixed after it and the restarted schedule below,
+# CPU with AMX, seeds 0 / 1 / 2: 72.5 / 73.6 / 73.8 % mean slot accuracy, FDE@10s 9.24 / 9.74 / 7.59 m, direction
+# 63.2 / 52.8 / 72.9 %, distance 77.1 / 77.1 / 74.3 %, action 71.5 / 72.9 / 79.2 %. With 6 warm-up epochs and the
+# encoders training on (`phase.phase1_encoder_epochs=6 phase.phase1_freeze_encoders=false trainer.max_epochs=13`):
+# 71.1 / 65.9 / 67.4 %, 8.94 / 11.20 / 8.72 m, direction 59.7 / 53.5 / 59.7 %, action 68.8 / 79.2 / 80.6 %; the recipe
+# before the slot tokens: 65.6 / 58.5 / 59.2 %, 8.96 / 9.48 / 10.26 m, direction 45.8 / 47.9 / 46.5 %, action
+# 68.8 / 69.4 / 68.1 %. Not adopted (seed 0, 6 warm-up epochs): `+scene_slot_head.word_tokens=true` (each value's
+# token the LLM's embedding of its caption words plus a learned offset, code not kept): 68.3 % / 12.66 m.
 scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_tokens: true, token_teacher_forcing: 1.0}
 # This recipe, `python -m wild_drive.demo --data-dir data6 --run-dir logs/NAME [seed=1]` on a 2-core CPU without AMX
 # (384 x 3 s mini world, 48 test sequences): seed 0: 63.1 % mean slot accuracy, FDE@10s 8.48 m, availability 61.1,
@@ -125,18 +129,26 @@ data:
   augmentations: [mirror]   # the training scenes reflected left <-> right, answers swapped with them
   cache_frames: true        # the frames decoded once (380 MiB), not again in every epoch
 trainer:
-  # 6 + 7 epochs of 72 phase-1 steps on the mini world's 1152 training frames (384 sequences): 432 warm-up steps
-  # (the encoders and their heads only, about 0.3 s each), then 504 steps of the whole model
-  max_epochs: 13
+  # 12 + 7 epochs of 72 phase-1 steps on the mini world's 1152 training frames (384 sequences): 864 warm-up steps
+  # (the encoders and their heads only, 0.24 s each), then 504 steps of the whole model with the encoders fixed
+  # (`benchmarks/bench_train_step.py`; training 780 / 714 s with seeds 1 / 2 on the CPU with AMX, against 770 s for
+  # 6 + 7 epochs with the encoders training on)
+  max_epochs: 19
 phase:
   # the encoder warm-up (L_scene_slots, L_obstacle): the head that writes the slot tokens first learns the scene from
   # the encoders alone; then the learning-rate schedule starts again for the bridge, LLM and planner. Without the
-  # restart the LLM did not learn to copy the slot tokens within its 504 steps (seed 0: 61.1 %, terrain 38.2 % in the
-  # captions against 86.8 % in the head; text CE with the true values' tokens 0.291, with the head's own 0.314, against
-  # 0.064 / 0.239 with the restart: benchmarks/slot_token_copy.py --split training)
-  # (8 warm-up epochs and 6 of the whole model, `phase.phase1_encoder_epochs=8 trainer.max_epochs=14`, seed 0: 65.3 %,
-  # FDE@10s 16.83 m, direction 48.6 %: not adopted)
-  phase1_encoder_epochs: 6
+  # restart the LLM did not learn to copy the slot tokens within its 504 steps (6 warm-up epochs, seed 0: 61.1 %, terrain
+  # 38.2 % in the captions against 86.8 % in the head; text CE with the true values' tokens 0.291, with the head's own
+  # 0.314, against 0.064 / 0.239 with the restart: benchmarks/slot_token_copy.py --split training)
+  # (8 warm-up epochs and 6 of the whole model, encoders training on, `phase.phase1_encoder_epochs=8 trainer.max_epochs=14
+  # phase.phase1_freeze_encoders=false`, seed 0: 65.3 %, FDE@10s 16.83 m, direction 48.6 %: not adopted)
+  # The encoders' heads learn the local slots with more steps (benchmarks/slot_ceiling.py --steps 2000 --obstacle 1.0
+  # 'data.augmentations=[mirror]': direction 58.3 % at step 800, 75.7 % at 2000; availability 53.5 -> 75.7 %), and fixed
+  # encoders make the whole model's steps cheaper, so the warm-up is twice as long and the encoders stay as it left them
+  # (the heads on them train on): the head the captions copy reads 73.1 / 76.2 / 75.1 % with seeds 0 / 1 / 2
+  # (benchmarks/head_reading.py), against 72.2 / 73.1 / 71.9 % before.
+  phase1_encoder_epochs: 12
+  phase1_freeze_encoders: true
   phase1_restart_schedule: true
   settings:
     phase1:

@@ -80,12 +80,13 @@ def test_eval_writes_every_slot(smoke_run: Path, tiny_orc2p: Path, tmp_path: Pat
 
 
 def test_resume_gives_the_parameters_of_an_uninterrupted_run(tiny_orc2p: Path, tmp_path: Path):
-    """Interrupted after the first epoch, which is the encoder warm-up (``phase1_encoder_epochs``): the resumed run
-    goes on with the full losses and ends with the uninterrupted run's parameters."""
+    """Interrupted after the first epoch, which is the encoder warm-up (``phase1_encoder_epochs``), with the tiny
+    default's switches (the encoders fixed after it, the schedule restarted): the resumed run goes on with the full
+    losses, keeps the encoders as the warm-up left them, and ends with the uninterrupted run's parameters."""
     import csv
 
     common = ["+experiment=smoke", "phase=phase1", "test=false", "trainer.max_epochs=2", "phase.phase1_encoder_epochs=1",
-              f"paths.data_dir={tiny_orc2p}"]
+              "phase.phase1_freeze_encoders=true", "phase.phase1_restart_schedule=true", f"paths.data_dir={tiny_orc2p}"]
     _run("wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'straight'}")
     (metrics_file,) = (tmp_path / "straight" / "phase1").rglob("metrics.csv")
     logged = {}  # epoch -> the training losses logged in it
@@ -99,12 +100,16 @@ def test_resume_gives_the_parameters_of_an_uninterrupted_run(tiny_orc2p: Path, t
         check=False,
     )
     assert interrupted.returncode != 0 and not (tmp_path / "resumed" / "phase1" / "done.json").exists()
+    warmed = _state(tmp_path / "resumed" / "phase1" / "checkpoints" / "last.ckpt")  # the end of the warm-up
     _run("wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'resumed'}", "ckpt_path=last")
     straight = _state(tmp_path / "straight" / "phase1" / "checkpoints" / "last.ckpt")
     resumed = _state(tmp_path / "resumed" / "phase1" / "checkpoints" / "last.ckpt")
     assert straight.keys() == resumed.keys()
     different = [k for k in straight if not torch.equal(straight[k], resumed[k])]
     assert not different, f"resumed run differs in {different[:5]}"
+    encoders = [k for k in resumed if k.startswith(("model.camera_encoder.", "model.lidar_encoder."))]
+    assert encoders and all(torch.equal(warmed[k], resumed[k]) for k in encoders)  # fixed after the warm-up
+    assert any(not torch.equal(warmed[k], resumed[k]) for k in resumed if k.startswith("model.llm."))
 
 
 def test_pretrained_experiment_without_weights_names_what_is_missing(tiny_orc2p: Path, tmp_path: Path):
