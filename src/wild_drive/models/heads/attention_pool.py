@@ -17,9 +17,10 @@ finds every slot's answer in one place instead of learning to read it out of the
 initialised LLM does slowly. With ``token_teacher_forcing`` p, a training sample's token of a slot is the true
 value's embedding with probability p, so the LLM learns to put the token into words from the start and not to
 discount a head that is still learning. The tiny default writes them from the head on the encoder tokens
-(``scene_slot_head``, with positions; hard tokens, p = 1; after an encoder warm-up): seeds 0 / 1 / 2 give 71.1 / 65.9 /
-67.4 % mean slot accuracy, the recipe before it 65.6 / 58.5 / 59.2 % (README); the soft tokens of the head on the bridge
-tokens (``slot_head.llm_tokens=true``, p = 0) gave 58.8 % with seed 0.
+(``scene_slot_head``, with positions; hard tokens, p = 1; after a 12-epoch encoder warm-up, the encoders fixed after
+it): seeds 0 / 1 / 2 give 72.5 / 73.6 / 73.8 % mean slot accuracy (71.1 / 65.9 / 67.4 % after 6 warm-up epochs with the
+encoders training on), the recipe before the slot tokens 65.6 / 58.5 / 59.2 % (README); the soft tokens of the head on
+the bridge tokens (``slot_head.llm_tokens=true``, p = 0) gave 58.8 % with seed 0.
 """
 
 from __future__ import annotations
