@@ -131,8 +131,8 @@ data:
 trainer:
   # 12 + 7 epochs of 72 phase-1 steps on the mini world's 1152 training frames (384 sequences): 864 warm-up steps
   # (the encoders and their heads only, 0.24 s each), then 504 steps of the whole model with the encoders fixed
-  # (`benchmarks/bench_train_step.py`; training 780 / 714 s with seeds 1 / 2 on the CPU with AMX, against 770 s for
-  # 6 + 7 epochs with the encoders training on)
+  # (`benchmarks/bench_train_step.py`; training 718 s in a fresh clone's `make demo` (seed 0), 780 / 714 s with seeds 1 / 2,
+  # on the CPU with AMX, against 770 s for 6 + 7 epochs with the encoders training on)
   max_epochs: 19
 phase:
   # the encoder warm-up (L_scene_slots, L_obstacle): the head that writes the slot tokens first learns the scene from
