@@ -23,8 +23,9 @@ model_dim: 128
 # training the true value's (token_teacher_forcing 1.0), so the LLM learns to put into words what the head read, as
 # it does not learn to read the local slots out of the bridge tokens within this budget (README, "The captions copy a
 # perception head"). With the 12-epoch encoder warm-up, the encoders fixed after it and the restarted schedule below,
-# CPU with AMX, seeds 0 / 1 / 2: 72.5 / 73.6 / 73.8 % mean slot accuracy, FDE@10s 9.24 / 9.74 / 7.59 m, direction
-# 63.2 / 52.8 / 72.9 %, distance 77.1 / 77.1 / 74.3 %, action 71.5 / 72.9 / 79.2 %. With 6 warm-up epochs and the
+# CPU with AMX, seeds 0 / 1 / 2 / 3: 72.5 / 73.6 / 73.8 / 71.9 % mean slot accuracy, FDE@10s 9.24 / 9.74 / 7.59 / 7.89 m,
+# direction 63.2 / 52.8 / 72.9 / 68.1 %, distance 77.1 / 77.1 / 74.3 / 67.4 %, action 71.5 / 72.9 / 79.2 / 77.1 %.
+# With 6 warm-up epochs and the
 # encoders training on (`phase.phase1_encoder_epochs=6 phase.phase1_freeze_encoders=false trainer.max_epochs=13`):
 # 71.1 / 65.9 / 67.4 %, 8.94 / 11.20 / 8.72 m, direction 59.7 / 53.5 / 59.7 %, action 68.8 / 79.2 / 80.6 %; the recipe
 # before the slot tokens: 65.6 / 58.5 / 59.2 %, 8.96 / 9.48 / 10.26 m, direction 45.8 / 47.9 / 46.5 %, action
@@ -145,8 +146,8 @@ phase:
   # The encoders' heads learn the local slots with more steps (benchmarks/slot_ceiling.py --steps 2000 --obstacle 1.0
   # 'data.augmentations=[mirror]': direction 58.3 % at step 800, 75.7 % at 2000; availability 53.5 -> 75.7 %), and fixed
   # encoders make the whole model's steps cheaper, so the warm-up is twice as long and the encoders stay as it left them
-  # (the heads on them train on): the head the captions copy reads 73.1 / 76.2 / 75.1 % with seeds 0 / 1 / 2
-  # (benchmarks/head_reading.py), against 72.2 / 73.1 / 71.9 % before.
+  # (the heads on them train on): the head the captions copy reads 73.1 / 76.2 / 75.1 / 75.5 % with seeds 0 / 1 / 2 / 3
+  # (benchmarks/head_reading.py), against 72.2 / 73.1 / 71.9 % with seeds 0 to 2 before.
   phase1_encoder_epochs: 12
   phase1_freeze_encoders: true
   phase1_restart_schedule: true
