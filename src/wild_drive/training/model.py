@@ -149,7 +149,7 @@ class WildDrive(nn.Module):
         token_logits = None  # the logits of the head that wrote the LLM's slot tokens, if one did
         if self.llm is not None:
             bridged = self.bridge(scene)
-            prefix, token_logits = self.with_slot_tokens(scene, bridged, batch.labels)
+            prefix, token_logits = self.with_slot_tokens(scene, bridged, batch.labels, positions)
             out = self.llm(prefix.tokens, prefix.mask, list(batch.caption))
             losses["text"] = out.loss
             context = out.plan_state  # (B, d_llm)
@@ -158,7 +158,7 @@ class WildDrive(nn.Module):
         else:
             context = pool_scene(scene)  # (B, D)
             read_tokens, read_mask, token_task, read_positions = scene.fused_tokens, scene.fused_valid, None, positions
-        token_head = self.token_head if token_logits is not None else None
+        token_head = self.token_head  # None, or (it needs an LLM) the head whose logits token_logits are
         if token_head is not None and token_head is self.slot_head:  # it already read the bridge tokens
             losses["slots"] = self.slot_head.loss_from_logits(token_logits, batch.labels)
         elif self.slot_head is not None:
@@ -211,17 +211,20 @@ class WildDrive(nn.Module):
         logits, S x ``(B, |vocab_s|)``, else None; :meth:`with_slot_tokens`)."""
         return self.with_slot_tokens(scene, self.bridge(scene), labels)
 
-    def with_slot_tokens(self, scene, bridged, labels=None) -> tuple[Any, list[torch.Tensor] | None]:
+    def with_slot_tokens(self, scene, bridged, labels=None,
+                         positions: torch.Tensor | None = None) -> tuple[Any, list[torch.Tensor] | None]:
         """``bridged`` with the :attr:`token_head`'s per-slot tokens appended, and that head's logits; ``bridged`` and
         None without one. ``labels`` (the batch's, in training) let the head write the true values instead of its own
-        (``token_teacher_forcing``); no other head reads the appended tokens."""
+        (``token_teacher_forcing``); no other head reads the appended tokens. ``positions``: ``scene.token_positions()``
+        when the caller has them already (the head on the encoder tokens reads them)."""
         head = self.token_head
         if head is None:
             return bridged, None
         if head is self.slot_head:
             logits = head(bridged.tokens, bridged.mask, bridged.token_task)
         else:
-            logits = head(scene.fused_tokens, scene.fused_valid, positions=scene.token_positions())
+            logits = head(scene.fused_tokens, scene.fused_valid,
+                          positions=scene.token_positions() if positions is None else positions)
         targets = None
         if labels is not None and self.training:
             targets = slot_targets(labels, head.vocab).to(logits[0].device)  # (B, S)
