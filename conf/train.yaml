@@ -26,7 +26,8 @@ model_dim: 128
 scene_slot_head: null
 # Optional free-space head on the encoder cells (loss `freespace`; needs gt_image masks), e.g. {name: cells}.
 freespace_head: null
-# Optional obstacle head on the LiDAR BEV cells (loss `obstacle`; needs the synthetic world's labels/), e.g. {name: cells}.
+# Optional obstacle head on the LiDAR BEV cells (loss `obstacle`; needs the synthetic world's labels/), e.g. {name: cells}
+# (the chosen obstacle's cell) or {name: cells_roles} (and every listed obstacle's role).
 obstacle_head: null
 # Run the test split with the best checkpoint after fitting.
 test: true

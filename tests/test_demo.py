@@ -27,6 +27,9 @@ def test_a_world_written_before_an_option_existed_matches_where_the_option_is_at
     meta["config"]["world"]["block_probability"] = 0.9  # a value the preset does not give
     (world / "world.json").write_text(json.dumps(meta))
     assert "world" in stale_world(world, "tiny", 0)
+    del meta["config"]["world"]["block_probability"], meta["labels_format"]  # labels written before obstacles_ahead
+    (world / "world.json").write_text(json.dumps(meta))
+    assert stale_world(world, "tiny", 0).startswith("labels format 1 where this version writes 2")
 
 
 def test_demo_stops_on_a_stale_world_before_running_anything(tiny_world, tmp_path, capsys):

@@ -123,8 +123,12 @@ scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_
 # bridge.compressed_tokens=4` 53.2 % / 10.62 m; `bridge.located_tasks=[drivable,terrain,obstacle,suggestion]
 # bridge.expert_windows=true bridge.query_positions=true` 56.5 % / 12.39 m, availability 37.5 (each figure is one run;
 # runs of one recipe differ by a few points).
-# L_obstacle: the labelled obstacle's LiDAR BEV cell (the synthetic world's labels/; frames without one add nothing)
-obstacle_head: {name: cells}
+# L_obstacle: the labelled obstacle's LiDAR BEV cell (the synthetic world's labels/; frames without one add nothing);
+# cells_roles adds L_roles: each BEV cell's obstacle role (none / corridor / beside / off) from labels/'s
+# obstacles_ahead, every obstacle in view and not only the chosen one. With it, seeds 0 / 3 (CPU with AMX; `cells`
+# alone: 72.5 / 71.9 %): 71.9 / 74.3 % mean slot accuracy, obstacle 33.3 / 18.8 %, distance 76.4 / 78.5 % (majority
+# 14.6 / 75.0); its head on the encoder tokens reads the obstacle class at 45.8 % (seed 0; 20.8 with `cells`).
+obstacle_head: {name: cells_roles}
 data:
   batch_size: 16
   augmentations: [mirror]   # the training scenes reflected left <-> right, answers swapped with them

@@ -32,7 +32,8 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
     """Why a complete world in ``world`` is not the one ``preset`` and ``seed`` would write (None: it is).
 
     Compares the seed, the splits and the ``world`` block of its ``world.json`` with the synth config
-    composed for the preset, so a data folder left by an older preset is not reused silently. A world option
+    composed for the preset, and the format of its ``labels/`` (``labels_format``), so a data folder left by an older
+    preset or generator is not reused silently. A world option
     that its ``world.json`` lacks (added to ``conf/synth.yaml`` since) counts as that option's default there,
     whose value reproduces the generator the option did not exist in."""
     from hydra import compose, initialize_config_dir
@@ -56,6 +57,11 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
     for key in ("seed", "splits", "world"):
         if have[key] != wanted[key]:
             return f"{key} {have[key]!r} where preset {preset!r} with seed {seed} gives {wanted[key]!r}"
+    from wild_drive.synth.labels import LABELS_FORMAT
+
+    if written.get("labels_format", 1) != LABELS_FORMAT:
+        return (f"labels format {written.get('labels_format', 1)} where this version writes {LABELS_FORMAT} "
+                "(wild_drive.synth.labels.LABELS_FORMAT)")
     return None
 
 

@@ -83,3 +83,47 @@ def test_real_orfd_frames_have_no_location(orfd_sample, tmp_path):
     frames = [sequence.frame(ts) for ts in sequence.timestamps]
     assert len(frames) == 6
     assert [ORC2PDataset.obstacle_xy(frame) for frame in frames] == [None] * 6
+    assert [ORC2PDataset.obstacle_roles(frame) for frame in frames] == [None] * 6
+
+
+def test_the_obstacles_ahead_become_rows_of_x_y_and_role_code():
+    from wild_drive.data.obstacle_location import ROLE_CODES, obstacle_roles
+
+    labels = {"obstacles_ahead": [{"class": "rock", "x": -1.5, "y": 12.0, "range_m": 11.8, "role": "corridor"},
+                                  {"class": "tree", "x": 9.0, "y": 30.0, "range_m": 31.0, "role": "off"}]}
+    rows = obstacle_roles(labels, "f.json")
+    assert rows.dtype.name == "float32" and rows.tolist() == [[-1.5, 12.0, ROLE_CODES["corridor"]], [9.0, 30.0, ROLE_CODES["off"]]]
+    assert obstacle_roles({"obstacles_ahead": []}).shape == (0, 3)
+    assert obstacle_roles(None) is None and obstacle_roles({"obstacle": "rock"}) is None  # the labels do not say
+    with pytest.raises(ValueError, match=r"f\.json: obstacles_ahead\[1\] .* is not \{x, y, role in"):
+        obstacle_roles({"obstacles_ahead": [labels["obstacles_ahead"][0], {"x": 1.0, "y": 2.0, "role": "nearby"}]}, "f.json")
+    with pytest.raises(ValueError, match=r"f\.json: obstacles_ahead\[0\] has no finite x, y"):
+        obstacle_roles({"obstacles_ahead": [{"x": float("nan"), "y": 2.0, "role": "off"}]}, "f.json")
+
+
+def test_the_listed_obstacles_hold_the_chosen_one_and_follow_the_mirror(located):
+    from wild_drive.data.augment.mirror import Mirror
+    from wild_drive.data.collate import collate
+
+    samples = [located[i] for i in range(len(located))]
+    for s in samples:
+        rows = s["obstacle_roles"]  # (K, 3)
+        assert rows is not None and rows.shape[1] == 3 and set(rows[:, 2].tolist()) <= {1.0, 2.0, 3.0}
+        counting = rows[rows[:, 2] < 3]
+        if torch.isnan(s["obstacle_xy"]).any():
+            assert len(counting) == 0, s["timestamp"]  # no answer: nothing that counts is in view
+            continue
+        # the answer's obstacle is one that counts: its centre has the answer's bearing bin
+        assert (s["labels"]["obstacle_direction"] in {bins(xy)[0] for xy in counting[:, :2]}), s["timestamp"]
+        if (counting[:, 2] == 1).any():  # one on the corridor comes first
+            on = counting[counting[:, 2] == 1]
+            assert bins(s["obstacle_xy"])[0] in {bins(xy)[0] for xy in on[:, :2]}, s["timestamp"]
+    sample = next(s for s in samples if len(s["obstacle_roles"]))
+    out = Mirror(p=1.0)(sample, seed=0)
+    torch.testing.assert_close(out["obstacle_roles"], sample["obstacle_roles"] * torch.tensor([-1.0, 1.0, 1.0]))
+    batch = collate([sample, dict(samples[1], obstacle_roles=None)])
+    assert batch.extras["obstacle_roles_present"].tolist() == [True, False]
+    assert batch.extras["obstacle_roles"].shape == (2, len(sample["obstacle_roles"]), 3)
+    torch.testing.assert_close(batch.extras["obstacle_roles"][0], sample["obstacle_roles"])
+    assert not batch.extras["obstacle_roles"][1].any()  # padding: code 0
+    assert "obstacle_roles" not in collate([dict(sample, obstacle_roles=None)]).extras

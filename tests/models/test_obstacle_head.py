@@ -99,3 +99,54 @@ def test_the_loss_is_none_without_targets_and_the_head_needs_lidar():
         head(camera_only)
     with pytest.raises(ValueError, match="sigma must be > 0"):
         registry.build("obstacle_head", {"name": "cells", "sigma": 0.0}, in_dim=2)
+
+
+def test_each_cell_takes_the_role_of_the_obstacle_centred_in_it():
+    from wild_drive.models.heads.obstacle_targets import role_targets
+
+    # (x, y, code): cell (5, 2) holds an "off" and a "corridor" one, (0, 6) a "beside" one; then one beyond the grid
+    # ahead, one beside it, and a padding row
+    roles = torch.tensor([[[-2.9, 7.2, 3.0], [-3.4, 6.6, 1.0], [5.0, -3.0, 2.0], [0.0, 30.0, 1.0], [-9.0, 2.0, 2.0],
+                           [0.0, 0.0, 0.0]]])
+    target = role_targets(roles, RANGE, CELL, GRID)
+    assert target.shape == (1, 64) and target.dtype == torch.long
+    assert {i: int(target[0, i]) for i in target[0].nonzero().flatten().tolist()} == {5 * 8 + 2: 1, 0 * 8 + 6: 2}
+    only_off = role_targets(roles[:, :1], RANGE, CELL, GRID)
+    assert int(only_off[0, 5 * 8 + 2]) == 3 and int(only_off.count_nonzero()) == 1
+
+
+def role_batch(roles: torch.Tensor, present: list[bool]) -> Batch:
+    batch = batch_with(None)
+    batch.extras.update(obstacle_roles=roles, obstacle_roles_present=torch.tensor(present))
+    return batch
+
+
+def test_cells_roles_learns_the_roles_and_skips_samples_without_a_list():
+    torch.manual_seed(0)
+    head = registry.build("obstacle_head", {"name": "cells_roles", "role_weight": 1.0, "empty_weight": 0.5}, in_dim=3)
+    tokens = torch.zeros(2, *GRID, 3)  # channel 0 marks an obstacle on the corridor, 1 one beside it, 2 an empty cell
+    tokens[..., 2] = 1.0
+    tokens[0, 5, 2], tokens[1, 0, 6] = torch.tensor([1.0, 0.0, 0.0]), torch.tensor([0.0, 1.0, 0.0])
+    scene = scene_features(lidar_bev=tokens, camera_features=None, cam_K=torch.eye(3).expand(2, 3, 3),
+                           cam_RT=torch.eye(4).expand(2, 4, 4), lidar_present=torch.ones(2, dtype=torch.bool),
+                           camera_present=torch.zeros(2, dtype=torch.bool), point_cloud_range=RANGE, bev_cell=CELL)
+    roles = torch.tensor([[[-3.0, 7.0, 1.0]], [[5.0, -3.0, 2.0]]])  # cell (5, 2): corridor; cell (0, 6): beside
+    batch = role_batch(roles, [True, True])
+    assert head.loss(scene, batch_with(None)) is None  # neither target: no loss
+    optimiser = torch.optim.Adam(head.parameters(), lr=0.05)
+    first = head.role_loss(scene, batch).item()
+    for _ in range(100):
+        optimiser.zero_grad()
+        head.loss(scene, batch).backward()
+        optimiser.step()
+    assert head.role_loss(scene, batch).item() < 0.1 * first
+    predicted = head.role_logits(scene).argmax(-1)  # (2, 64)
+    assert {(b, i, int(predicted[b, i])) for b, i in predicted.nonzero().tolist()} == {(0, 5 * 8 + 2, 1), (1, 0 * 8 + 6, 2)}
+    # a sample without a list adds nothing: with only sample 1 listed, sample 0's (now wrong) code does not count
+    wrong = role_batch(torch.tensor([[[-3.0, 7.0, 3.0]], [[5.0, -3.0, 2.0]]]), [False, True])
+    right = role_batch(roles, [False, True])
+    torch.testing.assert_close(head.role_loss(scene, wrong), head.role_loss(scene, right))
+    assert head.role_loss(scene, wrong) < head.role_loss(scene, role_batch(wrong.extras["obstacle_roles"], [True, True]))
+    assert head.role_loss(scene, role_batch(roles, [False, False])) is None
+    with pytest.raises(ValueError, match="empty_weight in"):
+        registry.build("obstacle_head", {"name": "cells_roles", "empty_weight": 0.0}, in_dim=2)

@@ -79,3 +79,21 @@ def test_the_scene_carries_the_heads_cell_logits_for_the_bridges_proposals(modul
     assert no_head.encode(batch).bev_heatmap is None
     with pytest.raises(ValueError, match="obstacle head"):
         no_head(batch)
+
+
+def test_cells_roles_adds_the_role_loss_of_the_listed_obstacles(smoke_components, batch):
+    from wild_drive.models.heads.obstacle import ObstacleCells
+
+    torch.manual_seed(0)
+    model = WildDriveModule(components=smoke_components("obstacle_head={name: cells_roles, role_weight: 2.0}"), phase=1).model
+    model.set_routing("all")
+    assert batch.extras["obstacle_roles_present"].all() and (batch.extras["obstacle_roles"][..., 2] > 0).any()
+    head = model.obstacle_head
+    with torch.no_grad():
+        scene = model.encode(batch)
+        total, cells, roles = head.loss(scene, batch), ObstacleCells.loss(head, scene, batch), head.role_loss(scene, batch)
+    assert roles > 0 and torch.isclose(total, cells + 2.0 * roles)
+    model.zero_grad()
+    model(batch).losses["obstacle"].backward()
+    assert reached(head.roles) and reached(model.lidar_encoder) and not reached(model.camera_encoder)
+    model.zero_grad()

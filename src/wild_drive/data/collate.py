@@ -8,7 +8,8 @@ seeded by ``seed`` and the samples' timestamps, so a batch is reproducible. ``ex
 -1 where neither modality is present) and, when a sample has a free-space mask, ``freespace`` (B, H, W)
 float (zeros where a sample has none) with ``freespace_present`` (B,) bool; when a sample has an obstacle
 location, ``obstacle_xy`` (B, 2) float (NaN where there is no obstacle or no location) with
-``obstacle_present`` (B,) bool (the sample has a location target, NaN or not).
+``obstacle_present`` (B,) bool (the sample has a location target, NaN or not); when a sample lists the obstacles
+ahead, ``obstacle_roles`` (B, K, 3) x, y, role code (rows of code 0 pad) with ``obstacle_roles_present`` (B,) bool.
 """
 
 from __future__ import annotations
@@ -64,6 +65,15 @@ def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int
         nowhere = torch.full((2,), float("nan"))
         extras["obstacle_xy"] = torch.stack([nowhere if xy is None else xy for xy in located])  # (B, 2)
         extras["obstacle_present"] = torch.tensor([xy is not None for xy in located])
+    listed = [s.get("obstacle_roles") for s in samples]
+    if any(rows is not None for rows in listed):
+        width = max(1, max(len(rows) for rows in listed if rows is not None))
+        roles = torch.zeros(len(samples), width, 3)  # (B, K, 3) x, y, role code; code 0 pads
+        for i, rows in enumerate(listed):
+            if rows is not None:
+                roles[i, : len(rows)] = rows
+        extras["obstacle_roles"] = roles
+        extras["obstacle_roles_present"] = torch.tensor([rows is not None for rows in listed])
     return Batch(
         image=torch.stack([s["image"] for s in samples]),                # (B, 3, H, W)
         points=points,                                                   # (B, N, 4)

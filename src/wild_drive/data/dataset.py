@@ -17,7 +17,9 @@ ACTIONS); ``caption``, ``labels``, ``weather``, ``illumination``, ``sequence``, 
 of the returned image (``gt_image/<ts>_fillcolor.png``; read only with ``freespace=True``, else None, and None
 for a frame without one); ``obstacle_xy`` (2,) float, the labelled obstacle's x, y in the vehicle frame
 (:mod:`wild_drive.data.obstacle_location`; NaN when the labels name no obstacle; read only with
-``obstacle_location=True``, else None, and None for a frame without such labels). Transforms
+``obstacle_location=True``, else None, and None for a frame without such labels); ``obstacle_roles`` (K, 3) float,
+each obstacle ahead as x, y, role code (:func:`wild_drive.data.obstacle_location.obstacle_roles`; read and None
+alike). Transforms
 (corruptions, ``ModalityDrop``) run in order as ``t(sample, seed=s)`` with ``s`` derived from (``seed``,
 epoch, index): deterministic for a seed, different per epoch after ``set_epoch``.
 """
@@ -109,13 +111,14 @@ def resize_mask(mask: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor:
 @dataclass(frozen=True)
 class FrameArrays:
     """One frame as read from its files: calibration, (H, W, 3) uint8 image, (N, 5) points, (H, W) bool road mask or
-    None, the labelled obstacle's (x, y) or None."""
+    None, the labelled obstacle's (x, y) or None, the obstacles ahead as (K, 3) x, y, role code or None."""
 
     calib: Any
     image: np.ndarray
     points: np.ndarray
     road: np.ndarray | None
     obstacle_xy: tuple[float, float] | None
+    obstacle_roles: np.ndarray | None = None
 
 
 class ORC2PDataset(torch.utils.data.Dataset):
@@ -169,6 +172,12 @@ class ORC2PDataset(torch.utils.data.Dataset):
 
         return obstacle_location(frame.labels(), frame.paths.get("labels", "labels"))
 
+    @staticmethod
+    def obstacle_roles(frame) -> np.ndarray | None:
+        from wild_drive.data.obstacle_location import obstacle_roles
+
+        return obstacle_roles(frame.labels(), frame.paths.get("labels", "labels"))
+
     def frame_arrays(self, index: int) -> FrameArrays:
         """What sample ``index`` reads from its files: decoded once, then kept with ``cache_frames``."""
         if index in self._frames:
@@ -176,7 +185,8 @@ class ORC2PDataset(torch.utils.data.Dataset):
         frame = self.frame(self.records[index])
         arrays = FrameArrays(calib=frame.calib, image=frame.image(), points=frame.points(),
                              road=frame.freespace() if self.freespace else None,
-                             obstacle_xy=self.obstacle_xy(frame) if self.obstacle_location else None)
+                             obstacle_xy=self.obstacle_xy(frame) if self.obstacle_location else None,
+                             obstacle_roles=self.obstacle_roles(frame) if self.obstacle_location else None)
         if self.cache_frames:
             self._frames[index] = arrays
         return arrays
@@ -194,6 +204,7 @@ class ORC2PDataset(torch.utils.data.Dataset):
             "freespace": None if road is None else resize_mask(torch.from_numpy(np.array(road, copy=True)),
                                                                tuple(image.shape[-2:])),
             "obstacle_xy": None if where is None else torch.tensor(where, dtype=torch.float32),  # (2,)
+            "obstacle_roles": None if read.obstacle_roles is None else torch.tensor(read.obstacle_roles),  # (K, 3)
             "points": torch.tensor(read.points, dtype=torch.float32),  # (N, 5) x, y, z, intensity, ring
             "cam_K": torch.as_tensor(cam_K, dtype=torch.float32),
             "cam_RT": torch.as_tensor(calib.cam_RT, dtype=torch.float32),

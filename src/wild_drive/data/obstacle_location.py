@@ -5,6 +5,10 @@ footprint) and ``obstacle_bearing_deg`` (of its centre, positive to the left; ``
 In the vehicle frame (X right, Y forward) that is ``x = -r sin(b)``, ``y = r cos(b)``. A dense target for
 heads that localise the obstacle (``obstacle_head``); real ORAD-3D frames have no ``labels/`` file, so no
 target. Not in the paper.
+
+It also lists every obstacle ahead with its role under the labelling rule (``obstacles_ahead``: ``corridor``,
+``beside``, ``off``), which :func:`obstacle_roles` turns into rows ``x, y, role code``: a target for each obstacle
+in view, not only the chosen one.
 """
 
 from __future__ import annotations
@@ -13,7 +17,11 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
+import numpy as np
+
 NO_OBSTACLE = (math.nan, math.nan)
+# role codes of ``obstacle_roles`` (0: no obstacle, the empty BEV cell of ``obstacle_targets.role_targets``)
+ROLE_CODES = {"corridor": 1, "beside": 2, "off": 3}
 
 
 def obstacle_location(labels: Mapping | None, path: str | Path = "labels") -> tuple[float, float] | None:
@@ -31,3 +39,20 @@ def obstacle_location(labels: Mapping | None, path: str | Path = "labels") -> tu
     if not (math.isfinite(r) and math.isfinite(b)) or r < 0:
         raise ValueError(f"{path}: obstacle_range_m {rng!r} / obstacle_bearing_deg {bearing!r} is not a location")
     return -r * math.sin(b), r * math.cos(b)
+
+
+def obstacle_roles(labels: Mapping | None, path: str | Path = "labels") -> np.ndarray | None:
+    """``(K, 3)`` float32 rows ``x, y, role code`` (:data:`ROLE_CODES`) of the obstacles ahead; None when the labels
+    do not list them (no file, or no ``obstacles_ahead`` key). ``path`` names the file in errors."""
+    if labels is None or "obstacles_ahead" not in labels:
+        return None
+    rows = []
+    for i, entry in enumerate(labels["obstacles_ahead"]):
+        try:
+            x, y, role = float(entry["x"]), float(entry["y"]), ROLE_CODES[entry["role"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: obstacles_ahead[{i}] = {entry!r} is not {{x, y, role in {sorted(ROLE_CODES)}}} ({exc!r})") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"{path}: obstacles_ahead[{i}] has no finite x, y: {entry!r}")
+        rows.append((x, y, role))
+    return np.array(rows, dtype=np.float32).reshape(-1, 3)

@@ -76,7 +76,9 @@ def generate(cfg, out_dir: Path | str, seed: int) -> Path:
             stats.append(write_sequence(spec, world, root, progress=bar.update if bar is not None else None))
     if bar is not None:
         bar.close()
-    meta = {"seed": seed, "config": OmegaConf.to_container(cfg, resolve=True),
+    from .labels import LABELS_FORMAT
+
+    meta = {"seed": seed, "labels_format": LABELS_FORMAT, "config": OmegaConf.to_container(cfg, resolve=True),
             "sequences": [{**vars(s), **next(x for x in stats if x["sequence"] == f"{s.split}/{s.name}")} for s in specs]}
     import json
 

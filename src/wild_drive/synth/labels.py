@@ -14,6 +14,8 @@ Rules (vehicle frame: bearing = atan2(-x, y), positive to the left):
   left / right (35-90); distance bins near (< 10 m), mid (10-25 m), far (25-40 m), measured to the
   obstacle's footprint; "none" for all three when there is none. Only left / right obstacles and
   obstacles in darkness or fog are invisible to the camera (its field of view is +-23 deg).
+  ``obstacles_ahead`` lists every obstacle ahead (class, vehicle-frame centre x / y, range, role: ``corridor``,
+  ``beside`` or ``off``, the last not counting), the rule's candidates (a dense target, not a caption slot).
 - availability: the lateral span of the track plus 1 m shoulders over 1-20 m ahead, minus the
   parts (below 2 m) of obstacles on it: no part on the track proper -> clear; a free gap of at
   least 2.6 m left -> partially_blocked; none, or impassable terrain ahead -> blocked.
@@ -34,7 +36,10 @@ NEAR_FIELD_M = (3.0, 12.0)
 CORRIDOR_M = (1.0, 20.0)
 OBSTACLE_RANGE_M = 40.0
 RELEVANT_EDGE_M = 3.0
-EXTRA_KEYS = ("obstacle_range_m", "obstacle_bearing_deg", "obstacle_index", "speed_mps",
+# what a world's labels/ hold, in its world.json (1: no obstacles_ahead; 2: with it): a world written before a change
+# here is not reused as if it were current (wild_drive.demo.stale_world)
+LABELS_FORMAT = 2
+EXTRA_KEYS = ("obstacle_range_m", "obstacle_bearing_deg", "obstacle_index", "obstacles_ahead", "speed_mps",
               "arc_length_m", "lateral_offset_m", "suggested_action")
 
 
@@ -82,34 +87,45 @@ def terrain_labels(track: Track, s: float, impassable_from: float | None) -> tup
     return str(material), str(difficulty)
 
 
-def obstacle_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray) -> dict:
+def obstacles_ahead(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray) -> list[dict]:
+    """Every obstacle ahead (centre in front, bearing within +-90 deg, footprint within 40 m, not passed) with its
+    ``role`` under the rules of :func:`obstacle_labels`: ``corridor`` (a part below 2 m on the track's lateral span),
+    ``beside`` (one within 3 m of the track edge), ``off`` (neither: it does not count). Keys: ``obstacle`` (the
+    :class:`Obstacle`), ``range_m`` (to the footprint), ``bearing_deg``, ``xy`` (vehicle-frame centre), ``role``."""
     half = track.width / 2
-    best, best_key = None, None
+    ahead = []
     for ob in obstacles:
         fp = ob.footprint
-        low = fp[fp[:, 4] < 2.0]  # what stands on the ground: trunks, not crowns overhanging the track
-        near_track = (np.minimum(np.abs(low[:, 2]), np.abs(low[:, 3])) <= half + RELEVANT_EDGE_M) | ((low[:, 2] < 0) & (low[:, 3] > 0))
-        if not near_track.any() or fp[:, 1].max() < s:
+        centre_v = to_vehicle(pose, ob.xy)
+        if fp[:, 1].max() < s or centre_v[1] <= 0:
             continue
         corners = np.array([track.point(fp[:, 0], fp[:, 2]), track.point(fp[:, 1], fp[:, 3]),
                             track.point(fp[:, 0], fp[:, 3]), track.point(fp[:, 1], fp[:, 2])]).reshape(-1, 2)
-        centre_v = to_vehicle(pose, ob.xy)
-        if centre_v[1] <= 0:
-            continue
         rng_m = float(max(0.5, np.linalg.norm(to_vehicle(pose, corners), axis=1).min()))
         b = float(bearing(centre_v))
         if rng_m > OBSTACLE_RANGE_M or abs(b) > 90:
             continue
+        low = fp[fp[:, 4] < 2.0]  # what stands on the ground: trunks, not crowns overhanging the track
+        near_track = (np.minimum(np.abs(low[:, 2]), np.abs(low[:, 3])) <= half + RELEVANT_EDGE_M) | ((low[:, 2] < 0) & (low[:, 3] > 0))
         on_corridor = bool(((fp[:, 3] > -half) & (fp[:, 2] < half) & (fp[:, 4] < 2.0)).any())
-        key = (not on_corridor, rng_m)
-        if best_key is None or key < best_key:
-            best, best_key = (ob, rng_m, b), key
-    if best is None:
+        role = "off" if not near_track.any() else "corridor" if on_corridor else "beside"
+        ahead.append({"obstacle": ob, "range_m": rng_m, "bearing_deg": b, "xy": centre_v, "role": role})
+    return ahead
+
+
+def obstacle_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray) -> dict:
+    ahead = obstacles_ahead(obstacles, track, s, pose)
+    relevant = [a for a in ahead if a["role"] != "off"]
+    objects = {"obstacles_ahead": [{"class": a["obstacle"].cls, "x": round(float(a["xy"][0]), 2),
+                                    "y": round(float(a["xy"][1]), 2), "range_m": round(a["range_m"], 2),
+                                    "role": a["role"]} for a in ahead]}
+    if not relevant:
         return {"obstacle": "none", "obstacle_direction": "none", "obstacle_distance": "none",
-                "obstacle_range_m": None, "obstacle_bearing_deg": None, "obstacle_index": None}
-    ob, rng_m, b = best
+                "obstacle_range_m": None, "obstacle_bearing_deg": None, "obstacle_index": None, **objects}
+    best = min(relevant, key=lambda a: (a["role"] != "corridor", a["range_m"]))  # the corridor first, else the nearest
+    ob, rng_m, b = best["obstacle"], best["range_m"], best["bearing_deg"]
     return {"obstacle": ob.cls, "obstacle_direction": direction_bin(b), "obstacle_distance": distance_bin(rng_m),
-            "obstacle_range_m": round(rng_m, 2), "obstacle_bearing_deg": round(b, 1), "obstacle_index": ob.index}
+            "obstacle_range_m": round(rng_m, 2), "obstacle_bearing_deg": round(b, 1), "obstacle_index": ob.index, **objects}
 
 
 def drivable_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray,

@@ -1,7 +1,7 @@
 """``mirror``: the scene reflected left <-> right, sensors, calibration, trajectory and answers together.
 
 The vehicle frame is X right, Y forward, Z up, so the reflection is ``x -> -x``: the LiDAR points, the
-waypoints, the velocity and the obstacle's location (when read) change the sign of x; the image (and its
+waypoints, the velocity and the obstacles' locations (when read) change the sign of x; the image (and its
 free-space mask) is flipped horizontally and the calibration follows so that the flipped image still shows
 the reflected points where they project (:func:`mirror_calibration`); the slots that name a side swap it
 (:func:`mirror_labels`: free space, obstacle direction, action) and the caption is rendered again from the
@@ -70,7 +70,7 @@ class Mirror:
         cam_K, cam_RT = mirror_calibration(sample["cam_K"].numpy(), sample["cam_RT"].numpy(), width=sample["image"].shape[-1])
         out["cam_K"] = torch.as_tensor(cam_K, dtype=sample["cam_K"].dtype)
         out["cam_RT"] = torch.as_tensor(cam_RT, dtype=sample["cam_RT"].dtype)
-        for key in ("waypoints", "velocity", "obstacle_xy"):  # (T, 2), (2,), (2,) [x right, y forward]
+        for key in ("waypoints", "velocity", "obstacle_xy", "obstacle_roles"):  # (T, 2), (2,), (2,), (K, 3) [x right, y forward, ...]
             if sample.get(key) is None:
                 continue
             value = sample[key].clone()

@@ -7,6 +7,12 @@ for "no obstacle". The loss (``L_obstacle``) is the cross-entropy of their softm
 obstacle direction and distance are bins of that location; a frame-level slot loss says them once per frame,
 this says where the obstacle is, so the encoder learns to find it. Not in the paper (an auxiliary target of
 the synthetic world, which alone writes the locations).
+
+``cells_roles`` adds ``L_roles``: a second linear layer classifies each BEV token as holding no obstacle, one on the
+corridor, one beside it (within 3 m of the track edge) or one that does not count (:func:`.obstacle_targets.role_targets`
+on ``labels/<ts>.json``'s ``obstacles_ahead``). The chosen obstacle is the corridor's nearest, else the nearest beside
+the track; one target per frame says which that is, this says it of every obstacle in view, so the encoder learns the
+rule rather than the training frames' answers. Also not in the paper.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from torch import nn
 
 from wild_drive.registry import register
 
-from .obstacle_targets import decode_locations, location_targets
+from .obstacle_targets import decode_locations, location_targets, role_targets
 
 if TYPE_CHECKING:
     from wild_drive.batch import Batch
@@ -67,3 +73,48 @@ class ObstacleCells(ObstacleHead):
                                   scene.lidar_grid, self.sigma)  # (B, N_l + 1)
         log_p = self(scene).float().log_softmax(1)
         return -(target * log_p).sum(1)[use].mean()
+
+
+@register("obstacle_head", "cells_roles")
+class ObstacleCellsRoles(ObstacleCells):
+    """``cells`` plus ``L_roles`` (weight ``role_weight``): the cross-entropy of each BEV token's 4-way role
+    (none, corridor, beside, off), the cells holding an obstacle weighted 1 and the empty ones ``empty_weight``."""
+
+    ROLES = 4
+
+    def __init__(self, *, in_dim: int, sigma: float = 1.0, role_weight: float = 1.0, empty_weight: float = 0.1) -> None:
+        super().__init__(in_dim=in_dim, sigma=sigma)
+        if role_weight < 0 or not 0 < empty_weight <= 1:
+            raise ValueError(f"obstacle_head cells_roles: role_weight must be >= 0 and empty_weight in (0, 1], "
+                             f"got {role_weight} / {empty_weight}")
+        self.role_weight, self.empty_weight = float(role_weight), float(empty_weight)
+        self.roles = nn.Sequential(nn.LayerNorm(in_dim), nn.Linear(in_dim, self.ROLES))
+
+    def role_logits(self, scene: "SceneFeatures") -> torch.Tensor:
+        """``(B, N_l, 4)`` logits of each BEV token's role."""
+        if not scene.num_lidar:
+            raise ValueError("obstacle_head cells_roles reads the LiDAR BEV tokens: the model has no LiDAR encoder")
+        return self.roles(scene.lidar_tokens)
+
+    def role_loss(self, scene: "SceneFeatures", batch: "Batch") -> torch.Tensor | None:
+        """Weighted mean cross-entropy over the cells of the samples with listed obstacles and LiDAR; None if none."""
+        if "obstacle_roles" not in batch.extras:
+            return None
+        device = scene.lidar_tokens.device
+        use = batch.extras["obstacle_roles_present"].to(device) & scene.lidar_present  # (B,)
+        if not bool(use.any()):
+            return None
+        target = role_targets(batch.extras["obstacle_roles"].to(device), scene.point_cloud_range, scene.bev_cell,
+                              scene.lidar_grid)[use]  # (B', N_l)
+        ce = nn.functional.cross_entropy(self.role_logits(scene)[use].float().flatten(0, 1), target.flatten(),
+                                         reduction="none")  # (B' * N_l,)
+        weight = torch.where(target.flatten() > 0, 1.0, self.empty_weight)
+        return (ce * weight).sum() / weight.sum()
+
+    def loss(self, scene: "SceneFeatures", batch: "Batch") -> torch.Tensor | None:
+        """``L_obstacle + role_weight * L_roles`` (either alone where the batch has only its target)."""
+        parts = [super().loss(scene, batch)]
+        roles = self.role_loss(scene, batch)
+        parts.append(None if roles is None else self.role_weight * roles)
+        parts = [p for p in parts if p is not None]
+        return sum(parts) if parts else None

@@ -2,7 +2,8 @@
 
 A frame's target is a distribution over the ``H * W`` BEV cells plus one "no obstacle" entry: a Gaussian of
 ``sigma`` cells around the labelled obstacle's cell, normalised; all mass on the last entry when there is no
-obstacle (NaN location) or it lies outside the grid.
+obstacle (NaN location) or it lies outside the grid. A frame's role target (:func:`role_targets`) gives each cell
+the role of the obstacles whose centres fall in it (0 for none).
 """
 
 from __future__ import annotations
@@ -34,3 +35,18 @@ def decode_locations(logits: torch.Tensor, point_cloud_range, bev_cell: float, g
     index = logits.argmax(1)  # (B,)
     out = bev_index_to_metric(index, grid, point_cloud_range, bev_cell, logits.dtype)  # (B, 2)
     return torch.where((index == rows * cols)[:, None], torch.full_like(out, float("nan")), out)
+
+
+def role_targets(roles: torch.Tensor, point_cloud_range, bev_cell: float, grid: tuple[int, int]) -> torch.Tensor:
+    """``(B, K, 3)`` rows x, y, role code (1 corridor, 2 beside, 3 off; 0 pads) -> ``(B, H * W)`` long: the role of
+    the obstacle whose centre lies in each cell, 0 where none does; where several share a cell the lowest non-zero
+    code wins (one that counts over one that does not). Centres outside the grid mark nothing."""
+    rows, cols = grid
+    b, k = roles.shape[:2]
+    cell = metric_to_bev(roles[..., :2].float(), point_cloud_range, bev_cell).round().long()  # (B, K, 2) [row, col]
+    code = roles[..., 2].round().long()  # (B, K)
+    inside = (code > 0) & (cell[..., 0] >= 0) & (cell[..., 0] < rows) & (cell[..., 1] >= 0) & (cell[..., 1] < cols)
+    index = (cell[..., 0] * cols + cell[..., 1]).clamp(0, rows * cols - 1)  # (B, K)
+    rank = torch.where(inside, 4 - code, torch.zeros_like(code))  # corridor 3, beside 2, off 1; 0 marks nothing
+    best = torch.zeros(b, rows * cols, dtype=torch.long, device=roles.device).scatter_reduce(1, index, rank, "amax")
+    return torch.where(best > 0, 4 - best, torch.zeros_like(best))  # (B, H * W)

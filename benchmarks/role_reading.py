@@ -1,0 +1,65 @@
+"""What the ``cells_roles`` obstacle head finds: each listed obstacle's role as the head reads its BEV cell.
+
+For every obstacle that ``labels/<ts>.json`` lists ahead (``obstacles_ahead``: its centre, its role under the
+world's rule, ``corridor`` / ``beside`` / ``off``) and whose centre lies on the BEV grid, the head's answer at
+that cell (none, corridor, beside, off), counted by true role and range bin (the caption's near < 10 m, mid
+10-25 m, far 25-40 m). An obstacle the head answers "none" for is one the encoders do not see there.
+
+    .venv/bin/python benchmarks/role_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA [--split training]
+"""
+
+from __future__ import annotations
+
+from bridge_reading import checkpoint_parser, tiny_config
+
+ROLES = ("none", "corridor", "beside", "off")
+RANGES = (("near", 0.0, 10.0), ("mid", 10.0, 25.0), ("far", 25.0, 40.5))
+
+
+def main() -> None:
+    args = checkpoint_parser(__doc__, "a checkpoint with obstacle_head cells_roles").parse_args()
+
+    import torch
+    from omegaconf import OmegaConf
+
+    from wild_drive.models.encoders.base import metric_to_bev
+    from wild_drive.plugins import discover
+    from wild_drive.training.datamodule import ORC2PDataModule
+    from wild_drive.training.evaluate import load_module
+
+    discover(None)
+    model = load_module(args.ckpt).model.eval()
+    if not hasattr(model.obstacle_head, "role_logits"):
+        raise SystemExit(f"{args.ckpt}: the model has no obstacle_head cells_roles to read")
+    data = ORC2PDataModule(**OmegaConf.to_container(tiny_config(args.data_dir).data, resolve=True), seed=0,
+                           test_split=args.split, obstacle_location=True)
+    data.setup("test")
+    counts = torch.zeros(len(ROLES), len(RANGES), len(ROLES), dtype=torch.long)  # [true role, range bin, answer]
+    with torch.no_grad():
+        for batch in data.test_dataloader():
+            if "obstacle_roles" not in batch.extras:
+                raise SystemExit(f"{args.data_dir}: its labels/ list no obstacles_ahead (a world written before them)")
+            scene = model.encode(batch)
+            answers = model.obstacle_head.role_logits(scene).argmax(-1)  # (B, N_l)
+            roles = batch.extras["obstacle_roles"]  # (B, K, 3)
+            cell = metric_to_bev(roles[..., :2], scene.point_cloud_range, scene.bev_cell).round().long()  # (B, K, 2)
+            rows, cols = scene.lidar_grid
+            code = roles[..., 2].long()
+            on_grid = (code > 0) & (cell[..., 0] >= 0) & (cell[..., 0] < rows) & (cell[..., 1] >= 0) & (cell[..., 1] < cols)
+            index = (cell[..., 0] * cols + cell[..., 1]).clamp(0, rows * cols - 1)
+            answer = answers.gather(1, index)  # (B, K)
+            distance = roles[..., :2].norm(dim=-1)  # (B, K) to the centre
+            for r, (_, low, high) in enumerate(RANGES):
+                keep = on_grid & (distance >= low) & (distance < high)
+                counts[:, r].index_put_((code[keep], answer[keep]), torch.ones_like(code[keep]), accumulate=True)
+    print(f"{args.split}: the head's answer at each listed obstacle's cell ({', '.join(ROLES)})")
+    for role in range(1, len(ROLES)):
+        for r, (name, low, high) in enumerate(RANGES):
+            row = counts[role, r]
+            if int(row.sum()):
+                print(f"  {ROLES[role]:8s} {name:4s} ({low:.0f}-{min(high, 40):.0f} m): {int(row.sum()):5d} -> "
+                      + ", ".join(f"{ROLES[a]} {int(row[a])}" for a in range(len(ROLES))))
+
+
+if __name__ == "__main__":
+    main()
