@@ -123,11 +123,13 @@ scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_
 # bridge.compressed_tokens=4` 53.2 % / 10.62 m; `bridge.located_tasks=[drivable,terrain,obstacle,suggestion]
 # bridge.expert_windows=true bridge.query_positions=true` 56.5 % / 12.39 m, availability 37.5 (each figure is one run;
 # runs of one recipe differ by a few points).
-# L_obstacle: the labelled obstacle's LiDAR BEV cell (the synthetic world's labels/; frames without one add nothing);
-# cells_roles adds L_roles: each BEV cell's obstacle role (none / corridor / beside / off) from labels/'s
-# obstacles_ahead, every obstacle in view and not only the chosen one. With it, seeds 0 / 3 (CPU with AMX; `cells`
-# alone: 72.5 / 71.9 %): 71.9 / 74.3 % mean slot accuracy, obstacle 33.3 / 18.8 %, distance 76.4 / 78.5 % (majority
-# 14.6 / 75.0); its head on the encoder tokens reads the obstacle class at 45.8 % (seed 0; 20.8 with `cells`).
+# L_obstacle: the labelled obstacle's LiDAR BEV cell (the synthetic world's labels/; frames without one add nothing), and
+# L_roles (`cells_roles`): each BEV cell's obstacle role, none / corridor / beside / off, from labels/'s obstacles_ahead,
+# every obstacle in view and not only the chosen one. Seeds 0 / 1 / 2 / 3 on the CPU with AMX, against `cells` alone:
+# mean slot accuracy 71.9 / 71.7 / 74.8 / 74.3 % (72.5 / 73.6 / 73.8 / 71.9), distance 76.4 / 74.3 / 75.0 / 78.5 %
+# (77.1 / 77.1 / 74.3 / 67.4; majority 75.0), obstacle 33.3 / 21.5 / 37.5 / 18.8 % (18.8 / 38.9 / 32.6 / 14.6; majority
+# 14.6), FDE@10s 9.43 / 12.92 / 7.49 / 9.47 m (9.24 / 9.74 / 7.59 / 7.89): the same mean, the obstacle slots' worst
+# seed nearer the majority (README)
 obstacle_head: {name: cells_roles}
 data:
   batch_size: 16
