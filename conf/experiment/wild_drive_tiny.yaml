@@ -1,7 +1,7 @@
 # @package _global_
 # The CPU default (README demo): tiny camera CNN, VoxelNet (small), MoRo-Former (tiny: 4 queries a task, every query a
 # token), qwen2_tiny, GRU, plus the auxiliary slot head (L_slots) that a randomly initialised LLM needs at this budget,
-# the dense obstacle target (L_obstacle) and the mirror augmentation (both not in the paper).
+# the dense obstacle targets (L_obstacle, L_roles) and the mirror augmentation (none of them in the paper).
 # Trains phase 1 then phase 2 on the synthetic mini world:
 #   python -m wild_drive.train +experiment=wild_drive_tiny
 defaults:
@@ -22,7 +22,8 @@ model_dim: 128
 # one token per slot, its argmax value's learned embedding (hard_tokens), appended after the bridge's tokens; in
 # training the true value's (token_teacher_forcing 1.0), so the LLM learns to put into words what the head read, as
 # it does not learn to read the local slots out of the bridge tokens within this budget (README, "The captions copy a
-# perception head"). With the 12-epoch encoder warm-up, the encoders fixed after it and the restarted schedule below,
+# perception head"). With the 12-epoch encoder warm-up, the encoders fixed after it and the restarted schedule below
+# (and `obstacle_head.name=cells`; with today's cells_roles see obstacle_head below),
 # CPU with AMX, seeds 0 / 1 / 2 / 3: 72.5 / 73.6 / 73.8 / 71.9 % mean slot accuracy, FDE@10s 9.24 / 9.74 / 7.59 / 7.89 m,
 # direction 63.2 / 52.8 / 72.9 / 68.1 %, distance 77.1 / 77.1 / 74.3 / 67.4 %, action 71.5 / 72.9 / 79.2 / 77.1 %.
 # With 6 warm-up epochs and the
@@ -138,8 +139,9 @@ data:
 trainer:
   # 12 + 7 epochs of 72 phase-1 steps on the mini world's 1152 training frames (384 sequences): 864 warm-up steps
   # (the encoders and their heads only, 0.24 s each), then 504 steps of the whole model with the encoders fixed
-  # (`benchmarks/bench_train_step.py`; training 718 s in a fresh clone's `make demo` (seed 0), 780 / 714 s with seeds 1 / 2,
-  # on the CPU with AMX, against 770 s for 6 + 7 epochs with the encoders training on)
+  # (`benchmarks/bench_train_step.py`; training 780 s in a fresh clone's `make demo` (seed 0) with cells_roles, 718 s with
+  # cells alone, 780 / 714 s with its seeds 1 / 2, on the CPU with AMX, against 770 s for 6 + 7 epochs with the encoders
+  # training on)
   max_epochs: 19
 phase:
   # the encoder warm-up (L_scene_slots, L_obstacle): the head that writes the slot tokens first learns the scene from

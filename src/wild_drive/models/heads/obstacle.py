@@ -31,6 +31,15 @@ if TYPE_CHECKING:
     from wild_drive.models.scene import SceneFeatures
 
 
+def samples_with(batch: "Batch", scene: "SceneFeatures", key: str, present: str) -> torch.Tensor | None:
+    """``(B,)`` bool: the samples whose ``batch.extras[key]`` target is there (``extras[present]``) and that have
+    LiDAR; None when the batch carries no such target or no sample has both."""
+    if key not in batch.extras:
+        return None
+    use = batch.extras[present].to(scene.lidar_tokens.device) & scene.lidar_present  # (B,)
+    return use if bool(use.any()) else None
+
+
 class ObstacleHead(nn.Module):
     """Base class of the ``obstacle_head`` kind: ``forward(scene)`` -> ``(B, H_l * W_l + 1)`` logits,
     ``loss(scene, batch)``, ``locate(scene)`` -> ``(B, 2)`` x, y (NaN: no obstacle)."""
@@ -63,13 +72,10 @@ class ObstacleCells(ObstacleHead):
 
     def loss(self, scene: "SceneFeatures", batch: "Batch") -> torch.Tensor | None:
         """Mean soft-target cross-entropy; None when no sample of the batch has a location and LiDAR."""
-        if "obstacle_xy" not in batch.extras:
+        use = samples_with(batch, scene, "obstacle_xy", "obstacle_present")  # (B,) or None
+        if use is None:
             return None
-        device = scene.lidar_tokens.device
-        use = batch.extras["obstacle_present"].to(device) & scene.lidar_present  # (B,)
-        if not bool(use.any()):
-            return None
-        target = location_targets(batch.extras["obstacle_xy"].to(device), scene.point_cloud_range, scene.bev_cell,
+        target = location_targets(batch.extras["obstacle_xy"].to(use.device), scene.point_cloud_range, scene.bev_cell,
                                   scene.lidar_grid, self.sigma)  # (B, N_l + 1)
         log_p = self(scene).float().log_softmax(1)
         return -(target * log_p).sum(1)[use].mean()
@@ -98,13 +104,10 @@ class ObstacleCellsRoles(ObstacleCells):
 
     def role_loss(self, scene: "SceneFeatures", batch: "Batch") -> torch.Tensor | None:
         """Weighted mean cross-entropy over the cells of the samples with listed obstacles and LiDAR; None if none."""
-        if "obstacle_roles" not in batch.extras:
+        use = samples_with(batch, scene, "obstacle_roles", "obstacle_roles_present")  # (B,) or None
+        if use is None:
             return None
-        device = scene.lidar_tokens.device
-        use = batch.extras["obstacle_roles_present"].to(device) & scene.lidar_present  # (B,)
-        if not bool(use.any()):
-            return None
-        target = role_targets(batch.extras["obstacle_roles"].to(device), scene.point_cloud_range, scene.bev_cell,
+        target = role_targets(batch.extras["obstacle_roles"].to(use.device), scene.point_cloud_range, scene.bev_cell,
                               scene.lidar_grid)[use]  # (B', N_l)
         ce = nn.functional.cross_entropy(self.role_logits(scene)[use].float().flatten(0, 1), target.flatten(),
                                          reduction="none")  # (B' * N_l,)
