@@ -12,7 +12,9 @@ from __future__ import annotations
 
 from bridge_reading import checkpoint_parser, tiny_config
 
-ROLES = ("none", "corridor", "beside", "off")
+from wild_drive.data.obstacle_location import ROLE_CODES
+
+ROLES = ("none", *ROLE_CODES)  # by code: 0 none, 1 corridor, 2 beside, 3 off
 RANGES = (("near", 0.0, 10.0), ("mid", 10.0, 25.0), ("far", 25.0, 40.5))
 
 
@@ -22,7 +24,7 @@ def main() -> None:
     import torch
     from omegaconf import OmegaConf
 
-    from wild_drive.models.encoders.base import metric_to_bev
+    from wild_drive.models.heads.obstacle_targets import object_cells
     from wild_drive.plugins import discover
     from wild_drive.training.datamodule import ORC2PDataModule
     from wild_drive.training.evaluate import load_module
@@ -42,11 +44,8 @@ def main() -> None:
             scene = model.encode(batch)
             answers = model.obstacle_head.role_logits(scene).argmax(-1)  # (B, N_l)
             roles = batch.extras["obstacle_roles"]  # (B, K, 3)
-            cell = metric_to_bev(roles[..., :2], scene.point_cloud_range, scene.bev_cell).round().long()  # (B, K, 2)
-            rows, cols = scene.lidar_grid
+            index, on_grid = object_cells(roles, scene.point_cloud_range, scene.bev_cell, scene.lidar_grid)  # (B, K)
             code = roles[..., 2].long()
-            on_grid = (code > 0) & (cell[..., 0] >= 0) & (cell[..., 0] < rows) & (cell[..., 1] >= 0) & (cell[..., 1] < cols)
-            index = (cell[..., 0] * cols + cell[..., 1]).clamp(0, rows * cols - 1)
             answer = answers.gather(1, index)  # (B, K)
             distance = roles[..., :2].norm(dim=-1)  # (B, K) to the centre
             for r, (_, low, high) in enumerate(RANGES):

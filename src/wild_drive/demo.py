@@ -59,8 +59,9 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
             return f"{key} {have[key]!r} where preset {preset!r} with seed {seed} gives {wanted[key]!r}"
     from wild_drive.synth.labels import LABELS_FORMAT
 
-    if written.get("labels_format", 1) != LABELS_FORMAT:
-        return (f"labels format {written.get('labels_format', 1)} where this version writes {LABELS_FORMAT} "
+    labels_format = written.get("labels_format", 1)  # 1: written before world.json recorded it
+    if labels_format != LABELS_FORMAT:
+        return (f"labels format {labels_format} where this version writes {LABELS_FORMAT} "
                 "(wild_drive.synth.labels.LABELS_FORMAT)")
     return None
 

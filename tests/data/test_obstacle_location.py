@@ -82,8 +82,7 @@ def test_real_orfd_frames_have_no_location(orfd_sample, tmp_path):
     sequence = Sequence(orfd_sample, "testing")
     frames = [sequence.frame(ts) for ts in sequence.timestamps]
     assert len(frames) == 6
-    assert [ORC2PDataset.obstacle_xy(frame) for frame in frames] == [None] * 6
-    assert [ORC2PDataset.obstacle_roles(frame) for frame in frames] == [None] * 6
+    assert [ORC2PDataset.obstacle_targets(frame) for frame in frames] == [(None, None)] * 6
 
 
 def test_the_obstacles_ahead_become_rows_of_x_y_and_role_code():

@@ -167,26 +167,22 @@ class ORC2PDataset(torch.utils.data.Dataset):
         return self._sequences[key].frame(int(record["timestamp"]))
 
     @staticmethod
-    def obstacle_xy(frame) -> tuple[float, float] | None:
-        from wild_drive.data.obstacle_location import obstacle_location
+    def obstacle_targets(frame) -> tuple[tuple[float, float] | None, np.ndarray | None]:
+        """The labelled obstacle's ``(x, y)`` and the obstacles ahead as ``(K, 3)`` rows, from one read of the
+        frame's ``labels/<ts>.json`` (:mod:`wild_drive.data.obstacle_location`); None for what the labels do not say."""
+        from wild_drive.data.obstacle_location import obstacle_location, obstacle_roles
 
-        return obstacle_location(frame.labels(), frame.paths.get("labels", "labels"))
-
-    @staticmethod
-    def obstacle_roles(frame) -> np.ndarray | None:
-        from wild_drive.data.obstacle_location import obstacle_roles
-
-        return obstacle_roles(frame.labels(), frame.paths.get("labels", "labels"))
+        labels, path = frame.labels(), frame.paths.get("labels", "labels")
+        return obstacle_location(labels, path), obstacle_roles(labels, path)
 
     def frame_arrays(self, index: int) -> FrameArrays:
         """What sample ``index`` reads from its files: decoded once, then kept with ``cache_frames``."""
         if index in self._frames:
             return self._frames[index]
         frame = self.frame(self.records[index])
+        where, roles = self.obstacle_targets(frame) if self.obstacle_location else (None, None)
         arrays = FrameArrays(calib=frame.calib, image=frame.image(), points=frame.points(),
-                             road=frame.freespace() if self.freespace else None,
-                             obstacle_xy=self.obstacle_xy(frame) if self.obstacle_location else None,
-                             obstacle_roles=self.obstacle_roles(frame) if self.obstacle_location else None)
+                             road=frame.freespace() if self.freespace else None, obstacle_xy=where, obstacle_roles=roles)
         if self.cache_frames:
             self._frames[index] = arrays
         return arrays

@@ -116,8 +116,7 @@ class ObstacleCellsRoles(ObstacleCells):
 
     def loss(self, scene: "SceneFeatures", batch: "Batch") -> torch.Tensor | None:
         """``L_obstacle + role_weight * L_roles`` (either alone where the batch has only its target)."""
-        parts = [super().loss(scene, batch)]
-        roles = self.role_loss(scene, batch)
-        parts.append(None if roles is None else self.role_weight * roles)
-        parts = [p for p in parts if p is not None]
-        return sum(parts) if parts else None
+        cells, roles = super().loss(scene, batch), self.role_loss(scene, batch)
+        if roles is None:
+            return cells
+        return self.role_weight * roles if cells is None else cells + self.role_weight * roles

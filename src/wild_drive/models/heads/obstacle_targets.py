@@ -37,16 +37,24 @@ def decode_locations(logits: torch.Tensor, point_cloud_range, bev_cell: float, g
     return torch.where((index == rows * cols)[:, None], torch.full_like(out, float("nan")), out)
 
 
+def object_cells(roles: torch.Tensor, point_cloud_range, bev_cell: float,
+                 grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(B, K, 3)`` rows x, y, role code (0 pads) -> the flat BEV cell of each row's centre ``(B, K)`` long (clamped
+    onto the grid) and whether the row is an obstacle whose centre lies on the grid ``(B, K)`` bool."""
+    rows, cols = grid
+    cell = metric_to_bev(roles[..., :2].float(), point_cloud_range, bev_cell).round().long()  # (B, K, 2) [row, col]
+    on_grid = ((roles[..., 2].round() > 0) & (cell[..., 0] >= 0) & (cell[..., 0] < rows)
+               & (cell[..., 1] >= 0) & (cell[..., 1] < cols))
+    return (cell[..., 0] * cols + cell[..., 1]).clamp(0, rows * cols - 1), on_grid
+
+
 def role_targets(roles: torch.Tensor, point_cloud_range, bev_cell: float, grid: tuple[int, int]) -> torch.Tensor:
     """``(B, K, 3)`` rows x, y, role code (1 corridor, 2 beside, 3 off; 0 pads) -> ``(B, H * W)`` long: the role of
     the obstacle whose centre lies in each cell, 0 where none does; where several share a cell the lowest non-zero
     code wins (one that counts over one that does not). Centres outside the grid mark nothing."""
-    rows, cols = grid
-    b, k = roles.shape[:2]
-    cell = metric_to_bev(roles[..., :2].float(), point_cloud_range, bev_cell).round().long()  # (B, K, 2) [row, col]
+    index, on_grid = object_cells(roles, point_cloud_range, bev_cell, grid)  # (B, K), (B, K)
     code = roles[..., 2].round().long()  # (B, K)
-    inside = (code > 0) & (cell[..., 0] >= 0) & (cell[..., 0] < rows) & (cell[..., 1] >= 0) & (cell[..., 1] < cols)
-    index = (cell[..., 0] * cols + cell[..., 1]).clamp(0, rows * cols - 1)  # (B, K)
-    rank = torch.where(inside, 4 - code, torch.zeros_like(code))  # corridor 3, beside 2, off 1; 0 marks nothing
-    best = torch.zeros(b, rows * cols, dtype=torch.long, device=roles.device).scatter_reduce(1, index, rank, "amax")
+    rank = torch.where(on_grid, 4 - code, torch.zeros_like(code))  # corridor 3, beside 2, off 1; 0 marks nothing
+    best = torch.zeros(roles.shape[0], grid[0] * grid[1], dtype=torch.long, device=roles.device)
+    best = best.scatter_reduce(1, index, rank, "amax")
     return torch.where(best > 0, 4 - best, torch.zeros_like(best))  # (B, H * W)
