@@ -14,9 +14,13 @@ default recipe's); ``--eval-layout fusion`` reads the test split the way a train
 clean input (every routed query to the fusion expert; ``routing_share`` in the eval metrics), ``stacked``
 as phase 1's validation does. ``--eval-split training`` reads the training split instead of the test one: a
 slot that a reader fits there but not on the test split is memorised, one it misses on both is not learned.
+``--located`` (encoders reader, a checkpoint with an obstacle head): the head also gets where the checkpoint's
+obstacle head puts the obstacle, as the probability of each obstacle direction and distance bin (its softmax summed
+over the BEV cells in the bin, "no obstacle" to ``none``); a learned linear map of their logs is added to those two
+slots' logits. So it measures whether that located answer adds to what the pooled tokens say.
 
     .venv/bin/python benchmarks/bridge_reading.py --ckpt RUN/phase1/checkpoints/last.ckpt --data-dir DATA
-    .venv/bin/python benchmarks/bridge_reading.py --ckpt ... --data-dir DATA --reader encoders --positions
+    .venv/bin/python benchmarks/bridge_reading.py --ckpt ... --data-dir DATA --reader encoders --positions [--located]
     .venv/bin/python benchmarks/bridge_reading.py --ckpt ... --data-dir DATA bridge.compressed_tokens=4
 """
 
@@ -80,6 +84,30 @@ def encode_split(model, cfg, split: str) -> list:
         return encoded
 
 
+LOCATED_SLOTS = ("obstacle_direction", "obstacle_distance")
+
+
+def located_log_probs(model, scene, vocab) -> dict:
+    """``{slot: (B, |vocab_slot|)}`` log-probability of each direction / distance bin under the obstacle head's
+    softmax over the BEV cells and "no obstacle" (``none``), for ``--located``."""
+    import torch
+
+    from wild_drive.models.encoders.base import bev_index_to_metric
+    from wild_drive.synth.labels import location_bins
+
+    with torch.no_grad():
+        probs = model.obstacle_head(scene).float().softmax(1)  # (B, N_l + 1)
+    cells = probs.shape[1] - 1
+    centres = bev_index_to_metric(torch.arange(cells), scene.lidar_grid, scene.point_cloud_range, scene.bev_cell)
+    bins = [location_bins(x, y) for x, y in centres.tolist()] + [location_bins(float("nan"), float("nan"))]
+    out = {}
+    for slot in LOCATED_SLOTS:
+        to_value = torch.zeros(cells + 1, len(vocab[slot]))  # (N_l + 1, V): each cell's bin, one-hot
+        to_value[torch.arange(cells + 1), torch.tensor([vocab[slot].index(b[slot]) for b in bins])] = 1.0
+        out[slot] = (probs @ to_value).clamp(min=1e-4).log()  # (B, V)
+    return out
+
+
 def always_fusion(bridge) -> None:
     """A router that picks the fusion expert for every routed query (a phase-2 router on clean input)."""
     import torch
@@ -100,6 +128,8 @@ def main() -> None:
     parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
     parser.add_argument("--reader", choices=("bridge", "encoders"), default="bridge")
     parser.add_argument("--positions", action="store_true", help="encoders reader: the head adds token positions")
+    parser.add_argument("--located", action="store_true",
+                        help="encoders reader: add the obstacle head's direction / distance bins to those slots' logits")
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--train-routing", choices=("all", "sampled"), default="sampled")
@@ -122,6 +152,9 @@ def main() -> None:
     discover(None)
     cfg = tiny_config(args.data_dir, *args.overrides)
     model = load_module(args.ckpt).model.eval()
+    if args.located and (args.reader != "encoders" or model.obstacle_head is None):
+        parser.error("--located reads the checkpoint's obstacle head beside the encoder tokens: it needs --reader "
+                     "encoders and a checkpoint with an obstacle_head")
     start = time.perf_counter()
     train = encode_split(model, cfg, "training")
     test = train if args.eval_split == "training" else encode_split(model, cfg, args.eval_split)
@@ -147,14 +180,28 @@ def main() -> None:
         def read(scene):
             return scene.fused_tokens, scene.fused_valid, None, scene.token_positions() if args.positions else None
 
+    mix = None
+    if args.located:  # per located slot a (V, V) map of the obstacle head's bin log-probabilities onto its logits
+        mix = torch.nn.ModuleDict({slot: torch.nn.Linear(len(head.vocab[slot]), len(head.vocab[slot]))
+                                   for slot in LOCATED_SLOTS})
+        params += list(mix.parameters())
+        for scene, _ in (*train, *test):
+            scene.located = located_log_probs(model, scene, head.vocab)
+
+    def logits(scene):
+        tokens, mask, token_task, positions = read(scene)
+        z = head(tokens, mask, token_task, positions)  # S x (B, |vocab_s|)
+        for slot in LOCATED_SLOTS if mix is not None else ():
+            z[SLOTS.index(slot)] = z[SLOTS.index(slot)] + mix[slot](scene.located[slot])
+        return z
+
     optimiser = torch.optim.AdamW(params, lr=args.lr, weight_decay=0.01)
     if routed:
         bridge.routing = args.train_routing
     start = time.perf_counter()
     for step in range(args.steps):
         scene, labels = train[step % len(train)]
-        tokens, mask, token_task, positions = read(scene)
-        loss = head.loss(tokens, mask, labels, token_task, positions)
+        loss = head.loss_from_logits(logits(scene), labels)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -170,13 +217,13 @@ def main() -> None:
     predicted, truth = [], []
     with torch.no_grad():
         for scene, labels in test:
-            tokens, mask, token_task, positions = read(scene)
-            predicted.extend(head.predict(tokens, mask, token_task, positions))
+            choice = torch.stack([z.argmax(-1) for z in logits(scene)], dim=1).tolist()  # (B, S)
+            predicted.extend({slot: head.vocab[slot][k] for slot, k in zip(SLOTS, row)} for row in choice)
             truth.extend(labels)
     model_scores = slot_accuracy(predicted, truth)
     majority = majority_labels(l for _, labels in train for l in labels)
     majority_scores = slot_accuracy([majority] * len(truth), truth)
-    print(f"{args.eval_split} slot accuracy over {len(truth)} samples (reader {args.reader}), "
+    print(f"{args.eval_split} slot accuracy over {len(truth)} samples (reader {args.reader}{', located' if mix else ''}), "
           "majority class (of the training split) in brackets:")
     for slot in (*SLOTS, "mean"):
         print(f"  {slot:20s} {100 * model_scores[slot]:5.1f}  ({100 * majority_scores[slot]:5.1f})")

@@ -7,7 +7,9 @@ above the majority and the second does not is lost in the bridge; one both miss,
 runs in ``--layout fusion`` (every routed query to the fusion expert, as a phase-2 router on clean input) or
 ``stacked`` (phase 1's layout). For a MoRo-Former it also prints each task's query collapse
 (:func:`wild_drive.models.bridges.diagnostics.query_collapse` of the fusion expert's decoded queries: 1 = the
-task's queries vary together, so the task reads one pooled view of the scene).
+task's queries vary together, so the task reads one pooled view of the scene). With an obstacle head
+(``obstacle_head``) it also prints the obstacle direction and distance that the head's decoded location gives
+(:func:`wild_drive.synth.labels.location_bins` of ``locate``; the other slots are not its to answer, ``-``).
 
     .venv/bin/python benchmarks/head_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA [--confusion obstacle]
 """
@@ -31,6 +33,7 @@ def main() -> None:
     from wild_drive.models.bridges.diagnostics import query_collapse
     from wild_drive.models.bridges.moroformer import FUSION_EXPERT
     from wild_drive.plugins import discover
+    from wild_drive.synth.labels import location_bins
     from wild_drive.training.evaluate import load_module
 
     unknown = sorted(set(args.confusion) - set(SLOTS))
@@ -48,7 +51,7 @@ def main() -> None:
 
     encoded = encode_split(model, cfg, args.split)
     majority = majority_labels(label for _, labels in encode_split(model, cfg, "training") for label in labels)
-    encoder_side, bridge_side, truth, decoded = [], [], [], []
+    encoder_side, bridge_side, located, truth, decoded = [], [], [], [], []
     with torch.no_grad():
         for scene, labels in encoded:
             encoder_side += model.scene_slot_head.predict(scene.fused_tokens, scene.fused_valid,
@@ -60,20 +63,27 @@ def main() -> None:
             else:
                 bridged = model.bridge(scene)
             bridge_side += model.slot_head.predict(bridged.tokens, bridged.mask, bridged.token_task)
+            if model.obstacle_head is not None:  # (B, 2) x, y of the head's cell, NaN: no obstacle
+                located += [location_bins(*xy) for xy in model.obstacle_head.locate(scene).tolist()]
             truth += labels
-    rows = {"encoder tokens": slot_accuracy(encoder_side, truth),  # scene_slot_head
-            f"bridge tokens, {args.layout}": slot_accuracy(bridge_side, truth),  # slot_head
-            "majority class": slot_accuracy([majority] * len(truth), truth)}
+    answers = {"encoder tokens": encoder_side, f"bridge tokens, {args.layout}": bridge_side}  # scene_slot_head, slot_head
+    if located:
+        answers["obstacle head's location"] = located
+    answers["majority class"] = [majority] * len(truth)
+    rows = {name: slot_accuracy(given, truth) for name, given in answers.items()}
+
+    def answered(name: str, slot: str) -> bool:  # the obstacle head answers the direction and distance only
+        return name != "obstacle head's location" or slot in located[0]
+
     print(f"{args.split} slot accuracy over {len(truth)} samples:")
     print(f"  {'slot':20s} " + " ".join(f"{name[:24]:>24s}" for name in rows))
     for slot in (*SLOTS, "mean"):
-        print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:24.1f}" for scores in rows.values()))
-    if args.confusion:
-        tables = {name: slot_confusion(answers, truth)
-                  for name, answers in (("encoder tokens", encoder_side), (f"bridge tokens, {args.layout}", bridge_side))}
-        for slot in args.confusion:
-            for name, table in tables.items():
-                print(f"{slot} confusion, {name}: {table[slot]}")
+        print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:24.1f}" if answered(name, slot) else f"{'-':>24s}"
+                                         for name, scores in rows.items()))
+    for slot in args.confusion:
+        for name, given in answers.items():
+            if name != "majority class" and answered(name, slot):
+                print(f"{slot} confusion, {name}: {slot_confusion(given, truth)[slot]}")
     if decoded:
         collapse = query_collapse(torch.cat(decoded), model.bridge.task_of_query)
         print("query collapse of the fusion expert (1 = a task's queries vary together): "
