@@ -87,25 +87,32 @@ def encode_split(model, cfg, split: str) -> list:
 LOCATED_SLOTS = ("obstacle_direction", "obstacle_distance")
 
 
-def located_log_probs(model, scene, vocab) -> dict:
-    """``{slot: (B, |vocab_slot|)}`` log-probability of each direction / distance bin under the obstacle head's
-    softmax over the BEV cells and "no obstacle" (``none``), for ``--located``."""
+def located_bin_maps(scene, vocab) -> dict:
+    """``{slot: (N_l + 1, |vocab_slot|)}`` one-hot: the direction / distance bin of each BEV cell's centre, and
+    ``none`` for the obstacle head's last entry ("no obstacle"); the same for every batch of a grid, for ``--located``."""
     import torch
 
     from wild_drive.models.encoders.base import bev_index_to_metric
     from wild_drive.synth.labels import location_bins
 
-    with torch.no_grad():
-        probs = model.obstacle_head(scene).float().softmax(1)  # (B, N_l + 1)
-    cells = probs.shape[1] - 1
+    cells = scene.lidar_grid[0] * scene.lidar_grid[1]
     centres = bev_index_to_metric(torch.arange(cells), scene.lidar_grid, scene.point_cloud_range, scene.bev_cell)
     bins = [location_bins(x, y) for x, y in centres.tolist()] + [location_bins(float("nan"), float("nan"))]
-    out = {}
+    maps = {}
     for slot in LOCATED_SLOTS:
-        to_value = torch.zeros(cells + 1, len(vocab[slot]))  # (N_l + 1, V): each cell's bin, one-hot
-        to_value[torch.arange(cells + 1), torch.tensor([vocab[slot].index(b[slot]) for b in bins])] = 1.0
-        out[slot] = (probs @ to_value).clamp(min=1e-4).log()  # (B, V)
-    return out
+        maps[slot] = torch.zeros(cells + 1, len(vocab[slot]))
+        maps[slot][torch.arange(cells + 1), torch.tensor([vocab[slot].index(b[slot]) for b in bins])] = 1.0
+    return maps
+
+
+def located_log_probs(model, scene, maps) -> dict:
+    """``{slot: (B, |vocab_slot|)}`` log-probability of each direction / distance bin under the obstacle head's
+    softmax over the BEV cells and "no obstacle" (``maps``: :func:`located_bin_maps`)."""
+    import torch
+
+    with torch.no_grad():
+        probs = model.obstacle_head(scene).float().softmax(1)  # (B, N_l + 1)
+    return {slot: (probs @ to_value).clamp(min=1e-4).log() for slot, to_value in maps.items()}  # (B, V) each
 
 
 def always_fusion(bridge) -> None:
@@ -185,8 +192,9 @@ def main() -> None:
         mix = torch.nn.ModuleDict({slot: torch.nn.Linear(len(head.vocab[slot]), len(head.vocab[slot]))
                                    for slot in LOCATED_SLOTS})
         params += list(mix.parameters())
+        maps = located_bin_maps(train[0][0], head.vocab)
         for scene, _ in (*train, *test):
-            scene.located = located_log_probs(model, scene, head.vocab)
+            scene.located = located_log_probs(model, scene, maps)
 
     def logits(scene):
         tokens, mask, token_task, positions = read(scene)
@@ -217,13 +225,12 @@ def main() -> None:
     predicted, truth = [], []
     with torch.no_grad():
         for scene, labels in test:
-            choice = torch.stack([z.argmax(-1) for z in logits(scene)], dim=1).tolist()  # (B, S)
-            predicted.extend({slot: head.vocab[slot][k] for slot, k in zip(SLOTS, row)} for row in choice)
+            predicted.extend(head.predict_from_logits(logits(scene)))
             truth.extend(labels)
     model_scores = slot_accuracy(predicted, truth)
     majority = majority_labels(l for _, labels in train for l in labels)
     majority_scores = slot_accuracy([majority] * len(truth), truth)
-    print(f"{args.eval_split} slot accuracy over {len(truth)} samples (reader {args.reader}{', located' if mix else ''}), "
+    print(f"{args.eval_split} slot accuracy over {len(truth)} samples (reader {args.reader}{', located' if mix is not None else ''}), "
           "majority class (of the training split) in brackets:")
     for slot in (*SLOTS, "mean"):
         print(f"  {slot:20s} {100 * model_scores[slot]:5.1f}  ({100 * majority_scores[slot]:5.1f})")

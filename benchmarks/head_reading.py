@@ -80,10 +80,12 @@ def main() -> None:
     for slot in (*SLOTS, "mean"):
         print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:24.1f}" if answered(name, slot) else f"{'-':>24s}"
                                          for name, scores in rows.items()))
+    tables = {name: slot_confusion(given, truth) for name, given in answers.items()
+              if name != "majority class"} if args.confusion else {}
     for slot in args.confusion:
-        for name, given in answers.items():
-            if name != "majority class" and answered(name, slot):
-                print(f"{slot} confusion, {name}: {slot_confusion(given, truth)[slot]}")
+        for name, table in tables.items():
+            if answered(name, slot):
+                print(f"{slot} confusion, {name}: {table[slot]}")
     if decoded:
         collapse = query_collapse(torch.cat(decoded), model.bridge.task_of_query)
         print("query collapse of the fusion expert (1 = a task's queries vary together): "

@@ -64,5 +64,9 @@ class SlotHead(nn.Module):
     def predict(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
                 positions: torch.Tensor | None = None) -> list[dict[str, str]]:
         """Canonical value per slot for each sample (diagnostics)."""
-        choice = torch.stack([z.argmax(-1) for z in self(tokens, mask, token_task, positions)], dim=1).tolist()  # (B, S)
+        return self.predict_from_logits(self(tokens, mask, token_task, positions))
+
+    def predict_from_logits(self, logits: Sequence[torch.Tensor]) -> list[dict[str, str]]:
+        """:meth:`predict` of logits already computed (S x ``(B, |vocab_s|)``): each slot's argmax value."""
+        choice = torch.stack([z.argmax(-1) for z in logits], dim=1).tolist()  # (B, S)
         return [{slot: self.vocab[slot][k] for slot, k in zip(SLOTS, row)} for row in choice]
