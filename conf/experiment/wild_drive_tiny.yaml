@@ -166,11 +166,24 @@ phase:
       # L_waypoint is a squared error in m^2 (~20 early on): at weight 1 its gradient swamps L_text in
       # the shared LLM and the captions stall at the unigram plateau (text CE 3.3 after 60 steps, against
       # 0.7 without it). Adam keeps the planner's own step size.
+      # Weight 0.005 (0.02 before): once the captions' template is learned, L_waypoint at 0.02 gives the LLM a larger
+      # gradient than L_text does (its norm on the LLM's parameters 0.23-0.83 against 0.12-0.19 at the end of phase 1,
+      # three training batches, seed 0), and the LLM learns to put only some of the slot tokens into words: given the
+      # true values' tokens, its captions say the obstacle class at 65.3 % on the test split (50.0 % on training
+      # batches) and every other slot at 93-100 % (`benchmarks/slot_token_copy.py --ckpt RUN/train/phase2/checkpoints/
+      # last.ckpt --data-dir data --captions --batches 9`). At 0.005 they say every slot at 98.6-100 %, and the captions
+      # follow the head that writes the tokens (seed 0, CPU without AMX, `python -m wild_drive.demo`: 75.6 % mean slot
+      # accuracy against 74.0 %, obstacle 38.9 against 29.2 %, distance 79.2 against 77.8 %, FDE@10s 10.19 against
+      # 8.89 m; SEED1).
+      # Not adopted, seed 0, the same CPU: without the slot head on the bridge tokens (`slot_head.name=null`: 58.3 %,
+      # weather 41.7, illumination 34.0 %, copied from the true tokens at 41.7 / 34.0 %), and hiding a sample's bridge
+      # tokens from the LLM with probability 0.5 in training at weight 0.02 (code not kept: 72.6 %, the obstacle class
+      # copied at 84.7 %, illumination and terrain at 82.6 / 77.1 %).
       # L_slots: without it the bridge tokens stay sample-independent within this budget (250 phase-1
       # steps on the mini world: shuffling the bridge tokens across the batch leaves the validation text
       # CE unchanged, 0.309 / 0.309, and the captions are the majority answers, 34 % mean slot accuracy);
       # with it the tokens carry the scene (CE 0.275 real / 0.301 shuffled, 40 %, weather 25 -> 75 %).
-      loss_weights: {text: 1.0, waypoint: 0.02, slots: 1.0, scene_slots: 1.0}
+      loss_weights: {text: 1.0, waypoint: 0.005, slots: 1.0, scene_slots: 1.0}
     # One router epoch (two_phase's default is 3): the router reads the availability label at 100 % on its
     # training batches by step 20 of 72, and on the validation split (modality drop on) after the epoch. The
     # seed-1 run's phase 1 (CPU with AMX) with 1 router epoch (25 s) and with 3 (~70 s) gives the same
