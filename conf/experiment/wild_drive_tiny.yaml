@@ -171,10 +171,12 @@ phase:
       # three training batches, seed 0), and the LLM learns to put only some of the slot tokens into words: given the
       # true values' tokens, its captions say the obstacle class at 65.3 % on the test split (50.0 % on training
       # batches) and every other slot at 93-100 % (`benchmarks/slot_token_copy.py --ckpt RUN/train/phase2/checkpoints/
-      # last.ckpt --data-dir data --captions --batches 9`). At 0.005 they say every slot at 98.6-100 %, and the captions
+      # last.ckpt --data-dir data --captions --batches 9`). At 0.005 they say every slot at 98.6-100 % (seed 0), and the captions
       # follow the head that writes the tokens (seed 0, CPU without AMX, `python -m wild_drive.demo`: 75.6 % mean slot
       # accuracy against 74.0 %, obstacle 38.9 against 29.2 %, distance 79.2 against 77.8 %, FDE@10s 10.19 against
-      # 8.89 m; SEED1).
+      # 8.89 m; seed 1: 74.3 against 73.9 %, the class 35.4 against 40.3 %, distance 75.0 against 74.3 %, FDE@10s 9.16
+      # against 9.21 m; given the true tokens its captions say the class at 85.4 against 64.6 %, availability at 100.0
+      # against 80.6 %, the rest at 97.9-100 %).
       # Not adopted, seed 0, the same CPU: without the slot head on the bridge tokens (`slot_head.name=null`: 58.3 %,
       # weather 41.7, illumination 34.0 %, copied from the true tokens at 41.7 / 34.0 %), and hiding a sample's bridge
       # tokens from the LLM with probability 0.5 in training at weight 0.02 (code not kept: 72.6 %, the obstacle class
