@@ -24,10 +24,10 @@ from bridge_reading import checkpoint_parser, tiny_config
 TRUE, OWN = "true values' tokens", "the head's own tokens"
 
 
-def slot_prefixes(model, batch, truth):
-    """``({TRUE: (B, N, C), OWN: (B, N, C)}, (B, N) mask, the head's logits)``: the LLM's prefix (bridge tokens, then the
-    slot tokens) with the head's own answers and with the true values ``truth (B, S)`` in the last S tokens."""
-    scene = model.encode(batch)
+def slot_prefixes(model, scene, truth):
+    """``({TRUE: (B, N, C), OWN: (B, N, C)}, (B, N) mask, the head's logits)``: the LLM's prefix (bridge tokens in the
+    bridge's current routing, then the slot tokens) with the head's own answers and with the true values ``truth (B, S)``
+    in the last S tokens."""
     own, logits = model.with_slot_tokens(scene, model.bridge(scene))  # eval mode: the head's answers
     forced = own.tokens.clone()
     forced[:, -truth.shape[1]:] = model.token_head.true_tokens(truth.to(logits[0].device)).to(forced.dtype)
@@ -69,14 +69,15 @@ def main() -> None:
             if index == args.batches:
                 break
             truth = slot_targets(batch.labels, head.vocab)  # (B, S)
+            scene = model.encode(batch)  # the encoders do not depend on the routing: once for both layouts
             model.set_routing("all")  # the loss in the stacked layout
-            tokens, mask, _ = slot_prefixes(model, batch, truth)
+            tokens, mask, _ = slot_prefixes(model, scene, truth)
             for name in losses:
                 losses[name].append(float(model.llm(tokens[name], mask, list(batch.caption)).loss))
             if not args.captions:
                 continue
             model.set_routing(module.routing["eval"])  # the captions as the evaluation decodes them
-            tokens, mask, logits = slot_prefixes(model, batch, truth)
+            tokens, mask, logits = slot_prefixes(model, scene, truth)
             answers = head.predict_from_logits(logits)  # B x {slot: value}
             for name in right:
                 texts, _ = model.llm.generate(tokens[name], mask, max_new_tokens=module.max_new_tokens)
