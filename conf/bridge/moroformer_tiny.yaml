@@ -2,7 +2,7 @@
 # in a routed sample). No compression at this size (not in the paper, which pools 64 queries into 8 tokens): the
 # seeds' pooling of 8 queries into 2 tokens dropped what the encoders carry (a fresh bridge on the frozen encoders of
 # an obstacle-head run, `benchmarks/bridge_reading.py --eval-split testing --steps 600`: terrain 35.4 % with the
-# pooling, 68.8 % with every one of 8 queries a token, 68.8 % with 4; README, "Every query a token").
+# pooling, 68.8 % with every one of 8 queries a token, 68.8 % with 4; docs/tiny-recipe.md, "Every query a token").
 name: moroformer
 dim: 64
 heads: 4
@@ -13,7 +13,7 @@ located_tasks: null              # tasks whose queries have reference points (nu
 query_positions: false          # true: located queries add the positional code of pi_l(r_i), pi_c(r_i) (not in the paper)
 proposal_tasks: []              # located tasks whose reference points are the obstacle head's best BEV cells (not in the paper;
                                 # [obstacle] with query_positions and expert_windows: the bridge tokens read the direction at
-                                # 64.6 / 71.5 % instead of 50.7 / 52.1 %, the captions at 53.5 / 48.6 %; README, "Obstacle queries")
+                                # 64.6 / 71.5 % instead of 50.7 / 52.1 %, the captions at 53.5 / 48.6 %; docs/tiny-recipe.md, "Obstacle queries")
 fixed_expert: fusion
 expert_layers: 1
 router_layers: 1

@@ -21,7 +21,7 @@ model_dim: 128
 # Today it also reads where each token lies (positions) and writes the LLM's slot tokens (llm_tokens, not in the paper):
 # one token per slot, its argmax value's learned embedding (hard_tokens), appended after the bridge's tokens; in
 # training the true value's (token_teacher_forcing 1.0), so the LLM learns to put into words what the head read, as
-# it does not learn to read the local slots out of the bridge tokens within this budget (README, "The captions copy a
+# it does not learn to read the local slots out of the bridge tokens within this budget (docs/tiny-recipe.md, "The captions copy a
 # perception head"). With the 12-epoch encoder warm-up, the encoders fixed after it and the restarted schedule below
 # (and `obstacle_head.name=cells`; with today's cells_roles see obstacle_head below),
 # CPU with AMX, seeds 0 / 1 / 2 / 3: 72.5 / 73.6 / 73.8 / 71.9 % mean slot accuracy, FDE@10s 9.24 / 9.74 / 7.59 / 7.89 m,
@@ -36,11 +36,11 @@ scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_
 # This recipe, `python -m wild_drive.demo --data-dir data6 --run-dir logs/NAME [seed=1]` on a 2-core CPU without AMX
 # (384 x 3 s mini world, 48 test sequences): seed 0: 63.1 % mean slot accuracy, FDE@10s 8.48 m, availability 61.1,
 # free space 68.1, terrain 58.3, difficulty 59.0 % (all four above the majority), training 1960 s; seed 1: 61.9 % / 8.87 m,
-# availability 75.0, free space 68.8, terrain 32.6, difficulty 36.8 % (README). Both with the exact text loss; with qwen2_tiny's
+# availability 75.0, free space 68.8, terrain 32.6, difficulty 36.8 % (docs/tiny-recipe.md). Both with the exact text loss; with qwen2_tiny's
 # head_skip_below 0.01 since: 63.3 / 61.8 %, 8.52 / 8.80 m (conf/llm/qwen2_tiny.yaml).
 # On a 2-core CPU with AMX (bf16 LM head and BEV CNN; `make demo` on a fresh clone, 22.7 min in all (22.2 since;
-# README), training 843 s with one router epoch): seed 0: 65.6 % / 8.96 m, terrain 67.4, difficulty 61.8 %; seed 1: 58.5 % / 9.48 m, terrain
-# 20.1, difficulty 31.2 % (below the majority), availability 64.6, free space 69.4 % (README).
+# docs/tiny-recipe.md), training 843 s with one router epoch): seed 0: 65.6 % / 8.96 m, terrain 67.4, difficulty 61.8 %; seed 1: 58.5 % / 9.48 m, terrain
+# 20.1, difficulty 31.2 % (below the majority), availability 64.6, free space 69.4 % (docs/tiny-recipe.md).
 # Seed 2 there: 59.2 % / 10.26 m, terrain 44.4, difficulty 50.7 %, availability and free space at the majority (42.4 / 62.5).
 # The recipe before it (no obstacle head, no mirror, 8 queries a task pooled into 2 tokens) on that CPU: 55.8 % /
 # 10.66 m, terrain 76.4, availability 42.4 (the majority). Measurements of that earlier recipe and its variants:
@@ -76,7 +76,7 @@ scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_
 # 74.7 %, the majority), also with compressed_tokens=8, compression=ordered, expert_layers=2 or heads=1, while
 # bridge=qformer_tiny fits 58.2 / 66.5 / 55.2 / 75.6 % (obstacle 29.0 against 21.7) from the same tokens, and neither
 # generalises it: the full qformer_tiny run (seed 0, CPU without AMX) answers 61.6 % / 10.50 m with the local slots at
-# or below the majority, its own slot heads read them at the majority on the test split (README).
+# or below the majority, its own slot heads read them at the majority on the test split (docs/tiny-recipe.md).
 # `phase.settings.phase1.optimizer.lr_scale={llm: 3.0}` (the LLM at 3e-3, the rest at 1e-3), seed 0, on a 2-core
 # CPU without AMX (float32 kernels; the default there: 55.8 % / 10.66 m): 60.1 % / 11.73 m, illumination 100.0,
 # availability / free space / action at the majority, direction 35.4, distance 52.8 (below it): within the
@@ -90,8 +90,8 @@ scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_
 # (conf/slot_head/lexical_pool.yaml).
 # `phase.settings.phase1.loss_weights.text=3.0`, seed 0, CPU with AMX: 56.3 % / 8.60 m, terrain 31.9, action 52.8 %: not adopted.
 # `+scene_slot_head.positions=true` on this recipe, seed 0, CPU with AMX: 59.1 % / 10.30 m; its heads still do not tell
-# left from right (README): not adopted.
-# Seed 0, CPU with AMX, not adopted (README): `llm.num_heads=8 llm.num_kv_heads=4` 61.7 % / 10.75 m; `slot_head.llm_tokens=true`
+# left from right (docs/tiny-recipe.md): not adopted.
+# Seed 0, CPU with AMX, not adopted (docs/tiny-recipe.md): `llm.num_heads=8 llm.num_kv_heads=4` 61.7 % / 10.75 m; `slot_head.llm_tokens=true`
 # (the slot head's per-slot tokens appended for the LLM) 58.8 % / 9.32 m, terrain 30.6 %; `+phase.settings.phase1.loss_weights.obstacle=3.0`
 # 58.0 % / 8.91 m, terrain 36.1 %; `phase.settings.phase1.optimizer.lr_scale={llm: 3.0}` 58.0 % / 10.89 m, terrain 43.8 %.
 # Encoders kept fixed after a 4-epoch warm-up (`phase.phase1_encoder_epochs=4 phase.phase1_freeze_encoders=true
@@ -105,13 +105,13 @@ scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_
 # Seed 1 resumed for 4 more epochs (trainer.max_epochs=16, phase 1 only): terrain 34.0 -> 71.5 %, mean 58.1 -> 63.6 %,
 # FDE@10s 9.57 -> 8.06 m (phase-1 checkpoints, stacked layout): the LLM's reading is limited by the step budget.
 # Twice the training scenes (a world with `splits.training=768`, `trainer.max_epochs=4` for the same 576 steps), seed 0,
-# CPU without AMX: 54.2 % / 10.05 m, weather 95.8, terrain 79.2, but obstacle 8.3, direction 9.0, distance 10.4 % (README).
+# CPU without AMX: 54.2 % / 10.05 m, weather 95.8, terrain 79.2, but obstacle 8.3, direction 9.0, distance 10.4 % (docs/tiny-recipe.md).
 # `obstacle_head={name: cells}` (L_obstacle: the labelled obstacle's BEV cell), seed 0, CPU without AMX: 56.3 % / 10.42 m,
 # availability 59.0, free space 68.1 (both above the majority in the captions), terrain 34.0; with
-# `data.augmentations=[mirror]` as well: 55.1 % / 8.74 m, availability 57.6, free space 68.1, terrain 38.2 (README).
+# `data.augmentations=[mirror]` as well: 55.1 % / 8.74 m, availability 57.6, free space 68.1, terrain 38.2 (docs/tiny-recipe.md).
 # The same with seed=1: 55.4 % / 9.92 m, availability 52.1, terrain 28.5; obstacle weight 0.3: 53.5 % / 10.24 m, availability
 # at the majority; with `bridge.expert_layers=2` and slot weight 3: 56.1 % / 12.25 m, availability 63.9, terrain 29.9. In all
-# of them the bridge tokens lose the terrain (head_reading.py: 24-35 % against 81 % in the default run; README).
+# of them the bridge tokens lose the terrain (head_reading.py: 24-35 % against 81 % in the default run; docs/tiny-recipe.md).
 # The figures below are from the earlier 192 x 3 s world (16 epochs, the same 576 steps), where that recipe gave
 # 57.9 % mean slot accuracy, FDE@10s 10.23 m, obstacle class 18.8 % against 9.7 % for the majority; the
 # earlier 11 epochs at lr 2e-3, which cost the same time before the tiled LM-head loss: 58.1 % / 10.13 m
@@ -130,7 +130,7 @@ scene_slot_head: {name: attention_pool, positions: true, llm_tokens: true, hard_
 # mean slot accuracy 71.9 / 71.7 / 74.8 / 74.3 % (72.5 / 73.6 / 73.8 / 71.9), distance 76.4 / 74.3 / 75.0 / 78.5 %
 # (77.1 / 77.1 / 74.3 / 67.4; majority 75.0), obstacle 33.3 / 21.5 / 37.5 / 18.8 % (18.8 / 38.9 / 32.6 / 14.6; majority
 # 14.6), FDE@10s 9.43 / 12.92 / 7.49 / 9.47 m (9.24 / 9.74 / 7.59 / 7.89): the same mean, the obstacle slots' worst
-# seed nearer the majority (README)
+# seed nearer the majority (docs/tiny-recipe.md)
 obstacle_head: {name: cells_roles}
 data:
   batch_size: 16
@@ -176,7 +176,8 @@ phase:
       # accuracy against 74.0 %, obstacle 38.9 against 29.2 %, distance 79.2 against 77.8 %, FDE@10s 10.19 against
       # 8.89 m; seed 1: 74.3 against 73.9 %, the class 35.4 against 40.3 %, distance 75.0 against 74.3 %, FDE@10s 9.16
       # against 9.21 m; given the true tokens its captions say the class at 85.4 against 64.6 %, availability at 100.0
-      # against 80.6 %, the rest at 97.9-100 %).
+      # against 80.6 %, the rest at 97.9-100 %; seed 2 at 0.005: 76.0 %, the class 45.1, distance 74.3, free space 68.1 %,
+      # FDE@10s 8.85 m).
       # Not adopted, seed 0, the same CPU: without the slot head on the bridge tokens (`slot_head.name=null`: 58.3 %,
       # weather 41.7, illumination 34.0 %, copied from the true tokens at 41.7 / 34.0 %), and hiding a sample's bridge
       # tokens from the LLM with probability 0.5 in training at weight 0.02 (code not kept: 72.6 %, the obstacle class

@@ -29,5 +29,5 @@ head_dtype: auto
 # half its caption tokens below 0.01 (the template words); its phase-1 step, CPU without AMX: 3.35 / 3.47 s at 0,
 # 2.88 / 2.93 s at 0.01 (`benchmarks/bench_train_step.py --data-dir data6 --steps 8 --weights <phase-1 ckpt>
 # llm.head_skip_below=...`, alternated); `python -m wild_drive.demo` seeds 0 / 1: 63.3 / 61.8 % mean slot accuracy,
-# FDE@10s 8.52 / 8.80 m (63.1 / 61.9 %, 8.48 / 8.87 m at 0; README)
+# FDE@10s 8.52 / 8.80 m (63.1 / 61.9 %, 8.48 / 8.87 m at 0; docs/tiny-recipe.md)
 head_skip_below: 0.01

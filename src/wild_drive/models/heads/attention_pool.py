@@ -19,7 +19,7 @@ value's embedding with probability p, so the LLM learns to put the token into wo
 discount a head that is still learning. The tiny default writes them from the head on the encoder tokens
 (``scene_slot_head``, with positions; hard tokens, p = 1; after a 12-epoch encoder warm-up, the encoders fixed after
 it): seeds 0 / 1 / 2 give 72.5 / 73.6 / 73.8 % mean slot accuracy (71.1 / 65.9 / 67.4 % after 6 warm-up epochs with the
-encoders training on), the recipe before the slot tokens 65.6 / 58.5 / 59.2 % (README); the soft tokens of the head on
+encoders training on), the recipe before the slot tokens 65.6 / 58.5 / 59.2 % (docs/tiny-recipe.md); the soft tokens of the head on
 the bridge tokens (``slot_head.llm_tokens=true``, p = 0) gave 58.8 % with seed 0.
 """
 
