@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from wild_drive.demo import final_checkpoint, main, stale_world
+from wild_drive.demo import final_checkpoint, kernels_note, main, stale_world
 
 
 def test_a_world_matches_its_own_preset_and_seed_only(tiny_world):
@@ -39,8 +39,9 @@ def test_demo_stops_on_a_stale_world_before_running_anything(tiny_world, tmp_pat
     with pytest.raises(SystemExit) as stop:
         main(["--data-dir", str(tmp_path), "--run-dir", str(tmp_path / "run")])
     assert stop.value.code == 2
-    err = capsys.readouterr().err
+    out, err = capsys.readouterr()
     assert "was written with other settings" in err and "splits" in err and str(world) in err
+    assert out.startswith("[demo] ") and out.count("\n") == 1  # the kernels note, and nothing run
     assert not (tmp_path / "orc2p").exists() and not (tmp_path / "run").exists()
 
 
@@ -55,3 +56,9 @@ def test_the_final_checkpoint_is_the_last_phase_s_best(tmp_path):
     assert final_checkpoint(tmp_path) == "p1.ckpt"  # a one-phase experiment
     (tmp_path / "phase2" / "done.json").write_text(json.dumps({"best": "p2.ckpt", "metrics": {}}))
     assert final_checkpoint(tmp_path) == "p2.ckpt"
+
+
+def test_the_kernels_note_says_what_the_hardware_costs():
+    assert "no bf16 matmul hardware" in kernels_note("cpu", False) and "36.3 min" in kernels_note("cpu", False)
+    assert "run in bf16" in kernels_note("cpu", True) and "no bf16" not in kernels_note("cpu", True)
+    assert kernels_note("cuda", True).startswith("[demo] training on cuda")

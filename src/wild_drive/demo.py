@@ -66,6 +66,28 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
     return None
 
 
+def kernels_note(device: str, bf16_fast: bool) -> str:
+    """What the demo's kernels will run on, and what that costs (the README's timings): ``device`` is the type of the
+    device Lightning's ``accelerator=auto`` picks (``cuda`` or ``cpu``), ``bf16_fast`` whether bf16 matmuls have
+    hardware support there (``wild_drive.models.precision.bf16_is_fast``)."""
+    if device != "cpu":
+        return f"[demo] training on {device} (Lightning's accelerator=auto)"
+    if bf16_fast:
+        return ("[demo] this CPU has bf16 matmul hardware (AMX / AVX512-BF16): the LM head and the BEV CNN run in bf16 "
+                "(`auto`); on a 2-core one the whole demo took 19.3 min (README)")
+    return ("[demo] this CPU has no bf16 matmul hardware (AMX / AVX512-BF16), so every kernel runs in float32: on a "
+            "2-core AMD EPYC the whole demo took 36.3 min, against 19.3 min on a 2-core Xeon with AMX (README)")
+
+
+def _kernels_note() -> str:
+    import torch
+
+    from wild_drive.models.precision import bf16_is_fast
+
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return kernels_note(device.type, bf16_is_fast(device))
+
+
 def final_checkpoint(train_dir: Path) -> str:
     """The checkpoint a training run ended with: the best of its last phase (phase 2 after phase 1, or the one phase
     of a one-phase experiment such as ``qformer_tiny``)."""
@@ -91,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     data, run = Path(args.data_dir).resolve(), Path(args.run_dir).resolve()
     world, benchmark = data / f"synth-{args.preset}", data / "orc2p"
     total = time.perf_counter()
+    print(_kernels_note(), flush=True)
 
     if (world / ".complete").is_file():
         reason = stale_world(world, args.preset, args.seed)
