@@ -176,8 +176,8 @@ phase:
       # accuracy against 74.0 %, obstacle 38.9 against 29.2 %, distance 79.2 against 77.8 %, FDE@10s 10.19 against
       # 8.89 m; seed 1: 74.3 against 73.9 %, the class 35.4 against 40.3 %, distance 75.0 against 74.3 %, FDE@10s 9.16
       # against 9.21 m; given the true tokens its captions say the class at 85.4 against 64.6 %, availability at 100.0
-      # against 80.6 %, the rest at 97.9-100 %; seed 2 at 0.005: 76.0 %, the class 45.1, distance 74.3, free space 68.1 %,
-      # FDE@10s 8.85 m).
+      # against 80.6 %, the rest at 97.9-100 %; at 0.005 seeds 2 / 3: 76.0 / 75.1 %, the class 45.1 / 23.6, distance
+      # 74.3 / 75.0, free space 68.1 / 70.8 %, FDE@10s 8.85 / 9.54 m).
       # Not adopted, seed 0, the same CPU: without the slot head on the bridge tokens (`slot_head.name=null`: 58.3 %,
       # weather 41.7, illumination 34.0 %, copied from the true tokens at 41.7 / 34.0 %), and hiding a sample's bridge
       # tokens from the LLM with probability 0.5 in training at weight 0.02 (code not kept: 72.6 %, the obstacle class
