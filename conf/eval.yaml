@@ -13,6 +13,9 @@ ckpt: ???
 split: testing
 corruption: null
 severity: 3
+# own: each frame's captions read its own bridge tokens; shuffled: another sequence's frame's (half a batch away), which
+# measures how much the captions depend on the bridge
+bridge_tokens: own
 output_file: ${hydra:runtime.output_dir}/metrics.json
 # One JSON line per frame: predicted and reference captions, their parsed slot values, trajectories (null: none).
 predictions_file: ${hydra:runtime.output_dir}/predictions.jsonl

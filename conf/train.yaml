@@ -35,3 +35,6 @@ test: true
 ckpt_path: null
 # Start weights (for example phase 2 from phase 1's checkpoint).
 init_from: null
+# An encoder stage's checkpoint (`phase=encoders`): phase 1 starts from its encoders and the heads on their tokens, keeps
+# the encoders fixed and skips its own warm-up (its epochs are taken off phase 1's), so rows share one set of encoders.
+encoders_from: null

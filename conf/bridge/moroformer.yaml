@@ -21,7 +21,8 @@ window_camera: 5                # l_c, camera cells (16 px each)
 reference_x: [-10.0, 10.0]      # fixed 8 x 8 reference grid in front of the vehicle, metres
 reference_y: [6.0, 36.0]
 reference_z: -1.7
-reference_half_angle: 20.0       # fan of +-20 deg (inside the camera's view); null: rectangle               # ground under the vehicle origin (the LiDAR)
+reference_half_angle: 20.0      # fan of +-20 deg (inside the camera's view); null: rectangle
 routing: all                    # phase 1; phase 2 / inference set bridge.routing = "hard"
 mask_unavailable_experts: true
-expert_windows: false           # true: routed queries' expert cross-attention also stays inside their eq.-3 windows
+expert_windows: true            # located queries' expert cross-attention stays inside their eq.-3 windows (false: whole sequence)
+query_identity: true            # a learned embedding per query, added where it attends in every layer (DETR; not in the paper)

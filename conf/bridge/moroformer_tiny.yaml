@@ -1,33 +1,29 @@
-# CPU-size MoRo-Former: 5 tasks x 4 queries, width 64, every query a token (5 x 3 x 4 = 60 LLM tokens, 20 of them
-# in a routed sample). No compression at this size (not in the paper, which pools 64 queries into 8 tokens): the
-# seeds' pooling of 8 queries into 2 tokens dropped what the encoders carry (a fresh bridge on the frozen encoders of
-# an obstacle-head run, `benchmarks/bridge_reading.py --eval-split testing --steps 600`: terrain 35.4 % with the
-# pooling, 68.8 % with every one of 8 queries a token, 68.8 % with 4; docs/tiny-recipe.md, "Every query a token").
+# CPU-size MoRo-Former: 5 tasks x 6 queries, width 64, two decoder layers per expert, every query a token
+# (5 x 3 x 6 = 90 LLM tokens stacked, 30 in a routed sample). The drivable area's queries are located too (fixed to the
+# fusion expert), so every task but the weather reads the scene through its queries' eq.-3 windows.
 name: moroformer
 dim: 64
 heads: 4
 tasks: [weather, drivable, terrain, obstacle, suggestion]
-queries_per_task: 4
+queries_per_task: 6
 routed_tasks: [terrain, obstacle, suggestion]
-located_tasks: null              # tasks whose queries have reference points (null: the routed ones; not in the paper)
-query_positions: false          # true: located queries add the positional code of pi_l(r_i), pi_c(r_i) (not in the paper)
-proposal_tasks: []              # located tasks whose reference points are the obstacle head's best BEV cells (not in the paper;
-                                # [obstacle] with query_positions and expert_windows: the bridge tokens read the direction at
-                                # 64.6 / 71.5 % instead of 50.7 / 52.1 %, the captions at 53.5 / 48.6 %; docs/tiny-recipe.md, "Obstacle queries")
+located_tasks: [drivable, terrain, obstacle, suggestion]
+query_positions: false
+proposal_tasks: []
 fixed_expert: fusion
-expert_layers: 1
+expert_layers: 2
 router_layers: 1
-compressed_tokens: 4
-compression: none               # attention: learned seeds pool each branch's queries; ordered: flattened in query order;
-                                # none: every query a token (compressed_tokens = queries_per_task) (both not in the paper)
-group_embedding: true           # eq. 1's E_g per task (false: not in the paper)
-projector: mlp                  # eq. 5's MLP to d_llm; linear: one linear layer (not in the paper)
-window_lidar: 5                 # BEV cells (2 m each with voxelnet_small.yaml)
-window_camera: 5                # camera cells (16 px each)
-reference_x: [-10.0, 10.0]
-reference_y: [6.0, 36.0]
+compressed_tokens: 6
+compression: none               # every query a token (not in the paper, which pools 64 queries into 8 tokens)
+group_embedding: true
+projector: mlp
+window_lidar: 9                 # BEV cells (2 m each with voxelnet_small.yaml): 18 m windows
+window_camera: 7                # camera cells (16 px each)
+reference_x: [-16.0, 16.0]
+reference_y: [9.0, 27.0]        # 2 rows x 3 columns: the windows cover 0-36 m ahead
 reference_z: -1.7
-reference_half_angle: 20.0       # fan of +-20 deg (inside the camera's view); null: rectangle
+reference_half_angle: 25.0
 routing: all
 mask_unavailable_experts: true
-expert_windows: false
+expert_windows: true            # located queries' expert cross-attention stays inside their eq.-3 windows
+query_identity: true            # a learned embedding per query, added where it attends in every layer (DETR)

@@ -1,7 +1,7 @@
-# CPU-size Q-Former with the same number of queries as moroformer_tiny (5 x 4 = 20).
+# CPU-size Q-Former with the same number of queries as moroformer_tiny (5 x 6 = 30), one token each.
 name: qformer
 dim: 64
 heads: 4
-num_queries: 20
+num_queries: 30
 layers: 2
 cross_attention_freq: 1

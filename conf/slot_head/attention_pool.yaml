@@ -5,6 +5,3 @@ name: attention_pool
 vocab: null          # null: the closed vocabularies of conf/benchmark/orc2p.yaml
 task_aligned: false  # true: each slot pools only its own task's tokens (MoRo-Former's token_task)
 positions: false     # true: add an embedding of each token's grid cell (for the encoder tokens, scene_slot_head)
-llm_tokens: false    # true: one token per slot (its value distribution) appended to what the LLM reads (not in the paper)
-hard_tokens: false   # with llm_tokens: the head's argmax value's embedding instead of its softmax-weighted mix
-token_teacher_forcing: 0.0  # with llm_tokens, in training: the probability a (sample, slot)'s token is the true value's

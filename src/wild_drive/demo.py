@@ -2,8 +2,9 @@
 
 1. the ``mini`` synthetic off-road world in the ORAD-3D layout  (``python -m wild_drive.synth``)
 2. the OR-C2P benchmark built from it                            (``python -m wild_drive.build``)
-3. ``wild_drive_tiny`` trained, phase 1 then phase 2             (``python -m wild_drive.train``)
-4. the test split evaluated, next to the in-run baselines        (``python -m wild_drive.eval``)
+3. the encoder stage, then ``wild_drive_tiny`` from its encoders, phase 1 then phase 2 (``python -m wild_drive.train``)
+4. the test split evaluated, next to the in-run baselines, and again with every frame's bridge tokens swapped for
+   another sequence's frame's (``bridge_tokens=shuffled``): what the captions lose then, they read from the bridge
 
 Each step is the real command line, printed before it runs; steps whose output is already complete
 are skipped, so an interrupted demo continues where it stopped (training resumes from ``last.ckpt``);
@@ -126,17 +127,38 @@ def main(argv: list[str] | None = None) -> int:
     if not (benchmark / "metadata.json").is_file():
         # poses.txt: ORAD-3D ships KISS-ICP poses there; the synthetic world writes ground truth
         _run([py, "-m", "wild_drive.build", f"root={world}", f"out_dir={benchmark}", "poses=file"])
-    train_dir = run / "train"
+    train = [py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
+             f"seed={args.seed}", "test=false", "ckpt_path=last", *args.overrides]
+    encoders_dir, train_dir = run / "encoders", run / "train"
+    if not (encoders_dir / "metrics.json").is_file():
+        _run([*train, "phase=encoders", f"hydra.run.dir={encoders_dir}"])
     if not (train_dir / "metrics.json").is_file():
-        _run([
-            py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
-            f"seed={args.seed}", "test=false", "ckpt_path=last", f"hydra.run.dir={train_dir}", *args.overrides,
-        ])
+        _run([*train, f"encoders_from='{encoders_dir / 'phase1' / 'checkpoints' / 'last.ckpt'}'",
+              f"hydra.run.dir={train_dir}"])
     best = final_checkpoint(train_dir)
-    _run([py, "-m", "wild_drive.eval", f"ckpt='{best}'", f"paths.data_dir={data}", "split=testing",
-          f"output_file={run / 'test_metrics.json'}", f"hydra.run.dir={run / 'eval'}"])
-    print(f"\n[demo] finished in {(time.perf_counter() - total) / 60:.1f} min; metrics: {run / 'test_metrics.json'}")
+    outputs = {"own": run / "test_metrics.json", "shuffled": run / "test_metrics_shuffled_bridge.json"}
+    for tokens, output in outputs.items():
+        _run([py, "-m", "wild_drive.eval", f"ckpt='{best}'", f"paths.data_dir={data}", "split=testing",
+              f"bridge_tokens={tokens}", f"output_file={output}", f"hydra.run.dir={run / ('eval' if tokens == 'own' else 'eval_shuffled')}"])
+    print("\n" + summary_table({name: json.loads(path.read_text()) for name, path in outputs.items()}))
+    print(f"\n[demo] finished in {(time.perf_counter() - total) / 60:.1f} min; metrics: {outputs['own']}")
     return 0
+
+
+def summary_table(reports: dict) -> str:
+    """The demo's closing table: the model reading its own bridge tokens, reading another frame's, and the majority."""
+    from wild_drive.batch import SLOTS
+
+    own = reports["own"]
+    rows = [("Wild-Drive (tiny)", own["slot_accuracy"], own["planning"]["fde_10s"]),
+            ("  bridge tokens shuffled", reports["shuffled"]["slot_accuracy"], reports["shuffled"]["planning"]["fde_10s"]),
+            ("majority class", own["baselines"]["majority_class"]["slot_accuracy"], None),
+            ("constant velocity", None, own["baselines"]["constant_velocity"]["planning"]["fde_10s"])]
+    lines = [" | ".join(["test split", *SLOTS, "mean", "FDE@10s (m)"])]
+    for name, accuracy, fde in rows:
+        cells = [f"{100 * accuracy[s]:.1f}" if accuracy else "-" for s in (*SLOTS, "mean")]
+        lines.append(" | ".join([name, *cells, f"{fde:.2f}" if fde is not None else "-"]))
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

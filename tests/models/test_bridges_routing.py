@@ -291,7 +291,8 @@ def test_located_fixed_task_keeps_the_router_to_the_routed_queries_and_can_be_wi
 def test_query_positions_add_the_code_of_each_located_querys_projections():
     torch.manual_seed(0)
     tasks = ("weather", "drivable", "terrain")
-    bridge = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"), query_positions=True).eval()
+    bridge = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"), query_positions=True,
+                         expert_windows=False).eval()  # windows alone would tell the two points apart
     scene = random_scene(2, 16, lidar_grid=(12, 12))
     projections = bridge.project_references(scene)
     codes = bridge.query_position_codes(scene, projections)  # (B, Q, C)

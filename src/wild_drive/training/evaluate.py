@@ -34,14 +34,20 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
     quiet_duplicate_logging()
     discover(cfg.paths.get("plugins_dir"))
+    bridge_tokens = str(cfg.get("bridge_tokens", "own"))
+    from wild_drive.training.model import BRIDGE_TOKENS
+
+    if bridge_tokens not in BRIDGE_TOKENS:
+        raise ValueError(f"bridge_tokens={bridge_tokens!r}: one of {list(BRIDGE_TOKENS)}")
     module = load_module(cfg.ckpt)
+    module.bridge_tokens = bridge_tokens
     corruption = {"name": cfg.corruption, "severity": int(cfg.severity)} if cfg.get("corruption") else None
     data = OmegaConf.to_container(cfg.data, resolve=True)
     datamodule = ORC2PDataModule(**data, seed=int(cfg.seed), corruption=corruption, test_split=cfg.split)
     trainer = instantiate(cfg.trainer, logger=False, callbacks=[], enable_checkpointing=False)
     trainer.test(module, datamodule=datamodule)
     report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
-    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption})
+    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens})
     output = Path(cfg.output_file)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(report, indent=2))

@@ -3,8 +3,8 @@
     camera / LiDAR encoders -> SceneFeatures -> bridge (MoRo-Former, Q-Former, MLP) -> LLM
     -> planning-token state ``s`` -> planner
 
-A slot head built with ``llm_tokens`` (not in the paper) appends one token per caption slot to what the LLM reads
-(:meth:`WildDrive.with_slot_tokens`).
+The LLM reads the prompt and the bridge's tokens, nothing else: the auxiliary heads (slot heads, free-space and
+obstacle heads) add losses, none of them writes into the LLM.
 
 Baselines are the same class with components left out by config: ``lidar_encoder: null``
 (camera-only), ``camera_encoder: null`` (LiDAR-only), ``llm: null`` (a classical planner on pooled
@@ -13,6 +13,7 @@ encoder features, no captions).
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -21,7 +22,6 @@ from torch import nn
 
 from wild_drive import registry
 from wild_drive.batch import Batch
-from wild_drive.models.heads.base import slot_targets
 
 
 @dataclass
@@ -42,19 +42,32 @@ def pool_scene(scene) -> torch.Tensor:
     return (tokens * valid[..., None]).sum(1) / valid.sum(1, keepdim=True).clamp(min=1.0)
 
 
-def append_tokens(bridged, extra: torch.Tensor, extra_task: torch.Tensor):
-    """``BridgeOutput`` with ``extra (B, S, d_llm)`` appended after its tokens (always attended); ``extra_task (S,)``
-    names their tasks in ``token_task`` where the bridge names its own."""
-    tokens = torch.cat((bridged.tokens, extra.to(bridged.tokens.dtype)), dim=1)  # (B, N + S, d_llm)
-    mask = torch.cat((bridged.mask, bridged.mask.new_ones(extra.shape[:2])), dim=1)  # (B, N + S)
-    token_task = None if bridged.token_task is None else torch.cat((bridged.token_task, extra_task.to(bridged.token_task.device)))
-    return replace(bridged, tokens=tokens, mask=mask, token_task=token_task)
+BRIDGE_TOKENS = ("own", "shuffled")
 
 
-def _maybe_build(kind: str, cfg: Any, **extra: Any) -> nn.Module | None:
+def swap_bridge_tokens(bridged):
+    """``BridgeOutput`` whose sample i carries the tokens (and mask) of sample ``(i + B // 2) mod B``: in a split read in
+    order (a sequence's frames one after another) that is a frame of another sequence. What the captions still get
+    right then, they did not read from the bridge (``bridge_tokens=shuffled`` in ``python -m wild_drive.eval``)."""
+    batch = bridged.tokens.shape[0]
+    if batch < 2:
+        raise ValueError("bridge_tokens=shuffled swaps the bridge tokens between samples: it needs batches of 2 or more")
+    order = (torch.arange(batch, device=bridged.tokens.device) + batch // 2) % batch
+    return replace(bridged, tokens=bridged.tokens[order], mask=bridged.mask[order])
+
+
+def component_seed(base: int, key: str) -> int:
+    """The seed a component's initial weights are drawn from: the run's seed and the component's own key, so a row's
+    bridge, LLM and planner start the same whichever other components the experiment has."""
+    return (int(base) + zlib.crc32(key.encode())) % 2**63
+
+
+def _maybe_build(kind: str, cfg: Any, *, seed: int, key: str | None = None, **extra: Any) -> nn.Module | None:
     if cfg is None or (hasattr(cfg, "get") and cfg.get("name") is None):
         return None
-    return registry.build(kind, cfg, **extra)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(component_seed(seed, key or kind))
+        return registry.build(kind, cfg, **extra)
 
 
 class WildDrive(nn.Module):
@@ -73,44 +86,38 @@ class WildDrive(nn.Module):
         obstacle_head: Any = None,
     ) -> None:
         super().__init__()
-        self.camera_encoder = _maybe_build("camera_encoder", camera_encoder)
-        self.lidar_encoder = _maybe_build("lidar_encoder", lidar_encoder)
+        seed = torch.initial_seed()  # each component draws from its own generator (component_seed)
+        self.camera_encoder = _maybe_build("camera_encoder", camera_encoder, seed=seed)
+        self.lidar_encoder = _maybe_build("lidar_encoder", lidar_encoder, seed=seed)
         widths = {e.out_dim for e in (self.camera_encoder, self.lidar_encoder) if e is not None}
         if not widths:
             raise ValueError("an experiment needs at least one of camera_encoder / lidar_encoder")
         if widths != {model_dim}:
             raise ValueError(f"encoder widths {sorted(widths)} must both equal model_dim={model_dim} (D of F'_lc)")
-        self.llm = _maybe_build("llm", llm)
+        self.llm = _maybe_build("llm", llm, seed=seed)
         if self.llm is not None:
-            self.bridge = _maybe_build("bridge", bridge, in_dim=model_dim, d_llm=self.llm.hidden_size)
+            self.bridge = _maybe_build("bridge", bridge, seed=seed, in_dim=model_dim, d_llm=self.llm.hidden_size)
             if self.bridge is None:
                 raise ValueError("an LLM needs a bridge (bridge=moroformer | qformer | mlp)")
             context_dim = self.llm.hidden_size
         else:
             self.bridge = None  # classical planner: pooled encoder features, no captions
             context_dim = model_dim
-        self.planner = registry.build("planner", planner, context_dim=context_dim)
+        self.planner = _maybe_build("planner", planner, seed=seed, context_dim=context_dim)
+        if self.planner is None:
+            raise ValueError("an experiment needs a planner (planner=gru | mtp | covernet | multipath)")
         # optional L_slots on the tokens the LLM reads (the bridge's; the fused scene tokens without an LLM)
-        self.slot_head = _maybe_build("slot_head", slot_head, in_dim=context_dim)
+        self.slot_head = _maybe_build("slot_head", slot_head, seed=seed, in_dim=context_dim)
         if hasattr(self.slot_head, "bind_llm"):  # a head that scores values with the LLM's word embeddings
             if self.llm is None:
                 raise ValueError(f"slot_head={slot_head.get('name')} reads the LLM's word embeddings: the experiment has no LLM")
             self.slot_head.bind_llm(self.llm)
-        # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge); its slot tokens for the LLM
-        # (llm_tokens) are the LLM's width
-        writes_tokens = self.llm is not None and hasattr(scene_slot_head, "get") and scene_slot_head.get("llm_tokens")
-        self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, in_dim=model_dim,
-                                            **({"token_dim": self.llm.hidden_size} if writes_tokens else {}))
-        feeding = [key for key, head in (("slot_head", self.slot_head), ("scene_slot_head", self.scene_slot_head))
-                   if head is not None and head.feeds_llm]
-        if feeding and self.llm is None:
-            raise ValueError(f"{feeding[0]}.llm_tokens writes tokens for the LLM: the experiment has no LLM")
-        if len(feeding) > 1:
-            raise ValueError("slot_head and scene_slot_head both set llm_tokens: one head writes the LLM's slot tokens")
+        # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge): a probe, it writes nothing for the LLM
+        self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, seed=seed, key="scene_slot_head", in_dim=model_dim)
         # optional L_freespace: the road fraction of each encoder cell (batches with a gt_image mask)
-        self.freespace_head = _maybe_build("freespace_head", freespace_head, in_dim=model_dim)
+        self.freespace_head = _maybe_build("freespace_head", freespace_head, seed=seed, in_dim=model_dim)
         # optional L_obstacle: the BEV cell of the labelled obstacle (batches with its location)
-        self.obstacle_head = _maybe_build("obstacle_head", obstacle_head, in_dim=model_dim)
+        self.obstacle_head = _maybe_build("obstacle_head", obstacle_head, seed=seed, in_dim=model_dim)
 
     # ---------------------------------------------------------------- pieces
     def encode(self, batch: Batch):
@@ -140,49 +147,45 @@ class WildDrive(nn.Module):
 
     # ---------------------------------------------------------------- steps
     def forward(self, batch: Batch) -> StepOutput:
-        """Teacher-forced pass: L_text on the caption, L_waypoint on the planner's output."""
+        """Teacher-forced pass, Fig. 2: encoders -> bridge -> LLM (L_text) -> planner (L_waypoint); then the auxiliary
+        heads' losses, which read the bridge's or the encoders' tokens and write nothing for the LLM."""
         scene = self.encode(batch)
-        losses: dict[str, torch.Tensor] = {}
-        route_logits = route_assignment = None
-        # (N_l + N_c, 3) where each encoder token lies, for the heads that read the encoder tokens
-        positions = scene.token_positions() if self.slot_head is not None or self.scene_slot_head is not None else None
-        token_logits = None  # the logits of the head that wrote the LLM's slot tokens, if one did
-        if self.llm is not None:
-            bridged = self.bridge(scene)
-            prefix, token_logits = self.with_slot_tokens(scene, bridged, batch.labels, positions)
-            out = self.llm(prefix.tokens, prefix.mask, list(batch.caption))
-            losses["text"] = out.loss
+        bridged = self.bridge(scene) if self.llm is not None else None
+        if bridged is not None:
+            out = self.llm(bridged.tokens, bridged.mask, list(batch.caption))
+            losses: dict[str, torch.Tensor] = {"text": out.loss}
             context = out.plan_state  # (B, d_llm)
-            route_logits, route_assignment = bridged.route_logits, bridged.route_assignment
-            read_tokens, read_mask, token_task, read_positions = bridged.tokens, bridged.mask, bridged.token_task, None
         else:
-            context = pool_scene(scene)  # (B, D)
-            read_tokens, read_mask, token_task, read_positions = scene.fused_tokens, scene.fused_valid, None, positions
-        token_head = self.token_head  # None, or (it needs an LLM) the head whose logits token_logits are
-        if token_head is not None and token_head is self.slot_head:  # it already read the bridge tokens
-            losses["slots"] = self.slot_head.loss_from_logits(token_logits, batch.labels)
-        elif self.slot_head is not None:
-            losses["slots"] = self.slot_head.loss(read_tokens, read_mask, batch.labels, token_task, read_positions)
-        scene_logits = token_logits if token_head is not None and token_head is self.scene_slot_head else None
-        losses.update(self.encoder_head_losses(scene, batch, positions, scene_logits))
+            losses, context = {}, pool_scene(scene)  # (B, D): a classical planner on the pooled encoder tokens
         pred = self.planner(context)
         losses["waypoint"] = self.planner.loss(pred, batch.waypoints, batch.waypoint_mask)
+        losses.update(self.auxiliary_losses(scene, bridged, batch))
+        route_logits = bridged.route_logits if bridged is not None else None
+        route_assignment = bridged.route_assignment if bridged is not None else None
         return StepOutput(pred, losses, route_logits, route_assignment)
+
+    def auxiliary_losses(self, scene, bridged, batch: Batch) -> dict[str, torch.Tensor]:
+        """Every loss beyond the paper's, in one place: ``L_slots`` on the tokens the LLM reads (the bridge's; the fused
+        encoder tokens without an LLM), then :meth:`encoder_head_losses`."""
+        positions = scene.token_positions() if self.slot_head is not None or self.scene_slot_head is not None else None
+        losses: dict[str, torch.Tensor] = {}
+        if self.slot_head is not None and bridged is not None:
+            losses["slots"] = self.slot_head.loss(bridged.tokens, bridged.mask, batch.labels, bridged.token_task)
+        elif self.slot_head is not None:
+            losses["slots"] = self.slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels, None, positions)
+        losses.update(self.encoder_head_losses(scene, batch, positions))
+        return losses
 
     @property
     def has_encoder_heads(self) -> bool:
         """Whether a head reads the encoder tokens directly (what the encoder warm-up trains)."""
         return any(h is not None for h in (self.scene_slot_head, self.freespace_head, self.obstacle_head))
 
-    def encoder_head_losses(self, scene, batch: Batch, positions: torch.Tensor | None,
-                            scene_logits: list[torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
-        """The losses of the heads that read the encoder tokens directly: ``L_scene_slots`` (from ``scene_logits``
-        where the scene head already read them for the LLM), ``L_freespace``, ``L_obstacle`` (the last two only for
-        batches with their targets)."""
+    def encoder_head_losses(self, scene, batch: Batch, positions: torch.Tensor | None) -> dict[str, torch.Tensor]:
+        """The losses of the heads that read the encoder tokens directly: ``L_scene_slots``, ``L_freespace``,
+        ``L_obstacle`` (the last two only for batches with their targets)."""
         losses: dict[str, torch.Tensor] = {}
-        if scene_logits is not None:
-            losses["scene_slots"] = self.scene_slot_head.loss_from_logits(scene_logits, batch.labels)
-        elif self.scene_slot_head is not None:
+        if self.scene_slot_head is not None:
             losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels,
                                                               positions=positions)
         for key, head in (("freespace", self.freespace_head), ("obstacle", self.obstacle_head)):  # dense targets
@@ -200,46 +203,21 @@ class WildDrive(nn.Module):
         positions = scene.token_positions() if self.scene_slot_head is not None else None  # (N_l + N_c, 3)
         return self.encoder_head_losses(scene, batch, positions)
 
-    @property
-    def token_head(self):
-        """The slot head that writes one token per slot for the LLM (``llm_tokens``), or None: ``slot_head`` reads
-        the bridge's tokens, ``scene_slot_head`` the encoders'."""
-        return next((h for h in (self.slot_head, self.scene_slot_head) if h is not None and h.feeds_llm), None)
-
-    def bridge_for_llm(self, scene, labels=None) -> tuple[Any, list[torch.Tensor] | None]:
-        """The prefix the LLM reads: the bridge's output, then the :attr:`token_head`'s per-slot tokens (then also its
-        logits, S x ``(B, |vocab_s|)``, else None; :meth:`with_slot_tokens`)."""
-        return self.with_slot_tokens(scene, self.bridge(scene), labels)
-
-    def with_slot_tokens(self, scene, bridged, labels=None,
-                         positions: torch.Tensor | None = None) -> tuple[Any, list[torch.Tensor] | None]:
-        """``bridged`` with the :attr:`token_head`'s per-slot tokens appended, and that head's logits; ``bridged`` and
-        None without one. ``labels`` (the batch's, in training) let the head write the true values instead of its own
-        (``token_teacher_forcing``); no other head reads the appended tokens. ``positions``: ``scene.token_positions()``
-        when the caller has them already (the head on the encoder tokens reads them)."""
-        head = self.token_head
-        if head is None:
-            return bridged, None
-        if head is self.slot_head:
-            logits = head(bridged.tokens, bridged.mask, bridged.token_task)
-        else:
-            logits = head(scene.fused_tokens, scene.fused_valid,
-                          positions=scene.token_positions() if positions is None else positions)
-        targets = None
-        if labels is not None and self.training:
-            targets = slot_targets(labels, head.vocab).to(logits[0].device)  # (B, S)
-        return append_tokens(bridged, head.value_tokens(logits, targets), head.slot_task), logits
-
     def route(self, batch: Batch):
         """Router logits only (phase 2): (B, Q, 3) over [LiDAR, camera, fusion]."""
         return self.bridge(self.encode(batch))
 
     @torch.no_grad()
-    def predict(self, batch: Batch, max_new_tokens: int = 96) -> tuple[list[str] | None, dict[str, torch.Tensor], Any]:
-        """Inference: greedy captions, then the planner on the planning-token state."""
+    def predict(self, batch: Batch, max_new_tokens: int = 96,
+                bridge_tokens: str = "own") -> tuple[list[str] | None, dict[str, torch.Tensor], Any]:
+        """Inference: greedy captions, then the planner on the planning-token state. ``bridge_tokens="shuffled"``: the
+        LLM reads another sample's bridge tokens (:func:`swap_bridge_tokens`)."""
+        if bridge_tokens not in BRIDGE_TOKENS:
+            raise ValueError(f"bridge_tokens must be one of {BRIDGE_TOKENS}, got {bridge_tokens!r}")
         scene = self.encode(batch)
         if self.llm is None:
             return None, self.planner(pool_scene(scene)), None
-        bridged, _ = self.bridge_for_llm(scene)
-        texts, plan_state = self.llm.generate(bridged.tokens, bridged.mask, max_new_tokens=max_new_tokens)
+        bridged = self.bridge(scene)
+        read = swap_bridge_tokens(bridged) if bridge_tokens == "shuffled" else bridged
+        texts, plan_state = self.llm.generate(read.tokens, read.mask, max_new_tokens=max_new_tokens)
         return texts, self.planner(plan_state), bridged

@@ -14,7 +14,9 @@ warm-up left them (no gradient, eval mode), so the bridge learns to read tokens 
 ``phase1_restart_schedule`` the learning-rate schedule starts again when the warm-up ends (:func:`lr_factor`), so the
 parts that wait for it start at the full rate.
 Phase 2: everything frozen but the router; camera or LiDAR dropped with p = 1/3 each (data side);
-``L_route = CE(p_i, y)`` with y the availability label ([LiDAR-only, camera-only, both] = 0, 1, 2).
+``L_route = CE(p_i, y)`` with y the availability label ([LiDAR-only, camera-only, both] = 0, 1, 2), or with
+``route_target="loss"`` the expert whose tokens give the frozen LLM the lowest loss on the query's task's answer
+(:mod:`wild_drive.training.route_targets`, not in the paper).
 """
 
 from __future__ import annotations
@@ -65,6 +67,8 @@ class WildDriveModule(L.LightningModule):
         phase1_encoder_epochs: int = 0,
         phase1_freeze_encoders: bool = False,
         phase1_restart_schedule: bool = False,
+        phase1_encoders_given: bool = False,
+        route_target: str = "availability",
     ) -> None:
         super().__init__()
         if phase not in (1, 2):
@@ -74,6 +78,11 @@ class WildDriveModule(L.LightningModule):
         if phase == 2 and not self.model.routed:
             raise ValueError("phase 2 trains the MoRo-Former router; this bridge has none (run phase 1 only)")
         self.phase = phase
+        from wild_drive.training.route_targets import ROUTE_TARGETS
+
+        if route_target not in ROUTE_TARGETS:
+            raise ValueError(f"route_target must be one of {ROUTE_TARGETS}, got {route_target!r}")
+        self.route_target = route_target  # phase 2's L_route target (wild_drive.training.route_targets)
         defaults = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0, "obstacle": 1.0}
         self.loss_weights = {**defaults, **(loss_weights or {})}
         self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, "lr_scale": None, **(optimizer or {})}
@@ -92,9 +101,15 @@ class WildDriveModule(L.LightningModule):
             raise ValueError(ENCODER_WARMUP_NEEDS)
         # and after it the encoders may stay fixed: the rest of phase 1 trains on the warmed-up encoder tokens
         self.phase1_freeze_encoders = bool(phase1_freeze_encoders) and phase == 1
-        if self.phase1_freeze_encoders and not self.phase1_encoder_epochs:
+        # encoders that an encoder stage trained (``encoders_from``): no warm-up here, fixed from the first step
+        self.phase1_encoders_given = bool(phase1_encoders_given) and phase == 1
+        if self.phase1_encoders_given and (self.phase1_encoder_epochs or not self.phase1_freeze_encoders):
+            raise ValueError("phase1_encoders_given: the encoders come trained from an encoder stage, so phase 1 keeps "
+                             "them fixed (phase1_freeze_encoders) and has no warm-up of its own (phase1_encoder_epochs=0)")
+        if self.phase1_freeze_encoders and not (self.phase1_encoder_epochs or self.phase1_encoders_given):
             raise ValueError("phase1_freeze_encoders keeps the encoders as the warm-up left them: it needs "
-                             "phase1_encoder_epochs >= 1 (fixed random encoders would carry nothing)")
+                             "phase1_encoder_epochs >= 1 or encoders from an encoder stage (fixed random encoders would "
+                             "carry nothing)")
         # and the learning-rate schedule may start again when it ends, so what first trains then starts at the full rate
         self.phase1_restart_schedule = bool(phase1_restart_schedule) and phase == 1
         if self.phase1_restart_schedule and not self.phase1_encoder_epochs:
@@ -104,6 +119,7 @@ class WildDriveModule(L.LightningModule):
         self._set_trainable()
         self.parameter_groups()  # a bad optimizer.lr_scale fails here, not at the first step
         self.test_records: list[dict[str, Any]] = []
+        self.bridge_tokens = "own"  # "shuffled": the test step's LLM reads another sample's bridge tokens (eval option)
 
     # ---------------------------------------------------------------- parameters
     def pretrained_frozen(self) -> list[torch.nn.Module]:
@@ -249,7 +265,14 @@ class WildDriveModule(L.LightningModule):
         self.model.set_routing(self.train_routing() if stage == "train" else self.routing["eval"])
         if self.phase == 2:
             bridged = self.model.route(batch)
-            loss, accuracy = route_loss(bridged.route_logits, availability_targets(batch))
+            if self.route_target == "loss":
+                from wild_drive.training.route_targets import loss_route_targets, per_task_route_loss
+
+                targets = loss_route_targets(self.model, batch)  # (B, T_r)
+                loss, accuracy = per_task_route_loss(bridged.route_logits, bridged.route_task,
+                                                     self.model.bridge.routed_tasks, targets)
+            else:
+                loss, accuracy = route_loss(bridged.route_logits, availability_targets(batch))
             self.log(f"{stage}/route_acc", accuracy, batch_size=size, prog_bar=True)
         else:
             warmup = stage == "train" and self.encoder_warmup()
@@ -270,7 +293,7 @@ class WildDriveModule(L.LightningModule):
         from wild_drive.training.records import prediction_records
 
         self.model.set_routing(self.routing["eval"])
-        texts, pred, bridged = self.model.predict(batch, max_new_tokens=self.max_new_tokens)
+        texts, pred, bridged = self.model.predict(batch, max_new_tokens=self.max_new_tokens, bridge_tokens=self.bridge_tokens)
         self.test_records.extend(prediction_records(batch, texts, pred, bridged))
 
     def on_test_epoch_start(self) -> None:

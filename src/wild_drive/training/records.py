@@ -17,9 +17,13 @@ def prediction_records(batch: Batch, texts: list[str] | None, pred: dict[str, to
 
     trajs = pred["trajs"].float().cpu().numpy()  # (B, M, T, 2)
     logits = pred["logits"].float().cpu().numpy()  # (B, M)
-    assignment = None
+    from wild_drive.batch import TASKS
+
+    assignment = route_task = None
     if bridged is not None and getattr(bridged, "route_assignment", None) is not None:
-        assignment = bridged.route_assignment.cpu().numpy()  # (B, Q)
+        assignment = bridged.route_assignment.cpu().numpy()  # (B, Q_r)
+        if getattr(bridged, "route_task", None) is not None:
+            route_task = bridged.route_task.cpu().numpy()  # (Q_r,)
     records = []
     for i in range(batch.size):
         record = {
@@ -42,6 +46,9 @@ def prediction_records(batch: Batch, texts: list[str] | None, pred: dict[str, to
             record["predicted_labels"] = parse_caption(texts[i], strict=False)  # None where unreadable
         if assignment is not None:
             record["route_counts"] = np.bincount(assignment[i], minlength=3).tolist()  # [LiDAR, camera, fusion]
+            if route_task is not None:  # the same per routed task
+                record["route_counts_by_task"] = {TASKS[t]: np.bincount(assignment[i][route_task == t], minlength=3).tolist()
+                                                  for t in sorted(set(route_task.tolist()))}
         records.append(record)
     return records
 

@@ -38,9 +38,31 @@ def summarize(records: Sequence[dict], *, train_manifest: Path, horizons: Sequen
         report["unparsed_captions"] = sum(all(v is None for v in p.values()) for p in predicted)
         report["captioning"] = bleu([r["predicted_caption"] for r in records], [r["caption"] for r in records])
     if "route_counts" in records[0]:
-        totals = [sum(r["route_counts"][e] for r in records) for e in range(3)]
-        report["routing_share"] = dict(zip(("lidar", "camera", "fusion"), [t / max(sum(totals), 1) for t in totals]))
+        report["routing_share"] = routing_share(records, lambda r: r["route_counts"])
+    if "route_counts_by_task" in records[0]:
+        tasks = list(records[0]["route_counts_by_task"])
+        report["routing_share_by_task"] = {t: routing_share(records, lambda r, t=t: r["route_counts_by_task"][t]) for t in tasks}
+        for condition in ("illumination", "weather"):
+            report[f"routing_share_by_{condition}"] = {
+                value: {t: routing_share(group, lambda r, t=t: r["route_counts_by_task"][t]) for t in tasks}
+                for value, group in _groups(records, condition).items()}
     return report
+
+
+EXPERT_NAMES = ("lidar", "camera", "fusion")
+
+
+def routing_share(records: Sequence[dict], counts) -> dict[str, float]:
+    """The share of routed queries sent to each expert, ``counts(record) -> [LiDAR, camera, fusion]`` summed over records."""
+    totals = [sum(counts(r)[e] for r in records) for e in range(len(EXPERT_NAMES))]
+    return dict(zip(EXPERT_NAMES, [t / max(sum(totals), 1) for t in totals]))
+
+
+def _groups(records: Sequence[dict], key: str) -> dict[str, list[dict]]:
+    groups: dict[str, list[dict]] = {}
+    for r in records:
+        groups.setdefault(str(r[key]), []).append(r)
+    return dict(sorted(groups.items()))
 
 
 def format_table(report: dict[str, Any]) -> str:

@@ -60,8 +60,14 @@ def build_phase(cfg: DictConfig, phase: int):
     from wild_drive.training.module import WildDriveModule
 
     settings = cfg.phase.settings[f"phase{phase}"]  # named keys, so `phase.settings.phase1.max_epochs=N` overrides
+    given = phase == 1 and bool(cfg.get("encoders_from"))  # the encoder warm-up was an encoder stage of its own
+    warmup = 0 if given else int(cfg.phase.get("phase1_encoder_epochs", 0))
+    # phase 2 drops the camera or the LiDAR (p = 1/3 each); phase 1 too with phase1_modality_drop, so the caption path
+    # has seen single-modality input, but never the encoder stage (its heads learn from both sensors)
+    encoder_stage = phase == 1 and warmup >= phase_epochs(cfg, phase)
+    drop = phase == 2 or (phase == 1 and bool(cfg.phase.get("phase1_modality_drop", False)) and not encoder_stage)
     datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed),
-                                 modality_drop=phase == 2, freespace=phase == 1 and cfg.get("freespace_head") is not None,
+                                 modality_drop=drop, freespace=phase == 1 and cfg.get("freespace_head") is not None,
                                  obstacle_location=phase == 1 and cfg.get("obstacle_head") is not None)
     module = WildDriveModule(
         components=component_config(cfg),
@@ -71,11 +77,56 @@ def build_phase(cfg: DictConfig, phase: int):
         max_new_tokens=int(cfg.get("max_new_tokens", 96)),
         phase1_train_routing=str(cfg.phase.get("phase1_train_routing", "sampled")),
         phase1_stacked_epochs=int(cfg.phase.get("phase1_stacked_epochs", 0)),
-        phase1_encoder_epochs=int(cfg.phase.get("phase1_encoder_epochs", 0)),
-        phase1_freeze_encoders=bool(cfg.phase.get("phase1_freeze_encoders", False)),
-        phase1_restart_schedule=bool(cfg.phase.get("phase1_restart_schedule", False)),
+        phase1_encoder_epochs=warmup,
+        phase1_freeze_encoders=given or bool(cfg.phase.get("phase1_freeze_encoders", False)),
+        phase1_restart_schedule=not given and bool(cfg.phase.get("phase1_restart_schedule", False)),
+        phase1_encoders_given=given,
+        route_target=str(cfg.phase.get("route_target", "availability")),
     )
+    if given:
+        load_encoder_stage(module, str(cfg.encoders_from))
     return module, datamodule
+
+
+def phase_epochs(cfg: DictConfig, phase: int) -> int:
+    """The phase's epochs: ``phase.settings.phaseP.max_epochs``, less the encoder warm-up's when phase 1 starts from an
+    encoder stage (``encoders_from``), so a row trains its bridge, LLM and planner for the same steps either way."""
+    epochs = int(cfg.phase.settings[f"phase{phase}"].max_epochs)
+    if phase == 1 and cfg.get("encoders_from"):
+        epochs -= int(cfg.phase.get("phase1_encoder_epochs", 0))
+        if epochs < 1:
+            raise ValueError(f"phase 1 from encoders_from has {epochs} epochs left after the "
+                             f"{cfg.phase.phase1_encoder_epochs} of the encoder warm-up (phase.settings.phase1.max_epochs)")
+    return epochs
+
+
+ENCODER_SIDE = ("camera_encoder", "lidar_encoder", "scene_slot_head", "freespace_head", "obstacle_head")
+
+
+def load_encoder_stage(module, path: str) -> None:
+    """Load the encoders and the heads on their tokens (``ENCODER_SIDE``) from an encoder stage's checkpoint: the same
+    components (registry names and arguments) or a clear error naming the first that differs; the rest of the model
+    keeps its own initial weights."""
+    import torch
+
+    file = Path(path)
+    if not file.is_file():
+        raise FileNotFoundError(f"encoders_from: {file} does not exist (an encoder stage writes "
+                                "RUN/phase1/checkpoints/last.ckpt: python -m wild_drive.train +experiment=... phase=encoders)")
+    checkpoint = torch.load(file, map_location="cpu", weights_only=False)
+    theirs = checkpoint.get("hyper_parameters", {}).get("components", {})
+    ours = module.hparams["components"]
+    for kind in (*ENCODER_SIDE, "model_dim"):
+        if theirs.get(kind) != ours.get(kind):
+            raise ValueError(f"encoders_from: {file} has {kind} {theirs.get(kind)!r}, this experiment "
+                             f"{ours.get(kind)!r}: an encoder stage serves the rows with its own encoders and heads")
+    prefixes = tuple(f"model.{kind}." for kind in ENCODER_SIDE)
+    state = {k: v for k, v in checkpoint["state_dict"].items() if k.startswith(prefixes)}
+    missing, unexpected = module.load_state_dict(state, strict=False)
+    missing = [k for k in missing if k.startswith(prefixes)]
+    if missing:
+        raise ValueError(f"encoders_from: {file} lacks {len(missing)} encoder weights, e.g. {missing[0]}")
+    log.info("encoders and their heads (%d tensors) from %s", len(state), file)
 
 
 def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | None) -> tuple[dict[str, Any], str]:
@@ -84,7 +135,6 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
 
     from wild_drive.training.report import summarize
 
-    settings = cfg.phase.settings[f"phase{phase}"]
     module, datamodule = build_phase(cfg, phase)
     resume = _resume_checkpoint(cfg.ckpt_path, phase_dir)
     if init_from and resume is None:
@@ -96,14 +146,15 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
         csv={"save_dir": str(phase_dir)},
         tensorboard={"save_dir": str(phase_dir)},
     )
-    trainer = instantiate(
-        cfg.trainer, callbacks=callbacks, logger=loggers or False, default_root_dir=str(phase_dir), max_epochs=int(settings.max_epochs)
-    )
+    epochs = phase_epochs(cfg, phase)
+    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False, default_root_dir=str(phase_dir),
+                          max_epochs=epochs)
     # our own checkpoints: they carry hyper-parameters and RNG states, not only tensors
     trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
     best = _best_checkpoint(trainer, phase_dir)
     metrics: dict[str, Any] = {f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
-    if cfg.get("test") and not trainer.fast_dev_run:
+    encoder_stage = phase == 1 and module.phase1_encoder_epochs >= epochs  # only the encoders trained: no captions
+    if cfg.get("test") and not trainer.fast_dev_run and not encoder_stage:
         trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
         report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
         (phase_dir / "test_records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in module.test_records))
@@ -155,6 +206,27 @@ def mark_finished(phase_dir: Path, best: str, metrics: dict[str, Any]) -> None:
     (Path(phase_dir) / "done.json").write_text(json.dumps({"best": best, "metrics": metrics}, indent=2))
 
 
+def has_router(cfg: DictConfig) -> bool:
+    """Whether the experiment's bridge has a modality router (MoRo-Former), read from its registry class: only then does
+    phase 2 (the router alone) apply."""
+    from wild_drive import registry
+
+    bridge = cfg.get("bridge")
+    if cfg.get("llm") is None or bridge is None or bridge.get("name") is None:
+        return False
+    return hasattr(registry.get("bridge", str(bridge.name)), "router_parameters")
+
+
+def phases_to_run(cfg: DictConfig) -> list[int]:
+    """``phase.phases`` less phase 2 for a bridge without a router (Q-Former, MLP): a multirun over bridges runs each
+    bridge's own phases."""
+    phases = [int(p) for p in cfg.phase.phases]
+    if 2 in phases and not has_router(cfg):
+        log.info("phase 2 trains the router; bridge %s has none: phase 1 only", cfg.get("bridge", {}).get("name"))
+        phases.remove(2)
+    return phases
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
     import lightning as L
 
@@ -166,7 +238,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     out_dir = Path(cfg.paths.output_dir)
     metrics: dict[str, Any] = {}
     init_from = cfg.get("init_from")
-    for phase in cfg.phase.phases:
+    for phase in phases_to_run(cfg):
         phase_dir = out_dir / f"phase{phase}"
         finished = finished_phase(phase_dir) if cfg.ckpt_path == "last" else None
         if finished is not None:

@@ -68,8 +68,11 @@ class CrossAttentionBlock(nn.Module):
         self.attn = Attention(dim=dim, heads=heads, dropout=dropout)
         self.ffn = FeedForward(dim=dim, ratio=ffn_ratio, dropout=dropout)
 
-    def forward(self, query, context, mask=None):
-        query = query + self.attn(self.norm_q(query), self.norm_kv(context), mask)
+    def forward(self, query, context, mask=None, query_pos=None):
+        """``query_pos`` (optional, broadcast to ``query``): added to the normalised query where it attends, not to what
+        it carries on (DETR's query positional embedding)."""
+        normed = self.norm_q(query) if query_pos is None else self.norm_q(query) + query_pos
+        query = query + self.attn(normed, self.norm_kv(context), mask)
         return query + self.ffn(query)
 
 
@@ -83,12 +86,16 @@ class DecoderLayer(nn.Module):
         self.cross = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) if cross else None
         self.ffn = None if cross else FeedForward(dim=dim, ratio=ffn_ratio, dropout=dropout)
 
-    def forward(self, query, context=None, mask=None, self_mask=None):
+    def forward(self, query, context=None, mask=None, self_mask=None, query_pos=None):
+        """``query_pos`` (optional ``(Q, C)`` or ``(B, Q, C)``): each query's embedding, added where it attends (its
+        self-attention's queries and keys, its cross-attention's queries) in every layer, as DETR does, so queries
+        that carry the same content still attend as themselves."""
         normed = self.norm_self(query)
         sm = None if self_mask is None else self_mask[None].expand(query.shape[0], -1, -1)
-        query = query + self.self_attn(normed, normed, sm)
+        placed = normed if query_pos is None else normed + query_pos
+        query = query + self.self_attn(placed, placed, sm)
         if self.cross is not None:
-            return self.cross(query, context, mask)
+            return self.cross(query, context, mask, query_pos)
         return query + self.ffn(query)
 
 

@@ -9,9 +9,13 @@ Router (routed tasks only): each query has a fixed 3D reference point on a grid 
 projected onto the BEV and camera grids through the sample's calibration; masked cross-attention over
 the fused tokens inside the eq.-3 windows, then an MLP on that and four availability flags gives
 ``p_i = [p_l, p_c, p_lc]`` (eq. 2). Tasks not routed use a fixed expert.
-With ``expert_windows`` (not in the paper, off by default) the located queries' expert cross-attention is
-restricted to the same windows (each expert to its own modality's part), so such a task can only decode
-what lies around its reference points; the other tasks keep the whole sequence.
+Locality-aware experts (``expert_windows``, on by default): a located query's cross-attention in every expert is
+restricted to the same eq.-3 window ``M_i`` (each expert to its own modality's part), so each such query decodes
+what lies around its reference point and the queries of a task differ by place; the other tasks keep the whole
+sequence. Without the windows the K queries of a task see the same tokens and start as near-copies (drawn at std
+0.02 in a pre-LayerNorm stream, the first self-attention's shared output swamps them), so they decode one pooled
+view: a scene whose answers lie in the cells under the reference points is then read at chance
+(``tests/models/test_moroformer_locality.py``; docs/experiments.md).
 
 Two options beyond the paper, off by default: ``located_tasks`` (default: the routed tasks) are the tasks
 whose queries carry reference points (a task may be located and still use a fixed expert, e.g. the
@@ -101,6 +105,7 @@ class RoutedQueries:
     aggregated: torch.Tensor      # (B, Q, C) each query's assigned expert output (straight-through in hard training)
     branch_inputs: torch.Tensor   # (B, 3, Q, C) what each branch compresses
     branch_mask: torch.Tensor     # (B, 3, Q) bool, which queries each branch compresses
+    available: torch.Tensor | None = None  # (B, 3) bool, which experts had their input
 
 
 @register("bridge", "moroformer")
@@ -131,7 +136,8 @@ class MoRoFormer(Bridge):
         reference_half_angle: float | None = 20.0,
         routing: str = "all",
         mask_unavailable_experts: bool = True,
-        expert_windows: bool = False,
+        expert_windows: bool = True,
+        query_identity: bool = True,
         sampled_stacked_p: float | None = None,
         group_embedding: bool = True,
         projector: str = "mlp",
@@ -181,6 +187,8 @@ class MoRoFormer(Bridge):
             self.group_embed = nn.Parameter(group_embed)
         else:
             self.register_buffer("group_embed", torch.zeros_like(group_embed), persistent=False)
+        # each query's identity where it attends, in every layer (DETR's query positions); zeros: off
+        self.query_pos = nn.Parameter(torch.randn(self.num_queries, dim)) if query_identity else None
         self.inputs = TokenInput(in_dim=in_dim, dim=dim)
         self.experts = nn.ModuleList(
             nn.ModuleList(DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(expert_layers))
@@ -219,6 +227,7 @@ class MoRoFormer(Bridge):
         self.register_buffer("self_mask", task_of_query[:, None] == task_of_query[None, :], persistent=False)  # (Q, Q)
         token_task = torch.tensor([TASKS.index(t) if t in TASKS else -1 for t in self.tasks])
         self.register_buffer("token_task", token_task.repeat_interleave(len(EXPERTS) * self.compressed_tokens), persistent=False)  # (N,)
+        self.register_buffer("route_task", token_task[task_of_query[routed]], persistent=False)  # (Q_r,)
 
     @property
     def routing(self) -> str:
@@ -335,7 +344,7 @@ class MoRoFormer(Bridge):
         for expert, context, valid in zip(self.experts, (lidar, camera, fused), self.expert_masks(scene, local)):
             hidden = queries
             for layer in expert:
-                hidden = layer(hidden, context, valid, self.self_mask)
+                hidden = layer(hidden, context, valid, self.self_mask, self.query_pos)
             outputs.append(hidden)
         expert_outputs = torch.stack(outputs, dim=1)  # (B, 3, Q, C)
 
@@ -365,7 +374,19 @@ class MoRoFormer(Bridge):
             branch_inputs = aggregated[:, None] * onehot[..., None]  # (B, 3, Q, C), each query in its expert's branch
             branch_mask = onehot.bool()
         branch_mask = branch_mask & available[:, :, None]
-        return RoutedQueries(expert_outputs, logits, assignment, aggregated, branch_inputs, branch_mask)
+        return RoutedQueries(expert_outputs, logits, assignment, aggregated, branch_inputs, branch_mask, available)
+
+    def with_expert(self, routed: RoutedQueries, expert: int) -> BridgeOutput:
+        """The LLM's tokens with every routed query hard-assigned to ``expert`` (the fixed tasks keep theirs), from
+        decoded queries (:meth:`route_and_decode`): what the LLM reads if the router chose that expert everywhere."""
+        assignment = routed.assignment.clone()
+        assignment[:, self.routed_query_index] = expert  # (B, Q)
+        onehot = F.one_hot(assignment, len(EXPERTS)).to(routed.expert_outputs.dtype).permute(0, 2, 1)  # (B, 3, Q)
+        chosen = (routed.expert_outputs * onehot[..., None]).sum(1)  # (B, Q, C)
+        forced = RoutedQueries(routed.expert_outputs, routed.route_logits, assignment, chosen,
+                               chosen[:, None] * onehot[..., None], onehot.bool() & routed.available[:, :, None],
+                               routed.available)
+        return self.output(forced)
 
     def sampled_branches(self, available: torch.Tensor) -> torch.Tensor:
         """``(B, 3, Q)`` bool branch membership of the ``"sampled"`` mode (global torch RNG)."""
@@ -409,5 +430,5 @@ class MoRoFormer(Bridge):
         return BridgeOutput(
             tokens=tokens, mask=mask, route_logits=routed.route_logits,
             route_assignment=routed.assignment[:, self.routed_query_index],
-            token_task=self.token_task,
+            token_task=self.token_task, route_task=self.route_task,
         )

@@ -41,11 +41,6 @@ class SlotHead(nn.Module):
 
     vocab: dict[str, tuple[str, ...]]
 
-    @property
-    def feeds_llm(self) -> bool:
-        """Whether the head writes one token per slot for the LLM (``value_tokens(logits) -> (B, S, C)``)."""
-        return False
-
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
                 positions: torch.Tensor | None = None) -> list[torch.Tensor]:  # pragma: no cover - abstract
         raise NotImplementedError
