@@ -56,6 +56,23 @@ def reader_logits(name: str, cfg, width: int):
     return [*bridge.parameters(), *head.parameters()], head, logits, finish
 
 
+def train_reader(params, head, logits, batches, steps: int, lr: float, report_every: int = 0) -> float:
+    """AdamW on the slot head's ``L_slots`` over ``batches`` (``[(scene, labels)]``, cycled) for ``steps``; the last loss."""
+    import torch
+
+    optimiser = torch.optim.AdamW(params, lr=lr, weight_decay=0.01)
+    start = time.perf_counter()
+    for step in range(steps):
+        scene, labels = batches[step % len(batches)]
+        loss = head.loss_from_logits(logits(scene), labels)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        if report_every and (step + 1) % report_every == 0:
+            print(f"step {step + 1}: slot CE {loss.item():.3f} ({time.perf_counter() - start:.0f} s)", flush=True)
+    return float(loss.item())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ckpt", required=True, help="a checkpoint whose encoders are read, frozen (an encoder stage's, "
@@ -89,21 +106,15 @@ def main() -> None:
     for name in args.readers:
         torch.manual_seed(args.seed)
         params, head, logits, finish = reader_logits(name, cfg, int(cfg.model_dim))
-        optimiser = torch.optim.AdamW(params, lr=args.lr, weight_decay=0.01)
         start = time.perf_counter()
-        for step in range(args.steps):
-            scene, labels = train[step % len(train)]
-            loss = head.loss_from_logits(logits(scene), labels)
-            optimiser.zero_grad()
-            loss.backward()
-            optimiser.step()
+        loss = train_reader(params, head, logits, train, args.steps, args.lr)
         finish()
         scores[name] = {}
         with torch.no_grad():
             for split, batches in splits.items():
                 predicted = [p for scene, _ in batches for p in head.predict_from_logits(logits(scene))]
                 scores[name][split] = slot_accuracy(predicted, [l for _, labels in batches for l in labels])
-        print(f"{name}: {args.steps} steps in {time.perf_counter() - start:.0f} s, final slot CE {loss.item():.3f}", flush=True)
+        print(f"{name}: {args.steps} steps in {time.perf_counter() - start:.0f} s, final slot CE {loss:.3f}", flush=True)
     for split, batches in splits.items():
         truth = [l for _, labels in batches for l in labels]
         base = slot_accuracy([majority] * len(truth), truth)

@@ -203,18 +203,11 @@ def main() -> None:
             z[SLOTS.index(slot)] = z[SLOTS.index(slot)] + mix[slot](scene.located[slot])
         return z
 
-    optimiser = torch.optim.AdamW(params, lr=args.lr, weight_decay=0.01)
+    from bridge_fit import train_reader
+
     if routed:
         bridge.routing = args.train_routing
-    start = time.perf_counter()
-    for step in range(args.steps):
-        scene, labels = train[step % len(train)]
-        loss = head.loss_from_logits(logits(scene), labels)
-        optimiser.zero_grad()
-        loss.backward()
-        optimiser.step()
-        if (step + 1) % 100 == 0:
-            print(f"step {step + 1}: slot CE {loss.item():.3f} ({time.perf_counter() - start:.0f} s)", flush=True)
+    train_reader(params, head, logits, train, args.steps, args.lr, report_every=100)
 
     if bridge is not None:
         bridge.eval()

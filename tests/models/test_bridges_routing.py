@@ -292,7 +292,7 @@ def test_query_positions_add_the_code_of_each_located_querys_projections():
     torch.manual_seed(0)
     tasks = ("weather", "drivable", "terrain")
     bridge = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"), query_positions=True,
-                         expert_windows=False).eval()  # windows alone would tell the two points apart
+                         expert_windows=False, query_identity=False).eval()  # either alone would tell two queries apart
     scene = random_scene(2, 16, lidar_grid=(12, 12))
     projections = bridge.project_references(scene)
     codes = bridge.query_position_codes(scene, projections)  # (B, Q, C)

@@ -64,7 +64,7 @@ def build_phase(cfg: DictConfig, phase: int):
     warmup = 0 if given else int(cfg.phase.get("phase1_encoder_epochs", 0))
     # phase 2 drops the camera or the LiDAR (p = 1/3 each); phase 1 too with phase1_modality_drop, so the caption path
     # has seen single-modality input, but never the encoder stage (its heads learn from both sensors)
-    encoder_stage = phase == 1 and warmup >= phase_epochs(cfg, phase)
+    encoder_stage = phase == 1 and warmup > 0 and warmup >= phase_epochs(cfg, phase)
     drop = phase == 2 or (phase == 1 and bool(cfg.phase.get("phase1_modality_drop", False)) and not encoder_stage)
     datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed),
                                  modality_drop=drop, freespace=phase == 1 and cfg.get("freespace_head") is not None,

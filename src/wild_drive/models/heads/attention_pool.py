@@ -50,6 +50,7 @@ class AttentionPoolSlotHead(SlotHead):
         if positions:
             self.register_buffer("freqs", fourier_frequencies(frequencies), persistent=False)
             self.position = nn.Linear(4 * frequencies + 1, in_dim)  # Fourier features of (row, col) + modality
+        self.sizes = [len(self.vocab[slot]) for slot in SLOTS]  # values per slot
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
                 positions: torch.Tensor | None = None) -> list[torch.Tensor]:
         x = self.norm(tokens)  # (B, N, C)
