@@ -59,6 +59,6 @@ def test_the_final_checkpoint_is_the_last_phase_s_best(tmp_path):
 
 
 def test_the_kernels_note_says_what_the_hardware_costs():
-    assert "no bf16 matmul hardware" in kernels_note("cpu", False) and "36.3 min" in kernels_note("cpu", False)
+    assert "no bf16 matmul hardware" in kernels_note("cpu", False) and "float32" in kernels_note("cpu", False)
     assert "run in bf16" in kernels_note("cpu", True) and "no bf16" not in kernels_note("cpu", True)
     assert kernels_note("cuda", True).startswith("[demo] training on cuda")

@@ -75,9 +75,9 @@ def kernels_note(device: str, bf16_fast: bool) -> str:
         return f"[demo] training on {device} (Lightning's accelerator=auto)"
     if bf16_fast:
         return ("[demo] this CPU has bf16 matmul hardware (AMX / AVX512-BF16): the LM head and the BEV CNN run in bf16 "
-                "(`auto`); on a 2-core one the whole demo took 19.3 min (README)")
-    return ("[demo] this CPU has no bf16 matmul hardware (AMX / AVX512-BF16), so every kernel runs in float32: on a "
-            "2-core AMD EPYC the whole demo took 36.3 min, against 19.3 min on a 2-core Xeon with AMX (README)")
+                "(`auto`); the README's quick start says what the demo took on 2 cores")
+    return ("[demo] this CPU has no bf16 matmul hardware (AMX / AVX512-BF16), so every kernel runs in float32: "
+            "slower than the README's 2-core timings with bf16 (the old recipe took 36.3 against 19.3 min)")
 
 
 def _kernels_note() -> str:

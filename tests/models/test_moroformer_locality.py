@@ -1,8 +1,8 @@
 """MoRo-Former reads what lies at its located queries' reference points (the locality of eq. 3).
 
 The scene: noise tokens on a 24 x 24 BEV grid (2 m cells) and a 9 x 16 camera grid, the real ORFD calibration; for
-each of the K located queries one of 4 classes is written, as a one-hot code, into the BEV cell under its reference
-point and into the camera cell where that point projects. The answer of slot j is the class at query j's point. A
+each of the K located queries one of 4 classes is written, as a one-hot code, into the BEV cell nearest to its
+reference point and into the camera cell nearest to where that point projects. The answer of slot j is the class at query j's point. A
 linear reader on the bridge's tokens must tell all K answers apart, which a bridge whose queries decode one pooled
 view cannot do: the classes' codes add up and which class lay where is lost.
 """
@@ -59,9 +59,9 @@ def local_cell_batch(bridge: MoRoFormer, size: int, generator: torch.Generator, 
     labels = torch.randint(CLASSES, (size, K), generator=generator)
     codes = 4.0 * F.one_hot(labels, WIDTH).float()  # (size, K, WIDTH)
     lidar_tokens, camera_tokens = scene.lidar_tokens.clone(), scene.camera_tokens.clone()
-    for j in range(K):
-        lidar_cell = window_mask(bev[:, j:j + 1], scene.lidar_coords, 1.0)[:, 0]  # (size, N_l): the cell under point j
-        camera_cell = window_mask(camera_cells[:, j:j + 1], scene.camera_coords, 1.0)[:, 0]  # (size, N_c)
+    for j in range(K):  # the cells nearest to point j's projections (cell centres at integer coordinates)
+        lidar_cell = window_mask(bev[:, j:j + 1].round(), scene.lidar_coords, 1.0)[:, 0]  # (size, N_l)
+        camera_cell = window_mask(camera_cells[:, j:j + 1].round(), scene.camera_coords, 1.0)[:, 0]  # (size, N_c)
         assert lidar_cell.sum(-1).eq(1).all() and camera_cell.sum(-1).eq(1).all()
         lidar_tokens = lidar_tokens + lidar_cell[..., None] * codes[:, j, None]
         camera_tokens = camera_tokens + camera_cell[..., None] * codes[:, j, None]
@@ -100,14 +100,14 @@ def train_and_read(bridge_class=MoRoFormer, steps: int = 300, **options) -> dict
 
 def test_located_queries_read_the_cell_at_their_reference_point_with_either_modality():
     accuracy = train_and_read()
-    assert min(accuracy.values()) >= 0.95, accuracy  # measured 0.997 / 0.997 / 0.978 (both / LiDAR / camera)
+    assert min(accuracy.values()) >= 0.95, accuracy  # measured 0.998 / 0.977 / 0.975 (both / LiDAR / camera)
 
 
 def test_queries_collapsed_into_one_place_and_vector_do_not():
     accuracy = train_and_read(CollapsedQueries)
-    assert max(accuracy.values()) < 0.5, accuracy  # chance is 0.25; measured 0.26 / 0.26 / 0.24
+    assert max(accuracy.values()) < 0.5, accuracy  # chance is 0.25; measured 0.24 / 0.26 / 0.25
 
 
 def test_without_the_windows_the_queries_do_not_tell_the_cells_apart():
     accuracy = train_and_read(expert_windows=False)
-    assert max(accuracy.values()) < 0.8, accuracy  # measured 0.52 / 0.36 / 0.48
+    assert max(accuracy.values()) < 0.8, accuracy  # measured 0.23 / 0.26 / 0.25

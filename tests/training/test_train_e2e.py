@@ -134,3 +134,25 @@ def test_a_failing_multirun_job_does_not_stop_the_others(tiny_orc2p: Path, tmp_p
     assert (sweep / "0" / "failed.json").is_file()
     assert "unknown planner 'no_such_planner'" in json.loads((sweep / "0" / "failed.json").read_text())["error"]
     assert (sweep / "1" / "metrics.json").is_file()  # the next job still ran to the end
+
+
+def test_rows_share_one_encoder_stage_and_a_router_free_row_runs_phase_one(tiny_orc2p: Path, tmp_path: Path):
+    """``phase=encoders`` trains the warm-up alone; a Q-Former row from it (``encoders_from``) keeps those encoders,
+    trains phase 1 only, and its captions can be evaluated on another frame's bridge tokens."""
+    common = ["+experiment=smoke", "test=false", "trainer.max_epochs=2", "phase.phase1_encoder_epochs=1",
+              f"paths.data_dir={tiny_orc2p}"]
+    _run("wild_drive.train", *common, "phase=encoders", f"hydra.run.dir={tmp_path / 'encoders'}")
+    assert not (tmp_path / "encoders" / "phase2").exists()
+    stage = tmp_path / "encoders" / "phase1" / "checkpoints" / "last.ckpt"
+    _run("wild_drive.train", *common, "bridge=qformer_tiny", f"encoders_from={stage}", f"hydra.run.dir={tmp_path / 'row'}")
+    assert (tmp_path / "row" / "phase1" / "done.json").is_file() and not (tmp_path / "row" / "phase2").exists()
+    ours, theirs = _state(tmp_path / "row" / "phase1" / "checkpoints" / "last.ckpt"), _state(stage)
+    encoders = [k for k in theirs if k.startswith(("model.camera_encoder.", "model.lidar_encoder."))]
+    assert encoders and all(torch.equal(ours[k], theirs[k]) for k in encoders)
+    out = tmp_path / "shuffled.json"
+    _run("wild_drive.eval", f"ckpt={tmp_path / 'row' / 'phase1' / 'checkpoints' / 'last.ckpt'}", f"paths.data_dir={tiny_orc2p}",
+         "bridge_tokens=shuffled", f"output_file={out}", f"hydra.run.dir={tmp_path / 'eval'}", "+trainer.limit_test_batches=2")
+    assert json.loads(out.read_text())["bridge_tokens"] == "shuffled"
+    bad = _run("wild_drive.eval", f"ckpt={stage}", f"paths.data_dir={tiny_orc2p}", "bridge_tokens=swapped",
+               f"hydra.run.dir={tmp_path / 'eval2'}", check=False)
+    assert bad.returncode != 0 and "bridge_tokens='swapped'" in bad.stderr + bad.stdout

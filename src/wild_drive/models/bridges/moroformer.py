@@ -16,12 +16,16 @@ sequence. Without the windows the K queries of a task see the same tokens and st
 0.02 in a pre-LayerNorm stream, the first self-attention's shared output swamps them), so they decode one pooled
 view: a scene whose answers lie in the cells under the reference points is then read at chance
 (``tests/models/test_moroformer_locality.py``; docs/experiments.md).
+Query identity (``query_identity``, on by default; not in the paper): a learned embedding per query added to the
+normalised query wherever it attends, in every layer of every expert (DETR's query positions), so two queries with the
+same content still attend as themselves.
 
 Two options beyond the paper, off by default: ``located_tasks`` (default: the routed tasks) are the tasks
 whose queries carry reference points (a task may be located and still use a fixed expert, e.g. the
 drivable area); with ``query_positions`` each located query adds the positional code of its projections
 ``pi_l(r_i)`` and ``pi_c(r_i)``, the same :meth:`TokenInput.encode_positions` code its keys carry, so a
-query can find the tokens around its point without a window (DETR-style anchors). ``proposal_tasks`` (not in the
+query can find the tokens around its point without a window (added once, to the input: measured to hurt, not used).
+``proposal_tasks`` (not in the
 paper, empty by default) are located tasks whose K queries take, per sample, the K best cells of the scene's
 ``bev_heatmap`` (the obstacle head's detached cell logits) as their reference points instead of the fixed grid:
 queries initialised at heatmap peaks, as TransFusion's, so with ``query_positions`` and ``expert_windows`` an
