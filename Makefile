@@ -1,4 +1,4 @@
-# Quick start:  make demo   (set-up + synthetic world + OR-C2P + train + evaluate; 17-22 min on a 2-core CPU with AMX, 36 on an AMD EPYC without AVX-512, README)
+# Quick start:  make demo   (set-up + synthetic world + OR-C2P + encoder stage + train + evaluate; about 40 min on a 2-core AMD EPYC with AVX512-BF16, README)
 #               make test   (set-up + the test suite)
 PYTHON ?= python3
 VENV := .venv

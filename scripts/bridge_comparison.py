@@ -26,19 +26,27 @@ EVALUATIONS = {  # name -> eval overrides
 
 
 def run_seed(py: str, data: Path, root: Path, seed: int, experiments: list[str],
-             router_experiments: list[str] = ()) -> dict[str, dict[str, dict]]:
+             router_experiments: list[str] = (), collect_only: bool = False) -> dict[str, dict[str, dict]]:
+    """Every step of one seed (those done already skipped), then its reports; ``collect_only``: run nothing, report
+    what is there."""
     from wild_drive.demo import _run, final_checkpoint
     from wild_drive.training.run import finished_phase
 
     encoders = root / "encoders"
     common = [f"paths.data_dir={data}", f"seed={seed}", "test=false", "ckpt_path=last"]
-    if not (encoders / "metrics.json").is_file():
+    if not (encoders / "metrics.json").is_file() and not collect_only:
         _run([py, "-m", "wild_drive.train", f"+experiment={experiments[0]}", *common, "phase=encoders",
               f"hydra.run.dir={encoders}"])
     stage = encoders / "phase1" / "checkpoints" / "last.ckpt"
     reports: dict[str, dict[str, dict]] = {}
     for experiment in [*experiments, *router_experiments]:
         train_dir = root / experiment / "train"
+        if collect_only:
+            found = {name: json.loads((root / experiment / f"{name}.json").read_text()) for name in EVALUATIONS
+                     if (root / experiment / f"{name}.json").is_file()}
+            if found:
+                reports[experiment] = found
+            continue
         if experiment in router_experiments:  # phase 2 alone, from the first experiment's phase 1
             start = [f"init_from='{finished_phase(root / experiments[0] / 'train' / 'phase1')['best']}'"]
         else:
@@ -125,11 +133,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--router-experiments", nargs="*", default=["wild_drive_tiny_route_loss"],
                         help="phase-2 experiments that start from the first experiment's phase-1 checkpoint")
     parser.add_argument("--markdown", help="also write the seeds' tables as markdown to this file (docs/results.md)")
+    parser.add_argument("--collect-only", action="store_true", help="run nothing: report the evaluations already there")
     args = parser.parse_args(argv)
     data, runs = Path(args.data_dir).resolve(), Path(args.runs).resolve()
     reports = {}
     for seed in args.seeds:
-        reports[seed] = run_seed(sys.executable, data, runs / f"seed{seed}", seed, args.experiments, args.router_experiments)
+        reports[seed] = run_seed(sys.executable, data, runs / f"seed{seed}", seed, args.experiments, args.router_experiments,
+                                 args.collect_only)
         print("\n" + seed_table(seed, reports[seed]), flush=True)
     if args.markdown:
         command = "python scripts/bridge_comparison.py " + " ".join(argv if argv is not None else sys.argv[1:])

@@ -64,8 +64,8 @@ def build_phase(cfg: DictConfig, phase: int):
     warmup = 0 if given else int(cfg.phase.get("phase1_encoder_epochs", 0))
     # phase 2 drops the camera or the LiDAR (p = 1/3 each); phase 1 too with phase1_modality_drop, so the caption path
     # has seen single-modality input, but never the encoder stage (its heads learn from both sensors)
-    encoder_stage = phase == 1 and warmup > 0 and warmup >= phase_epochs(cfg, phase)
-    drop = phase == 2 or (phase == 1 and bool(cfg.phase.get("phase1_modality_drop", False)) and not encoder_stage)
+    drop = phase == 2 or (phase == 1 and bool(cfg.phase.get("phase1_modality_drop", False))
+                          and not is_encoder_stage(cfg, phase))
     datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed),
                                  modality_drop=drop, freespace=phase == 1 and cfg.get("freespace_head") is not None,
                                  obstacle_location=phase == 1 and cfg.get("obstacle_head") is not None)
@@ -86,6 +86,12 @@ def build_phase(cfg: DictConfig, phase: int):
     if given:
         load_encoder_stage(module, str(cfg.encoders_from))
     return module, datamodule
+
+
+def is_encoder_stage(cfg: DictConfig, phase: int) -> bool:
+    """Whether the phase trains only the encoders (``phase=encoders``: every epoch of phase 1 is the warm-up)."""
+    warmup = int(cfg.phase.get("phase1_encoder_epochs", 0))
+    return phase == 1 and not cfg.get("encoders_from") and warmup > 0 and warmup >= phase_epochs(cfg, phase)
 
 
 def phase_epochs(cfg: DictConfig, phase: int) -> int:
@@ -122,7 +128,7 @@ def load_encoder_stage(module, path: str) -> None:
                              f"{ours.get(kind)!r}: an encoder stage serves the rows with its own encoders and heads")
     prefixes = tuple(f"model.{kind}." for kind in ENCODER_SIDE)
     state = {k: v for k, v in checkpoint["state_dict"].items() if k.startswith(prefixes)}
-    missing, unexpected = module.load_state_dict(state, strict=False)
+    missing, _ = module.load_state_dict(state, strict=False)  # the rest of the model is not the stage's
     missing = [k for k in missing if k.startswith(prefixes)]
     if missing:
         raise ValueError(f"encoders_from: {file} lacks {len(missing)} encoder weights, e.g. {missing[0]}")
@@ -153,8 +159,7 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
     best = _best_checkpoint(trainer, phase_dir)
     metrics: dict[str, Any] = {f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
-    encoder_stage = phase == 1 and module.phase1_encoder_epochs >= epochs  # only the encoders trained: no captions
-    if cfg.get("test") and not trainer.fast_dev_run and not encoder_stage:
+    if cfg.get("test") and not trainer.fast_dev_run and not is_encoder_stage(cfg, phase):  # a stage has no captions
         trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
         report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
         (phase_dir / "test_records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in module.test_records))
