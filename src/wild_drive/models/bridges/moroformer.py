@@ -109,7 +109,7 @@ class RoutedQueries:
     aggregated: torch.Tensor      # (B, Q, C) each query's assigned expert output (straight-through in hard training)
     branch_inputs: torch.Tensor   # (B, 3, Q, C) what each branch compresses
     branch_mask: torch.Tensor     # (B, 3, Q) bool, which queries each branch compresses
-    available: torch.Tensor | None = None  # (B, 3) bool, which experts had their input
+    available: torch.Tensor       # (B, 3) bool, which experts had their input
 
 
 @register("bridge", "moroformer")
@@ -191,7 +191,7 @@ class MoRoFormer(Bridge):
             self.group_embed = nn.Parameter(group_embed)
         else:
             self.register_buffer("group_embed", torch.zeros_like(group_embed), persistent=False)
-        # each query's identity where it attends, in every layer (DETR's query positions); zeros: off
+        # (Q, C) each query's identity where it attends, in every layer (DETR's query positions); None: off
         self.query_pos = nn.Parameter(torch.randn(self.num_queries, dim)) if query_identity else None
         self.inputs = TokenInput(in_dim=in_dim, dim=dim)
         self.experts = nn.ModuleList(
