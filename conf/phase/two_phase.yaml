@@ -13,11 +13,9 @@ phase1_freeze_encoders: false
 # start the learning-rate schedule (linear warm-up, cosine to 10 %) again when the encoder warm-up ends, so the bridge,
 # LLM and planner start at the full rate (not in the paper; false: one schedule over all of phase 1)
 phase1_restart_schedule: false
-# drop the camera or the LiDAR in phase 1 as phase 2 does (p = 1/3 each; never in the encoder warm-up's own stage), so the
-# LLM has read single-modality tokens before a sensor fails (false: the paper's phase 1, both sensors always)
+# drop the camera or the LiDAR in phase 1 as in phase 2 (p = 1/3 each; not in an encoder stage; false: the paper's)
 phase1_modality_drop: false
-# phase 2's routing target: availability (the paper: LiDAR-only -> LiDAR, camera-only -> camera, both -> fusion) or loss
-# (not in the paper: per routed task, the expert whose tokens give the frozen LLM the lowest loss on that task's answer)
+# phase 2's target: availability (the paper) or loss (per routed task the expert best for the frozen LLM; not in the paper)
 route_target: availability
 # optimizer.lr_scale: learning-rate factors per trainable group (phase 1: llm, bridge, planner, lidar_encoder,
 # camera_encoder, slot_head, scene_slot_head, freespace_head, obstacle_head; phase 2: router), e.g. `{llm: 3.0}`; null: one rate

@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from wild_drive.batch import TASKS
-from wild_drive.training.module import WildDriveModule
-from wild_drive.training.route_targets import loss_route_targets, per_task_route_loss
+from wild_drive.training.module import WildDriveModule, route_loss
+from wild_drive.training.route_targets import loss_route_targets, per_query_targets
 
 
 @pytest.fixture(scope="module")
@@ -36,11 +36,12 @@ def test_the_target_is_the_expert_the_llm_scores_highest(module, batch, monkeypa
         return prefix.float().sum((1, 2)) * (1 + (len(calls) - 1) % tasks)
 
     monkeypatch.setattr(model.llm, "text_log_likelihood", scores)
-    targets = loss_route_targets(model, batch)
     bridge = model.bridge
-    assert targets.shape == (batch.size, len(bridge.routed_tasks))
     with torch.no_grad():
         routed = bridge.route_and_decode(model.encode(batch))
+    targets = loss_route_targets(model, batch, routed)
+    assert targets.shape == (batch.size, len(bridge.routed_tasks))
+    with torch.no_grad():
         sums = torch.stack([bridge.with_expert(routed, e).tokens.float().sum((1, 2)) for e in range(3)], -1)  # (B, 3)
     assert torch.equal(targets, sums.argmax(-1)[:, None].expand_as(targets))  # a task's factor is the same for every expert
     assert len(calls) == 3 * len(bridge.routed_tasks)
@@ -49,7 +50,9 @@ def test_the_target_is_the_expert_the_llm_scores_highest(module, batch, monkeypa
 def test_an_absent_modalitys_expert_is_never_the_target(module, batch):
     batch.lidar_present[:2] = False  # the first two samples without LiDAR, the others without camera
     batch.camera_present[2:] = False
-    targets = loss_route_targets(module.model, batch)
+    with torch.no_grad():
+        routed = module.model.bridge.route_and_decode(module.model.encode(batch))
+    targets = loss_route_targets(module.model, batch, routed)
     assert (targets[:2] != 0).all() and (targets[2:] != 1).all()
     batch.lidar_present[:] = True
     batch.camera_present[:] = True
@@ -59,7 +62,7 @@ def test_phase_two_learns_the_targets_per_task(module, batch):
     bridge = module.model.bridge
     logits = torch.zeros(2, len(bridge.route_task), 3, requires_grad=True)
     targets = torch.tensor([[0, 1, 2], [2, 2, 0]])[:, : len(bridge.routed_tasks)]
-    loss, accuracy = per_task_route_loss(logits, bridge.route_task, bridge.routed_tasks, targets)
+    loss, accuracy = route_loss(logits, per_query_targets(bridge.route_task, bridge.routed_tasks, targets))
     assert torch.isclose(loss, torch.log(torch.tensor(3.0)))  # uniform logits: CE = log 3
     loss.backward()
     k = bridge.queries_per_task

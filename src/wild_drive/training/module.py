@@ -45,9 +45,10 @@ def availability_targets(batch: Batch) -> torch.Tensor:
 
 
 def route_loss(route_logits: torch.Tensor, targets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean CE over every routed query of every sample, and the routing accuracy."""
+    """Mean CE over every routed query of every sample, and the routing accuracy; ``targets`` per sample ``(B,)`` or
+    per routed query ``(B, Q)``."""
     b, q, e = route_logits.shape  # (B, Q, 3)
-    expanded = targets[:, None].expand(b, q)  # (B, Q)
+    expanded = targets[:, None].expand(b, q) if targets.dim() == 1 else targets  # (B, Q)
     loss = F.cross_entropy(route_logits.reshape(b * q, e), expanded.reshape(-1))
     accuracy = (route_logits.argmax(-1) == expanded).float().mean()
     return loss, accuracy
@@ -264,15 +265,16 @@ class WildDriveModule(L.LightningModule):
         size = batch.size
         self.model.set_routing(self.train_routing() if stage == "train" else self.routing["eval"])
         if self.phase == 2:
-            bridged = self.model.route(batch)
             if self.route_target == "loss":
-                from wild_drive.training.route_targets import loss_route_targets, per_task_route_loss
+                from wild_drive.training.route_targets import loss_route_targets, per_query_targets
 
-                targets = loss_route_targets(self.model, batch)  # (B, T_r)
-                loss, accuracy = per_task_route_loss(bridged.route_logits, bridged.route_task,
-                                                     self.model.bridge.routed_tasks, targets)
+                bridge = self.model.bridge
+                routed = bridge.route_and_decode(self.model.encode(batch))  # once, for the logits and the targets
+                targets = loss_route_targets(self.model, batch, routed)  # (B, T_r)
+                loss, accuracy = route_loss(routed.route_logits,
+                                            per_query_targets(bridge.route_task, bridge.routed_tasks, targets))
             else:
-                loss, accuracy = route_loss(bridged.route_logits, availability_targets(batch))
+                loss, accuracy = route_loss(self.model.route(batch).route_logits, availability_targets(batch))
             self.log(f"{stage}/route_acc", accuracy, batch_size=size, prog_bar=True)
         else:
             warmup = stage == "train" and self.encoder_warmup()
