@@ -46,7 +46,7 @@ world:
   block_at_m: null                 # arc length of a track block; null: 15 m + 45-80 % of the frames' reach at moderate speed
   beside_offset_m: [0.3, 1.8]      # a beside obstacle's centre: this far beyond the track edge plus its clearance
   partial_inset_m: [0.2, 0.9]      # a partial obstacle's centre: this far inside the track edge
-  block_offset_m: [0.0, 0.4]       # a block's centre: this far to a random side of the track centre
+  block_offset_m: [0.4, 0.8]       # a block's centre: this far to a random side of the track centre
   margin_m: 60.0
   grid_res_m: 0.3
   hill_amplitude_m: 2.5

@@ -77,13 +77,17 @@ ILLUMINATION = {
 
 
 def assign_conditions(n: int, rng: np.random.Generator) -> list[tuple[str, str]]:
-    """(weather, illumination) for n sequences: every weather and illumination present when n >= 5,
-    and never sunny in darkness (a clear night reads as cloudy-dark in ORAD-3D's text)."""
-    for _ in range(1000):
-        weathers = [WEATHERS[i % len(WEATHERS)] for i in range(n)]
-        illums = [ILLUMINATIONS[i % len(ILLUMINATIONS)] for i in range(n)]
-        weathers = [weathers[i] for i in rng.permutation(n)]
-        illums = [illums[i] for i in rng.permutation(n)]
-        if not any(w == "sunny" and i == "darkness" for w, i in zip(weathers, illums)):
-            return list(zip(weathers, illums))
+    """(weather, illumination) for n sequences: every weather and illumination present when n >= 5, each as often
+    as the others (up to one), and never sunny in darkness: a clear night looks like a cloudy one to the camera and
+    the LiDAR alike, so no annotator could write it (ORAD-3D's text calls it cloudy-dark)."""
+    weathers = [WEATHERS[i % len(WEATHERS)] for i in range(n)]
+    illums = [ILLUMINATIONS[i % len(ILLUMINATIONS)] for i in range(n)]
+    weathers = [weathers[i] for i in rng.permutation(n)]
+    illums = [illums[i] for i in rng.permutation(n)]
+    for i in range(n):  # swap a sunny night's darkness with the light of a sequence that is neither sunny nor dark
+        if weathers[i] == "sunny" and illums[i] == "darkness":
+            j = next((j for j in range(n) if weathers[j] != "sunny" and illums[j] != "darkness"), None)
+            if j is None:
+                raise ValueError(f"{n} sequences cannot avoid a sunny night")
+            illums[i], illums[j] = illums[j], illums[i]
     return list(zip(weathers, illums))

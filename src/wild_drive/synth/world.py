@@ -14,6 +14,7 @@ from wild_drive.data.orad3d.calib import Calibration
 
 from .camera import CameraFrame, render
 from .labels import frame_labels
+from .visibility import shown_obstacles
 from .lidar import LidarScan, scan
 from .motion import EgoPath, simulate
 from .obstacles import OBSTACLE_CLASSES, Obstacle, populate
@@ -55,6 +56,7 @@ class Sequence:
     frame_ticks: np.ndarray   # (F,) tick indices that get sensor frames
     sun_azimuth: float
     impassable_from: float | None
+    impassable_material: str = "mud"
     cache: dict = field(default_factory=dict)
 
 
@@ -108,7 +110,7 @@ def build_sequence(spec: SequenceSpec, cfg) -> Sequence:
     jitter = rng.integers(-3, 4, n_ticks)
     stamps = spec.start_ms + np.arange(n_ticks) * int(round(1000 * dt)) + jitter
     return Sequence(spec, track, hf, obstacles, parts, ego, calib, stamps.astype(np.int64),
-                    np.arange(n_frames) * cfg.frame_stride, float(rng.uniform(0, 2 * np.pi)), impassable_from)
+                    np.arange(n_frames) * cfg.frame_stride, float(rng.uniform(0, 2 * np.pi)), impassable_from, imp_material)
 
 
 @dataclass
@@ -135,6 +137,8 @@ def render_frame(seq: Sequence, tick: int, cfg) -> FrameData:
                  azimuth_res_deg=cfg.lidar.azimuth_res_deg, max_range_m=cfg.lidar.max_range_m, rng=rng)
     labels = frame_labels(weather=spec.weather, illumination=spec.illumination, track=seq.track, obstacles=seq.obstacles,
                           s=float(seq.ego.s[tick]), d=float(seq.ego.d[tick]), v=float(seq.ego.v[tick]),
-                          poses=seq.ego.pose, k=tick, impassable_from=seq.impassable_from)
+                          poses=seq.ego.pose, k=tick, impassable_from=seq.impassable_from,
+                          impassable_material=seq.impassable_material,
+                          shown=shown_obstacles(camera, lidar, spec.weather, spec.illumination))
     assert labels["obstacle"] in ("none",) + OBSTACLE_CLASSES
     return FrameData(tick, int(seq.stamps[tick]), camera, lidar, labels)
