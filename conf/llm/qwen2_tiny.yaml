@@ -13,21 +13,11 @@ seed: null
 dtype: null
 # null: the built-in five OR-C2P questions (wild_drive.models.llm.prompt.DEFAULT_QUESTIONS).
 questions: null
-# A short system prompt and instruction (the questions stay the benchmark's): a random LLM first
-# attends uniformly, so every prompt token dilutes the scene tokens. Measured with oracle scene tokens
-# (one learned embedding per true slot value, benchmarks/llm_reading.py, 150 steps, 48 x 6 s mini world):
-# text CE 0.30 and 34 % slot accuracy with the default prompt, 0.11 and 73 % with this one (0.12 and
-# 83 % on the 96 x 3 s mini world of then: `benchmarks/llm_reading.py --data-dir data --steps 150`).
+# A short prompt: a random LLM first attends uniformly, so each prompt token dilutes the scene tokens.
 system_prompt: Answer.
 instruction: "Scene:"
 padding_side: right
-# matmul dtype of the LM head in the text loss (models/llm/head_loss.py): auto = bf16 where the hardware
-# has it (CUDA, CPUs with AVX512-BF16 / AMX), else float32; float32 = exact F.cross_entropy.
+# LM-head matmul dtype in the text loss: auto = bf16 where the hardware has it, else float32 (exact).
 head_dtype: auto
-# answer tokens whose loss is below this get no gradient, and the head's second pass over the vocabulary runs only
-# for the others (models/llm/head_loss.py; 0: every token's exact gradient). The trained tiny default answers about
-# half its caption tokens below 0.01 (the template words); its phase-1 step, CPU without AMX: 3.35 / 3.47 s at 0,
-# 2.88 / 2.93 s at 0.01 (`benchmarks/bench_train_step.py --data-dir data6 --steps 8 --weights <phase-1 ckpt>
-# llm.head_skip_below=...`, alternated); `python -m wild_drive.demo` seeds 0 / 1: 63.3 / 61.8 % mean slot accuracy,
-# FDE@10s 8.52 / 8.80 m (63.1 / 61.9 %, 8.48 / 8.87 m at 0; docs/tiny-recipe.md)
+# answer tokens whose loss is below this get no gradient (models/llm/head_loss.py; 0: every token's).
 head_skip_below: 0.01
