@@ -14,7 +14,6 @@ where masked), ``waypoint_mask``, ``velocity`` ([vx, vy] m/s, ego frame, last se
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from pathlib import Path
 from typing import Any, Iterable
@@ -68,12 +67,10 @@ def make_record(split: str, sequence: str, sample: dict, action: str, action_sou
 
 
 def write_jsonl(path: Path, records: Iterable[dict]) -> int:
-    n = 0
-    with Path(path).open("w", encoding="utf-8") as fh:
-        for record in records:
-            fh.write(json.dumps(record, separators=(",", ":")) + "\n")
-            n += 1
-    return n
+    """One JSON record per line, written atomically (:mod:`wild_drive.atomic`); returns the count."""
+    from wild_drive.atomic import write_jsonl as atomic_jsonl
+
+    return atomic_jsonl(path, records)
 
 
 def label_distribution(records: list[dict]) -> dict[str, dict[str, int]]:

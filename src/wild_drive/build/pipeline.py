@@ -17,6 +17,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from wild_drive.atomic import save_npy, write_json
 from wild_drive.batch import ACTIONS, HORIZONS_S, SLOTS, TASKS
 from wild_drive.build.actions import ActionRule, ActionVocabulary
 from wild_drive.build.manifest import BUILDER_VERSION, action_sources, label_distribution, make_record, write_jsonl
@@ -181,7 +182,7 @@ def build_benchmark(
         "timing": {"total_s": round(elapsed, 2), "odometry_s": round(odometry_s, 2),
                    "frames_per_s": round(frames_total / elapsed, 2) if elapsed > 0 else None},
     }
-    (out_dir / "metadata.json").write_text(json.dumps(metadata, indent=1), encoding="utf-8")
+    write_json(out_dir / "metadata.json", metadata, indent=1)  # last: its presence marks the benchmark complete
     return metadata
 
 
@@ -210,7 +211,7 @@ def _trajectory_set(results, k, epsilon, seed, out_dir: Path) -> dict:
 
     cover = epsilon_cover(waypoints, epsilon=epsilon, max_size=k).astype(np.float32)
     anchors = kmeans_anchors(waypoints, k=k, seed=seed)
-    np.save(out_dir / "trajectory_set.npy", cover)
-    np.save(out_dir / "anchors.npy", anchors)
+    save_npy(out_dir / "trajectory_set.npy", cover)
+    save_npy(out_dir / "anchors.npy", anchors)
     return {"file": "trajectory_set.npy", "shape": list(cover.shape), "epsilon_m": epsilon, "anchors_file": "anchors.npy",
             "anchors_shape": list(anchors.shape), "horizons_s": list(HORIZONS_S), "fitted_on": int(len(waypoints))}

@@ -80,9 +80,9 @@ def generate(cfg, out_dir: Path | str, seed: int) -> Path:
 
     meta = {"seed": seed, "labels_format": LABELS_FORMAT, "config": OmegaConf.to_container(cfg, resolve=True),
             "sequences": [{**vars(s), **next(x for x in stats if x["sequence"] == f"{s.split}/{s.name}")} for s in specs]}
-    import json
+    from wild_drive.atomic import write_json
 
-    (root / "world.json").write_text(json.dumps(meta, indent=1))
+    write_json(root / "world.json", meta, indent=1)  # last: its presence marks the world complete
     return root
 
 

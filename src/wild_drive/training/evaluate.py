@@ -3,12 +3,13 @@ predictions as JSON lines)."""
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+
+from wild_drive.atomic import write_json
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +51,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens})
     output = Path(cfg.output_file)
     output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(json.dumps(report, indent=2))
+    write_json(output, report)
     print(format_table(report))
     log.info("metrics written to %s", output)
     if cfg.get("predictions_file"):  # one JSON line per frame (records.prediction_records)

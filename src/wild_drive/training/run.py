@@ -15,6 +15,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from wild_drive.atomic import write_json, write_jsonl
+
 log = logging.getLogger(__name__)
 
 COMPONENTS = ("camera_encoder", "lidar_encoder", "bridge", "llm", "planner", "slot_head", "scene_slot_head",
@@ -162,8 +164,8 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     if cfg.get("test") and not trainer.fast_dev_run and not is_encoder_stage(cfg, phase):  # a stage has no captions
         trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
         report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
-        (phase_dir / "test_records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in module.test_records))
-        (phase_dir / "test_metrics.json").write_text(json.dumps(report, indent=2))
+        write_jsonl(phase_dir / "test_records.jsonl", module.test_records)
+        write_json(phase_dir / "test_metrics.json", report)
         metrics.update({f"phase{phase}/test/{k}": v for k, v in _flatten(report).items()})
     return metrics, best
 
@@ -208,7 +210,7 @@ def finished_phase(phase_dir: Path) -> dict[str, Any] | None:
 
 
 def mark_finished(phase_dir: Path, best: str, metrics: dict[str, Any]) -> None:
-    (Path(phase_dir) / "done.json").write_text(json.dumps({"best": best, "metrics": metrics}, indent=2))
+    write_json(Path(phase_dir) / "done.json", {"best": best, "metrics": metrics})  # after every file of the phase
 
 
 def has_router(cfg: DictConfig) -> bool:
@@ -256,7 +258,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         mark_finished(phase_dir, best, phase_metrics)
         metrics.update(phase_metrics)
         init_from = best
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    write_json(out_dir / "metrics.json", metrics)
     return metrics
 
 
@@ -273,8 +275,6 @@ def train_job(cfg: DictConfig) -> dict[str, Any]:
     except Exception as error:
         out_dir = Path(cfg.paths.output_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "failed.json").write_text(
-            json.dumps({"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()}, indent=2)
-        )
+        write_json(out_dir / "failed.json", {"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()})
         log.error("job failed: %s: %s (details in %s)", type(error).__name__, error, out_dir / "failed.json")
         raise
