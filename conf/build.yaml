@@ -11,6 +11,7 @@ root: ???                       # an ORAD-3D root (training/ validation/ testing
 out_dir: ${paths.data_dir}/orc2p
 poses: kiss_icp                 # kiss_icp (the paper's route) | file (poses.txt, fast) | auto (file where it exists)
 keyframe_stride: 1              # one sample every N frames (odometry always uses every frame)
+overwrite: false                # replace a benchmark of other settings in out_dir (false: refuse it, naming the difference)
 
 build:
   poses: ${poses}
@@ -22,7 +23,7 @@ build:
     max_range: 100.0
     min_range: 2.0
     voxel_size: null            # null: max_range / 100
-  check_image: header           # none | header (size from the PNG header) | decode (full decode, slower)
+  check_image: decode           # none | header (size against the sequence's, from the header) | decode (full decode, size, cam_K)
   future_step_s: 0.5            # spacing of the dense future the action vocabulary is fitted on
   future_s: 10.0                # the action's horizon (paper: 10 s)
   action_k: 16                  # K-means clusters of the action vocabulary

@@ -16,6 +16,8 @@ splits:
 # Processes rendering sequences in parallel (1 = in this process).
 workers: 1
 progress: true
+# Replace a world of other settings in out_dir (false: refuse it, naming the settings that differ).
+overwrite: false
 
 world:
   rate_hz: 10

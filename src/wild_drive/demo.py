@@ -6,9 +6,11 @@
 4. the test split evaluated, next to the in-run baselines, and again with every frame's bridge tokens swapped for
    another sequence's frame's (``bridge_tokens=shuffled``): what the captions lose then, they read from the bridge
 
-Each step is the real command line, printed before it runs; steps whose output is already complete
-are skipped, so an interrupted demo continues where it stopped (training resumes from ``last.ckpt``);
-a complete world written with other settings (an older preset, another seed) stops it with the difference.
+Each step is the real command line, printed before it runs. Every step's output folder carries a fingerprint of what
+made it (``wild_drive.fingerprint``): a step whose output is complete and of the same fingerprint keeps it, an
+interrupted one continues (training resumes from ``last.ckpt``), and one made otherwise (another preset, seed,
+experiment or code revision) stops the demo with the difference (``--overwrite`` replaces a stale world and benchmark;
+a training folder is never deleted: pass another ``--run-dir``).
 """
 
 from __future__ import annotations
@@ -108,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--preset", default="mini")
     parser.add_argument("--experiment", default="wild_drive_tiny")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--overwrite", action="store_true", help="replace a world / benchmark made with other settings")
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for the training run")
     args = parser.parse_args(argv)
     py = sys.executable
@@ -116,25 +119,27 @@ def main(argv: list[str] | None = None) -> int:
     total = time.perf_counter()
     print(_kernels_note(), flush=True)
 
-    if (world / ".complete").is_file():
+    if (world / "world.json").is_file() and not args.overwrite:
         reason = stale_world(world, args.preset, args.seed)
         if reason:
             parser.error(f"the world in {world} was written with other settings ({reason}); "
-                         f"delete {world} and {benchmark} (built from it), or pass another --data-dir")
-    else:
-        _run([py, "-m", "wild_drive.synth", f"preset={args.preset}", f"out_dir={world}", f"seed={args.seed}"])
-        (world / ".complete").touch()
-    if not (benchmark / "metadata.json").is_file():
+                         f"pass --overwrite to replace it and {benchmark} (built from it), or another --data-dir")
+    overwrite = ["overwrite=true"] if args.overwrite else []
+    try:  # each command keeps an output of its own fingerprint, and refuses (or replaces) another
+        _run([py, "-m", "wild_drive.synth", f"preset={args.preset}", f"out_dir={world}", f"seed={args.seed}", *overwrite])
         # poses.txt: ORAD-3D ships KISS-ICP poses there; the synthetic world writes ground truth
-        _run([py, "-m", "wild_drive.build", f"root={world}", f"out_dir={benchmark}", "poses=file"])
-    train = [py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
-             f"seed={args.seed}", "test=false", "ckpt_path=last", *args.overrides]
-    encoders_dir, train_dir = run / "encoders", run / "train"
-    if not (encoders_dir / "metrics.json").is_file():
-        _run([*train, "phase=encoders", f"hydra.run.dir={encoders_dir}"])
-    if not (train_dir / "metrics.json").is_file():
+        _run([py, "-m", "wild_drive.build", f"root={world}", f"out_dir={benchmark}", "poses=file", *overwrite])
+        train = [py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
+                 f"seed={args.seed}", "test=false", *args.overrides]
+        encoders_dir, train_dir = run / "encoders", run / "train"
+        resume = lambda folder: ["ckpt_path=last"] if (folder / "fingerprint.json").is_file() else []  # noqa: E731
+        _run([*train, "phase=encoders", f"hydra.run.dir={encoders_dir}", *resume(encoders_dir)])
         _run([*train, f"encoders_from='{encoders_dir / 'phase1' / 'checkpoints' / 'last.ckpt'}'",
-              f"hydra.run.dir={train_dir}"])
+              f"hydra.run.dir={train_dir}", *resume(train_dir)])
+    except subprocess.CalledProcessError as failed:
+        print(f"[demo] stopped: {shlex.join(['python', *failed.cmd[1:]])} failed (exit {failed.returncode}); "
+              "its error is above", file=sys.stderr)
+        return failed.returncode or 1
     best = final_checkpoint(train_dir)
     outputs = {"own": run / "test_metrics.json", "shuffled": run / "test_metrics_shuffled_bridge.json"}
     for tokens, output in outputs.items():

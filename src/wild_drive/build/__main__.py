@@ -20,7 +20,9 @@ def main(cfg: DictConfig) -> None:
 
     discover(cfg.paths.get("plugins_dir"))
     options = OmegaConf.to_container(cfg.build, resolve=True)
-    meta = build_benchmark(cfg.root, cfg.out_dir, **options)
+    meta = build_benchmark(cfg.root, cfg.out_dir, overwrite=bool(cfg.overwrite), **options)
+    if meta.get("kept"):  # up to date: nothing was built
+        return
     counts = ", ".join(f"{split} {c['samples']}" for split, c in meta["counts"].items())
     timing = meta["timing"]
     print(f"OR-C2P written to {cfg.out_dir}: {counts} samples; {meta['frames_read']} frames in {timing['total_s']} s "

@@ -66,7 +66,7 @@ def build_benchmark(
     keyframe_stride: int = 1,
     splits: list[str] | None = None,
     kiss_icp: Mapping[str, Any] | None = None,
-    check_image: str = "header",
+    check_image: str = "decode",
     future_step_s: float = 0.5,
     future_s: float = 10.0,
     action_k: int = 16,
@@ -77,8 +77,15 @@ def build_benchmark(
     seed: int = 0,
     progress: bool = True,
     log: Any = print,
+    overwrite: bool = False,
 ) -> dict:
-    """Build OR-C2P from ``root`` into ``out_dir``; returns the metadata (also in metadata.json)."""
+    """Build OR-C2P from ``root`` into ``out_dir``; returns the metadata (also in metadata.json).
+
+    ``out_dir`` carries the build's fingerprint (:mod:`wild_drive.fingerprint`: these options, the code revision, the
+    root's own fingerprint): a complete benchmark of the same fingerprint is kept as it is, an interrupted one built
+    again; one of another fingerprint is refused with the difference, or replaced with ``overwrite=True`` (its
+    manifests, trajectory set and anchors removed first, so none is left stale)."""
+    from wild_drive import fingerprint
     from wild_drive.build import qa
     from wild_drive.data.orad3d import ORAD3D, ORAD3DError
     from wild_drive.registry import build
@@ -88,6 +95,16 @@ def build_benchmark(
         raise ValueError(f"keyframe_stride must be >= 1, got {keyframe_stride}")
     root, out_dir = Path(root).resolve(), Path(out_dir)
     dataset = ORAD3D(root)
+    made_by = fingerprint.make("build", {
+        "poses": poses, "annotator": annotator if isinstance(annotator, str) else dict(annotator),
+        "keyframe_stride": keyframe_stride, "splits": splits, "kiss_icp": dict(kiss_icp or {}), "check_image": check_image,
+        "future_step_s": future_step_s, "future_s": future_s, "action_k": action_k, "action_rule": dict(action_rule or {}),
+        "trajectory_set_k": trajectory_set_k, "trajectory_set_epsilon": trajectory_set_epsilon, "seed": seed,
+    }, {"root": fingerprint.input_digest(root), "vocab_from": fingerprint.input_digest(vocab_from)})
+    if fingerprint.claim(out_dir, made_by, what="an OR-C2P benchmark", overwrite=overwrite, clean=clean_benchmark,
+                         owned=_builder_file, hint="pass overwrite=true to rebuild it") and (out_dir / "metadata.json").is_file():
+        log(f"{out_dir} is up to date (its fingerprint.json matches): kept")
+        return {**json.loads((out_dir / "metadata.json").read_text(encoding="utf-8")), "kept": True}
     splits = list(splits) if splits else dataset.splits
     missing = [s for s in splits if s not in dataset.splits]
     if missing:
@@ -184,6 +201,22 @@ def build_benchmark(
     }
     write_json(out_dir / "metadata.json", metadata, indent=1)  # last: its presence marks the benchmark complete
     return metadata
+
+
+def _builder_file(path: Path) -> bool:
+    return path.is_file() and (path.suffix in (".jsonl", ".npy") or path.name == "metadata.json")
+
+
+def clean_benchmark(out_dir: Path) -> None:
+    """Remove what the builder writes, metadata.json (the completion mark) first: no manifest of a split that is not
+    rebuilt, no trajectory set or anchors of other data is left behind."""
+    from wild_drive.atomic import is_temporary
+    from wild_drive.fingerprint import FILE
+
+    (out_dir / "metadata.json").unlink(missing_ok=True)
+    for path in out_dir.iterdir():
+        if path.suffix in (".jsonl", ".npy") or is_temporary(path) or path.name == FILE:
+            path.unlink()
 
 
 def _action_vocabulary(results, vocab_from, step_s, future_s, k, seed, rule, log) -> ActionVocabulary:

@@ -2,8 +2,8 @@
 
 Every frame's LiDAR is read (odometry uses every frame; a frame whose scan does not read is dropped
 from the pose sequence and counted). Keyframes are the frames whose index in the sequence is a
-multiple of ``keyframe_stride``; each must also have a readable calibration, image (header check,
-or full decode with ``check_image="decode"``) and labels from the annotator, else it is skipped and
+multiple of ``keyframe_stride``; each must also have a readable calibration, image (full decode
+with ``check_image="decode"``, the default, or only its header's size with ``"header"``) and labels from the annotator, else it is skipped and
 counted under a stable reason such as ``"PointCloudError in lidar_data/"``.
 """
 
@@ -61,7 +61,7 @@ def process_sequence(
     poses: str = "kiss_icp",
     keyframe_stride: int = 1,
     kiss_icp: dict | None = None,
-    check_image: str = "header",
+    check_image: str = "decode",
     future_step_s: float = 0.5,
     future_s: float = 10.0,
     progress: Any = None,
@@ -142,7 +142,7 @@ def process_sequence(
         try:
             calib = frame.calib
             if check_image == "header":
-                frame.image_size()
+                frame.check_image_size()
             elif check_image == "decode":
                 frame.image()
             labels = annotator(frame)

@@ -45,14 +45,50 @@ def _job(args):
     return write_sequence(spec, world, root)
 
 
-def generate(cfg, out_dir: Path | str, seed: int) -> Path:
-    """Write the world described by a resolved config (see ``presets.load_config``)."""
+def world_fingerprint(cfg, seed: int) -> dict:
+    """What makes a world (:mod:`wild_drive.fingerprint`): the seed, the splits, the ``world`` options, the labels'
+    format and the code revision; not where it is written, the progress bar or the worker count."""
     from omegaconf import OmegaConf
+
+    from wild_drive import fingerprint
+
+    from .labels import LABELS_FORMAT
+
+    return fingerprint.make("synth", {"seed": int(seed), "splits": OmegaConf.to_container(cfg.splits, resolve=True),
+                                      "world": OmegaConf.to_container(cfg.world, resolve=True),
+                                      "labels_format": LABELS_FORMAT})
+
+
+def _clean_world(root: Path) -> None:
+    """Remove what ``generate`` writes (the split folders, world.json, the fingerprint), world.json first."""
+    import shutil
+
+    from wild_drive.fingerprint import FILE
+
+    (root / "world.json").unlink(missing_ok=True)
+    for split in SPLIT_TAGS:
+        shutil.rmtree(root / split, ignore_errors=True)
+    (root / FILE).unlink(missing_ok=True)
+
+
+def generate(cfg, out_dir: Path | str, seed: int) -> Path:
+    """Write the world described by a resolved config (see ``presets.load_config``).
+
+    ``out_dir`` must be empty, absent or a world of the same fingerprint (an interrupted one is written again, a
+    complete one, with its ``world.json``, is kept); another world there is refused with the difference, or replaced
+    with ``overwrite=true``."""
+    from omegaconf import OmegaConf
+
+    from wild_drive import fingerprint
 
     from .writer import write_sequence
 
     root = Path(out_dir)
-    root.mkdir(parents=True, exist_ok=True)
+    reuse = fingerprint.claim(root, world_fingerprint(cfg, seed), what="a synthetic world",
+                              overwrite=bool(cfg.get("overwrite", False)), clean=_clean_world,
+                              owned=lambda p: p.name in (*SPLIT_TAGS, "world.json", ".complete"))
+    if reuse and (root / "world.json").is_file():
+        return root  # complete, and what this config would write
     specs = sequence_specs(cfg, seed)
     world = cfg.world
     n_frames = sum(int(round(world.duration_s * world.rate_hz / world.frame_stride)) for _ in specs)

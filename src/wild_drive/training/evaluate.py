@@ -15,13 +15,49 @@ log = logging.getLogger(__name__)
 
 
 def load_module(ckpt: str):
-    """Rebuild the model from the registry names and arguments stored in the checkpoint."""
-    from wild_drive.training.module import WildDriveModule
+    """Rebuild the model from the registry names and arguments stored in the checkpoint (weights only; a file that is
+    not a wild-drive checkpoint is a ``CheckpointError`` naming it)."""
+    from wild_drive.training.checkpoint import module_from_checkpoint
 
-    path = Path(ckpt)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint {path} does not exist")
-    return WildDriveModule.load_from_checkpoint(str(path), map_location="cpu", weights_only=False)
+    return module_from_checkpoint(ckpt)[0]
+
+
+def eval_options(cfg: DictConfig) -> dict[str, Any]:
+    """The evaluation's own options, checked before any checkpoint loads: ``split``, ``bridge_tokens`` and the
+    corruption (a registered name, severity 1-5) or None."""
+    from wild_drive.data.corruptions.base import SEVERITIES
+    from wild_drive.training.model import BRIDGE_TOKENS
+
+    bridge_tokens = str(cfg.get("bridge_tokens", "own"))
+    if bridge_tokens not in BRIDGE_TOKENS:
+        raise ValueError(f"bridge_tokens={bridge_tokens!r}: one of {list(BRIDGE_TOKENS)}")
+    corruption = None
+    if cfg.get("corruption"):
+        from wild_drive import registry
+
+        try:
+            severity = int(str(cfg.severity))
+        except ValueError:
+            raise ValueError(f"severity={cfg.severity!r} is not an integer (one of {list(SEVERITIES)})") from None
+        if severity not in SEVERITIES:
+            raise ValueError(f"severity={severity} is out of range (one of {list(SEVERITIES)})")
+        registry.get("corruption", str(cfg.corruption))  # an unknown name lists the known ones
+        corruption = {"name": str(cfg.corruption), "severity": severity}
+    return {"split": str(cfg.split), "bridge_tokens": bridge_tokens, "corruption": corruption}
+
+
+def checkpoint_data(cfg: DictConfig, checkpoint: dict[str, Any]) -> dict[str, Any]:
+    """The datamodule's options: eval's ``data`` with the model-facing options the checkpoint was trained with
+    (``image_size``, ``max_points``); an eval override that contradicts the checkpoint is an error."""
+    from wild_drive.training.checkpoint import data_options
+
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    for key, trained in data_options(checkpoint).items():
+        if data.get(key) is not None and data[key] != trained:
+            raise ValueError(f"data.{key}={data[key]!r} but the checkpoint {cfg.ckpt} was trained with {trained!r}; "
+                             "drop the override (eval reproduces the training's data options)")
+        data[key] = trained
+    return data
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
@@ -35,29 +71,30 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
     quiet_duplicate_logging()
     discover(cfg.paths.get("plugins_dir"))
-    bridge_tokens = str(cfg.get("bridge_tokens", "own"))
-    from wild_drive.training.model import BRIDGE_TOKENS
+    options = eval_options(cfg)  # before the checkpoint loads: a bad option fails in a second
+    bridge_tokens, corruption = options["bridge_tokens"], options["corruption"]
+    from wild_drive import fingerprint
+    from wild_drive.training.checkpoint import module_from_checkpoint
 
-    if bridge_tokens not in BRIDGE_TOKENS:
-        raise ValueError(f"bridge_tokens={bridge_tokens!r}: one of {list(BRIDGE_TOKENS)}")
-    module = load_module(cfg.ckpt)
+    module, checkpoint = module_from_checkpoint(cfg.ckpt)
     module.bridge_tokens = bridge_tokens
-    corruption = {"name": cfg.corruption, "severity": int(cfg.severity)} if cfg.get("corruption") else None
-    data = OmegaConf.to_container(cfg.data, resolve=True)
+    data = checkpoint_data(cfg, checkpoint)
+    made_by = fingerprint.make("eval", {**options, "seed": int(cfg.seed), "data": {k: v for k, v in data.items() if k not in (
+        "manifest_dir", "num_workers", "cache_frames")}}, {"checkpoint": fingerprint.input_digest(cfg.ckpt),
+                                                           "manifests": fingerprint.input_digest(data["manifest_dir"])})
     datamodule = ORC2PDataModule(**data, seed=int(cfg.seed), corruption=corruption, test_split=cfg.split)
     trainer = instantiate(cfg.trainer, logger=False, callbacks=[], enable_checkpointing=False)
     trainer.test(module, datamodule=datamodule)
     report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
-    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens})
-    output = Path(cfg.output_file)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    write_json(output, report)
-    print(format_table(report))
-    log.info("metrics written to %s", output)
-    if cfg.get("predictions_file"):  # one JSON line per frame (records.prediction_records)
+    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens,
+                   "fingerprint": made_by})
+    if cfg.get("predictions_file"):  # one JSON line per frame (records.prediction_records), before the metrics
         from wild_drive.build.manifest import write_jsonl
 
         predictions = Path(cfg.predictions_file)
-        predictions.parent.mkdir(parents=True, exist_ok=True)
         log.info("%d per-frame predictions written to %s", write_jsonl(predictions, module.test_records), predictions)
+    output = Path(cfg.output_file)
+    write_json(output, report)  # last: the metrics mark a finished evaluation
+    print(format_table(report))
+    log.info("metrics written to %s", output)
     return report

@@ -3,7 +3,8 @@
 In the manner of lightning-hydra-template, extended to phases: phase ``p`` runs in
 ``<output_dir>/phase<p>/`` and starts from the previous phase's best checkpoint (or ``init_from``).
 ``ckpt_path=last`` resumes an interrupted run in the same output directory: finished phases
-(``done.json``) are skipped and the interrupted one continues from its ``last.ckpt``.
+(``done.json``) are skipped and the interrupted one continues from its ``last.ckpt``. The folder's fingerprint
+(:mod:`wild_drive.training.run_folder`) must be this run's.
 """
 
 from __future__ import annotations
@@ -51,8 +52,13 @@ def load_weights(module, path: str) -> None:
     """Load a previous phase's model weights (strict: the components must be the same)."""
     import torch
 
-    state = torch.load(path, map_location="cpu", weights_only=False)["state_dict"]
-    module.load_state_dict(state, strict=True)
+    from wild_drive.training.checkpoint import CheckpointError, load_checkpoint
+
+    state = load_checkpoint(path, what="init_from")["state_dict"]
+    try:
+        module.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(f"init_from {path}: its weights are not this model's ({str(exc).splitlines()[0]})") from None
     log.info("initialised from %s", path)
 
 
@@ -115,13 +121,13 @@ def load_encoder_stage(module, path: str) -> None:
     """Load the encoders and the heads on their tokens (``ENCODER_SIDE``) from an encoder stage's checkpoint: the same
     components (registry names and arguments) or a clear error naming the first that differs; the rest of the model
     keeps its own initial weights."""
-    import torch
+    from wild_drive.training.checkpoint import load_checkpoint
 
     file = Path(path)
     if not file.is_file():
         raise FileNotFoundError(f"encoders_from: {file} does not exist (an encoder stage writes "
                                 "RUN/phase1/checkpoints/last.ckpt: python -m wild_drive.train +experiment=... phase=encoders)")
-    checkpoint = torch.load(file, map_location="cpu", weights_only=False)
+    checkpoint = load_checkpoint(file, what="encoders_from")
     theirs = checkpoint.get("hyper_parameters", {}).get("components", {})
     ours = module.hparams["components"]
     for kind in (*ENCODER_SIDE, "model_dim"):
@@ -147,7 +153,10 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     resume = _resume_checkpoint(cfg.ckpt_path, phase_dir)
     if init_from and resume is None:
         load_weights(module, init_from)
+    from wild_drive.training.checkpoint import RunRecord
+
     callbacks = _instantiate_all(cfg.get("callbacks"), model_checkpoint={"dirpath": str(phase_dir / "checkpoints")})
+    callbacks.append(RunRecord(OmegaConf.to_container(cfg.data, resolve=True)))  # eval reads the data options back
     loggers = _instantiate_all(
         cfg.get("logger"),
         wandb={"save_dir": str(phase_dir), "name": f"{cfg.task_name}-phase{phase}"},
@@ -157,12 +166,12 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     epochs = phase_epochs(cfg, phase)
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False, default_root_dir=str(phase_dir),
                           max_epochs=epochs)
-    # our own checkpoints: they carry hyper-parameters and RNG states, not only tensors
-    trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
+    # our own checkpoints: hyper-parameters and RNG states as plain data, so weights-only loading reads them
+    trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=True)
     best = _best_checkpoint(trainer, phase_dir)
     metrics: dict[str, Any] = {f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
     if cfg.get("test") and not trainer.fast_dev_run and not is_encoder_stage(cfg, phase):  # a stage has no captions
-        trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
+        trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=True)
         report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
         write_jsonl(phase_dir / "test_records.jsonl", module.test_records)
         write_json(phase_dir / "test_metrics.json", report)
@@ -243,6 +252,9 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     discover(cfg.paths.get("plugins_dir"))
     L.seed_everything(int(cfg.seed), workers=True)
     out_dir = Path(cfg.paths.output_dir)
+    from wild_drive.training.run_folder import claim_run_folder
+
+    claim_run_folder(cfg, out_dir)  # another config's folder, a resume of nothing, a restart over a run: refused
     metrics: dict[str, Any] = {}
     init_from = cfg.get("init_from")
     for phase in phases_to_run(cfg):

@@ -81,6 +81,14 @@ class Frame:
         except OSError as exc:
             raise ImageError(path, f"unreadable image ({exc})") from None
 
+    def check_image_size(self) -> tuple[int, int]:
+        """(W, H) from the image header, an :class:`ImageError` when it differs from the sequence's (no decoding)."""
+        w, h = self.image_size()
+        expected = self.sequence.image_size()
+        if (w, h) != expected:
+            raise ImageError(self.paths["image"], f"image is {w}x{h}, the sequence's images are {expected[0]}x{expected[1]}")
+        return w, h
+
     def image(self) -> np.ndarray:
         from PIL import Image
 
