@@ -31,7 +31,8 @@ freespace_head: null
 obstacle_head: null
 # Run the test split with the best checkpoint after fitting.
 test: true
-# Resume: a checkpoint path, or `last` for the newest checkpoint of this run directory.
+# Resume: a checkpoint path; `last`: this run directory's run (an error where it holds none); `auto`: as `last`, or a new
+# run where the directory holds none.
 ckpt_path: null
 # Start weights (for example phase 2 from phase 1's checkpoint).
 init_from: null

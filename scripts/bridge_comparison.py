@@ -33,7 +33,7 @@ def run_seed(py: str, data: Path, root: Path, seed: int, experiments: list[str],
     from wild_drive.training.run import finished_phase
 
     encoders = root / "encoders"
-    common = [f"paths.data_dir={data}", f"seed={seed}", "test=false", "ckpt_path=last"]
+    common = [f"paths.data_dir={data}", f"seed={seed}", "test=false", "ckpt_path=auto"]
     if not (encoders / "metrics.json").is_file() and not collect_only:
         _run([py, "-m", "wild_drive.train", f"+experiment={experiments[0]}", *common, "phase=encoders",
               f"hydra.run.dir={encoders}"])

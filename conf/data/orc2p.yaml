@@ -1,3 +1,7 @@
+defaults:
+  - orc2p_schema   # typed (wild_drive.config_schema.DataConfig): data.batch_size=abc fails at composition
+  - _self_
+
 # OR-C2P manifests written by `python -m wild_drive.build` (training.jsonl / validation.jsonl / testing.jsonl).
 manifest_dir: ${paths.data_dir}/orc2p
 batch_size: 8

@@ -11,6 +11,9 @@ def config_dir() -> str:
     A source checkout (editable install) uses the repository's top-level ``conf/``; a wheel carries
     the same tree as ``wild_drive/conf`` (``force-include`` in ``pyproject.toml``).
     """
+    from wild_drive.config_schema import register
+
+    register()  # the typed schemas the tree's group files extend (conf/data/orc2p.yaml)
     package = Path(__file__).resolve().parent
     for candidate in (package / "conf", package.parents[1] / "conf"):
         if (candidate / "train.yaml").is_file():

@@ -132,10 +132,9 @@ def main(argv: list[str] | None = None) -> int:
         train = [py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
                  f"seed={args.seed}", "test=false", *args.overrides]
         encoders_dir, train_dir = run / "encoders", run / "train"
-        resume = lambda folder: ["ckpt_path=last"] if (folder / "fingerprint.json").is_file() else []  # noqa: E731
-        _run([*train, "phase=encoders", f"hydra.run.dir={encoders_dir}", *resume(encoders_dir)])
+        _run([*train, "phase=encoders", f"hydra.run.dir={encoders_dir}", "ckpt_path=auto"])
         _run([*train, f"encoders_from='{encoders_dir / 'phase1' / 'checkpoints' / 'last.ckpt'}'",
-              f"hydra.run.dir={train_dir}", *resume(train_dir)])
+              f"hydra.run.dir={train_dir}", "ckpt_path=auto"])
     except subprocess.CalledProcessError as failed:
         print(f"[demo] stopped: {shlex.join(['python', *failed.cmd[1:]])} failed (exit {failed.returncode}); "
               "its error is above", file=sys.stderr)

@@ -114,7 +114,8 @@ def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
 def differences(old: Mapping[str, Any], new: Mapping[str, Any], limit: int = 8) -> list[str]:
     """``key: old -> new`` for each dotted key whose value differs (at most ``limit``, then a count)."""
     a, b = _flatten(old), _flatten(new)
-    keys = sorted(k for k in a.keys() | b.keys() if a.get(k, "<absent>") != b.get(k, "<absent>"))
+    keys = sorted((k for k in a.keys() | b.keys() if a.get(k, "<absent>") != b.get(k, "<absent>")),
+                  key=lambda k: (not k.endswith(".name"), k))  # a component's name says more than its arguments
     lines = [f"{k}: {a.get(k, '<absent>')!r} -> {b.get(k, '<absent>')!r}" for k in keys[:limit]]
     if len(keys) > limit:
         lines.append(f"... and {len(keys) - limit} more")

@@ -9,7 +9,6 @@ import pytest
 import torch
 
 from wild_drive.data.dataset import ORC2PDataset
-from wild_drive.data.orad3d.errors import LayoutError
 
 
 def _scribble(sample, seed):
@@ -58,6 +57,6 @@ def test_cached_frames_are_read_once_and_stay_as_read(copied_world):
         shutil.rmtree(world / split_dir, ignore_errors=True)
     cached.transforms = []
     assert all(_same(cached[i], fresh[i]) for i in range(len(cached)))  # the scribbles did not reach the cache
-    with pytest.raises(LayoutError, match="sequence has no frames") as missing:
-        ORC2PDataset(manifest)[0]  # without the cache the files are needed
+    with pytest.raises(FileNotFoundError, match="is not under its root") as missing:
+        ORC2PDataset(manifest)  # without the cache the files are needed: their folders are checked when it opens
     assert str(world) in str(missing.value)

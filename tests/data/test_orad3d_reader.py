@@ -19,10 +19,10 @@ needs_sample = pytest.mark.usefixtures("orfd_sample")
 
 
 @pytest.fixture
-def seq_dir(tmp_path) -> Path:
-    """A one-frame sequence in a fresh root: the real frame's calib + image, plus a LiDAR file."""
-    if not SAMPLE.is_dir():
-        pytest.skip("real ORFD sample not present")
+def seq_dir(tmp_path, orfd_sample) -> Path:
+    """A one-frame sequence in a fresh root: the real frame's calib + image, plus a LiDAR file (the sample missing is
+    a failure, through ``orfd_sample``: CI has it)."""
+    assert orfd_sample == SAMPLE
     seq = tmp_path / "training" / "y0613_1242"
     for sub in ("calib", "image_data"):
         (seq / sub).mkdir(parents=True)

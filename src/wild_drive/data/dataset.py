@@ -42,6 +42,9 @@ Transform = Callable[..., dict]
 
 
 def read_manifest(path: str | Path) -> list[dict]:
+    """The records of a manifest, each checked (:mod:`wild_drive.data.manifest_check`): a fault names file:line."""
+    from wild_drive.data.manifest_check import check_record
+
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"OR-C2P manifest {path} does not exist (build it with `python -m wild_drive.build`)")
@@ -51,9 +54,10 @@ def read_manifest(path: str | Path) -> list[dict]:
             if not line.strip():
                 continue
             try:
-                records.append(json.loads(line))
+                record = json.loads(line)
             except json.JSONDecodeError as exc:
                 raise ValueError(f"{path}:{lineno}: not a JSON record ({exc})") from None
+            records.append(check_record(record, f"{path}:{lineno}"))
     return records
 
 
@@ -61,7 +65,25 @@ def manifest_root(path: str | Path) -> Path:
     meta = Path(path).parent / "metadata.json"
     if not meta.is_file():
         raise FileNotFoundError(f"{meta} is missing: pass root= to ORC2PDataset or rebuild the benchmark")
-    return Path(json.loads(meta.read_text(encoding="utf-8"))["root"])
+    try:
+        data = json.loads(meta.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{meta}: unreadable JSON ({exc}): an interrupted build? rebuild the benchmark") from None
+    if not isinstance(data, dict) or not isinstance(data.get("root"), str):
+        raise ValueError(f"{meta}: field 'root' is missing (not a metadata.json of wild_drive.build)")
+    return Path(data["root"])
+
+
+def check_root(root: Path, records: list[dict], manifest: Path) -> None:
+    """Every sequence folder the records name exists under ``root`` (a moved or deleted world is named here, not as
+    an empty sequence at the first read)."""
+    if not root.is_dir():
+        raise FileNotFoundError(f"{manifest}: its root {root} is not a directory (moved or deleted?): pass root= or "
+                                "rebuild the benchmark")
+    for split, sequence in sorted({(r["split"], r["sequence"]) for r in records}):
+        if not (root / split / sequence).is_dir():
+            raise FileNotFoundError(f"{manifest}: sequence {split}/{sequence} is not under its root {root} (moved or "
+                                    "deleted?): pass root= or rebuild the benchmark")
 
 
 def augmentations() -> dict[str, type]:
@@ -143,6 +165,7 @@ class ORC2PDataset(torch.utils.data.Dataset):
         self.obstacle_location = bool(obstacle_location)  # read labels/<ts>.json (only an obstacle head needs it)
         self.records = read_manifest(self.manifest_path)
         self.root = Path(root) if root is not None else manifest_root(self.manifest_path)
+        check_root(self.root, self.records, self.manifest_path)
         self.transforms = build_transforms(transforms)
         self.image_size = tuple(image_size) if image_size is not None else None
         self.seed = int(seed)

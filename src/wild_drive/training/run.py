@@ -3,7 +3,8 @@
 In the manner of lightning-hydra-template, extended to phases: phase ``p`` runs in
 ``<output_dir>/phase<p>/`` and starts from the previous phase's best checkpoint (or ``init_from``).
 ``ckpt_path=last`` resumes an interrupted run in the same output directory: finished phases
-(``done.json``) are skipped and the interrupted one continues from its ``last.ckpt``. The folder's fingerprint
+(``done.json``) are skipped and the interrupted one continues from its ``last.ckpt``; ``ckpt_path=auto`` does the
+same and starts the run where the folder holds none (one command for a first run and its resumes). The folder's fingerprint
 (:mod:`wild_drive.training.run_folder`) must be this run's.
 """
 
@@ -20,6 +21,7 @@ from wild_drive.atomic import write_json, write_jsonl
 
 log = logging.getLogger(__name__)
 
+RESUME = ("last", "auto")  # ckpt_path values that resume this folder's run (auto: or start it where there is none)
 COMPONENTS = ("camera_encoder", "lidar_encoder", "bridge", "llm", "planner", "slot_head", "scene_slot_head",
               "freespace_head", "obstacle_head")
 
@@ -42,7 +44,7 @@ def _instantiate_all(group: DictConfig | None, **overrides: Any) -> list[Any]:
 def _resume_checkpoint(ckpt_path: str | None, phase_dir: Path) -> str | None:
     if ckpt_path in (None, ""):
         return None
-    if ckpt_path == "last":
+    if ckpt_path in RESUME:
         last = phase_dir / "checkpoints" / "last.ckpt"
         return str(last) if last.is_file() else None
     return str(ckpt_path)
@@ -259,7 +261,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     init_from = cfg.get("init_from")
     for phase in phases_to_run(cfg):
         phase_dir = out_dir / f"phase{phase}"
-        finished = finished_phase(phase_dir) if cfg.ckpt_path == "last" else None
+        finished = finished_phase(phase_dir) if cfg.ckpt_path in RESUME else None
         if finished is not None:
             log.info("phase %s already finished in %s: skipped", phase, phase_dir)
             metrics.update(finished["metrics"])

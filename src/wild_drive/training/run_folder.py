@@ -6,6 +6,8 @@
 - a folder with another fingerprint is refused with the keys that differ (another seed, experiment, dataset ...);
 - ``ckpt_path=last`` resumes only a folder that holds this run's fingerprint, else it is an error naming the folder
   (a mistyped ``hydra.run.dir`` would otherwise start from scratch);
+- ``ckpt_path=auto`` resumes this run's folder, or starts the run in a new one (the demo's and resume drills' one
+  command);
 - without ``ckpt_path``, a folder where this run already wrote a checkpoint or a ``done.json`` is refused (it would
   overwrite ``last.ckpt`` while a later resume trusted the older ``done.json``), with how to resume or start over.
 """
@@ -52,7 +54,7 @@ def claim_run_folder(cfg: DictConfig, out_dir: Path) -> None:
     wanted = run_fingerprint(cfg)
     have = fingerprint.read(out_dir)
     left = started(out_dir)
-    resume = cfg.get("ckpt_path") == "last"
+    resume = cfg.get("ckpt_path") == "last"  # "auto" starts a run where there is none
     start_over = f"delete {out_dir} to start over, or pass another hydra.run.dir"
     if have is None:
         if left:

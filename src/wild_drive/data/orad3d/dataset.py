@@ -97,6 +97,12 @@ class Sequence:
         keys = np.fromiter(index, dtype=np.int64)
         return index[int(keys[np.argmin(np.abs(keys - ts))])]
 
+    @lru_cache(maxsize=None)
+    def median_scan_points(self, kind: str) -> float:
+        """The median point count of the sequence's ``kind`` .bin scans, from their file sizes (20 bytes a point)."""
+        sizes = [p.stat().st_size // 20 for p in self._index(kind).values()]
+        return float(np.median(sizes)) if sizes else 0.0
+
     def frame(self, ts: int) -> Frame:
         if ts not in set(self.timestamps):
             raise LayoutError(self.path, f"no frame with timestamp {ts}")

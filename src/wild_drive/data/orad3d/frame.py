@@ -6,6 +6,9 @@ Tolerance (inferred facts of the format notes):
 - points come from ``lidar_data/<ts>.bin`` (raw frame) when present, else from
   ``lidar_data_car_cord_bin/<ts>.bin`` or ``lidar_data_car_cord/<ts>.pcd`` (vehicle frame, rotated
   back with ``lidar_R`` for ``points_raw``);
+- a .bin scan with fewer than ``MIN_SCAN_FRACTION`` of the median point count of its sequence's scans (from the file
+  sizes) is an error: a file cut on a 20-byte record boundary reads as a smaller cloud, and no scan of a spinning LiDAR
+  loses half its returns from one frame to the next;
 - an RGBA image loses its alpha channel; any other channel count or bit depth is an error, as is
   an image whose size differs from the sequence's first image or does not hold cam_K's principal
   point;
@@ -30,6 +33,7 @@ if TYPE_CHECKING:
     from .dataset import Sequence
 
 _TEXT_KEYS = ("text", "answer", "response", "caption")
+MIN_SCAN_FRACTION = 0.5
 
 
 def read_json(path: Path) -> Any:
@@ -141,7 +145,7 @@ class Frame:
     def points_raw(self) -> np.ndarray:
         """(N, 5) float32 x, y, z, intensity, ring in the raw LiDAR frame (X left, Y back, Z up)."""
         if "lidar" in self.paths:
-            return read_bin(self.paths["lidar"])
+            return self._read_scan("lidar")
         pts = self._vehicle_file_points()
         pts[:, :3] = self.calib.vehicle_to_lidar(pts[:, :3].astype(np.float64))
         return pts
@@ -156,10 +160,23 @@ class Frame:
 
     def _vehicle_file_points(self) -> np.ndarray:
         if "lidar_car_bin" in self.paths:
-            return read_bin(self.paths["lidar_car_bin"])
+            return self._read_scan("lidar_car_bin")
         if "lidar_car_pcd" in self.paths:
             return read_pcd(self.paths["lidar_car_pcd"])
-        return read_bin(self._need("lidar"))
+        self._need("lidar")
+        return self._read_scan("lidar")
+
+    def _read_scan(self, kind: str) -> np.ndarray:
+        """A .bin scan, checked against its sequence's typical point count (``MIN_SCAN_FRACTION``)."""
+        from .errors import PointCloudError
+
+        path = self.paths[kind]
+        points = read_bin(path)
+        median = self.sequence.median_scan_points(kind)
+        if len(points) < MIN_SCAN_FRACTION * median:
+            raise PointCloudError(path, f"truncated: {len(points)} points, under {MIN_SCAN_FRACTION:.0%} of the median "
+                                        f"{median:.0f} of the sequence's scans (a file cut on a 20-byte record boundary?)")
+        return points
 
     # --- annotations --------------------------------------------------------------------------
     def local_path(self) -> dict | None:

@@ -14,16 +14,23 @@ import numpy as np
 from .errors import PointCloudError
 
 FIELDS = ("x", "y", "z", "intensity", "ring")
+# No LiDAR of the dataset (Pandar40, 200 m) returns a point this far: beyond it a value is garbage, not a return.
+MAX_RANGE_M = 1000.0
 
 
 def validate_points(points: np.ndarray, path: Path | str) -> np.ndarray:
-    """Raise on an empty cloud or NaN / inf values; return the (N, 5) float32 array."""
+    """Raise on an empty cloud, NaN / inf values or coordinates beyond ``MAX_RANGE_M``; return the (N, 5) array."""
     if points.shape[0] == 0:
         raise PointCloudError(path, "empty point cloud (0 points)")
     bad = ~np.isfinite(points).all(axis=1)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise PointCloudError(path, f"{int(bad.sum())} points hold NaN or inf (first at index {first})")
+    far = (np.abs(points[:, :3]) > MAX_RANGE_M).any(axis=1)
+    if far.any():
+        first = int(np.flatnonzero(far)[0])
+        raise PointCloudError(path, f"{int(far.sum())} points have a coordinate beyond {MAX_RANGE_M:g} m (first at index "
+                                    f"{first}: {points[first, :3].tolist()}): not LiDAR returns")
     return points
 
 

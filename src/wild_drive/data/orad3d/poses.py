@@ -1,7 +1,8 @@
 """``poses.txt``: ``timestamp,x,y,z,roll,pitch,yaw`` per line, metres and degrees, Euler ``xyz``.
 
 Poses are vehicle -> first-scan vehicle frame (identity at the first scan). Tolerance (not
-confirmed by a file): an optional header line (a first field that is not a number) is skipped;
+confirmed by a file): an optional header line is skipped, but only one of seven names (``timestamp,x,y,...``):
+a first line with numbers and garbage is an error like any other;
 fields may be separated by commas and/or whitespace. Rows must be strictly increasing in time.
 """
 
@@ -44,8 +45,8 @@ def read_poses(path: Path | str) -> dict[int, np.ndarray]:
         fields = [f for f in re.split(r"[,\s]+", line.strip()) if f]
         if not fields:
             continue
-        if lineno == 1 and not re.match(r"^[0-9.+-]", fields[0]):
-            continue  # header
+        if lineno == 1 and len(fields) == 7 and all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", f) for f in fields):
+            continue  # header: seven names
         if len(fields) != 7:
             raise PoseError(path, f"line {lineno} has {len(fields)} fields, expected 7 (timestamp,x,y,z,roll,pitch,yaw)")
         try:
