@@ -272,9 +272,11 @@ def test_resuming_a_folder_that_holds_no_run_is_an_error_naming_it(smoke_config,
     from wild_drive.training.run_folder import claim_run_folder
 
     run = tmp_path / "mistyped"
-    with pytest.raises(FileNotFoundError, match="ckpt_path=last but .* holds no run to resume") as info:
+    with pytest.raises(StaleOutputError, match="ckpt_path=last but .* holds no run to resume") as info:
         claim_run_folder(_train_cfg(smoke_config, run, "ckpt_path=last"), run)
-    assert str(run) in str(info.value)
+    assert str(run) in str(info.value) and not run.exists()  # nothing written there
+    claim_run_folder(_train_cfg(smoke_config, run, "ckpt_path=auto"), run)  # auto: a new run starts there
+    assert (run / "fingerprint.json").is_file()
 
 
 def test_a_new_run_over_a_started_one_is_refused_with_how_to_resume(smoke_config, tmp_path):

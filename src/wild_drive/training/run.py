@@ -284,8 +284,12 @@ def train_job(cfg: DictConfig) -> dict[str, Any]:
     """
     import traceback
 
+    from wild_drive.training.run_folder import RunFolderError
+
     try:
         return train(cfg)
+    except RunFolderError:
+        raise  # not this run's folder: nothing is written there
     except Exception as error:
         out_dir = Path(cfg.paths.output_dir)
         out_dir.mkdir(parents=True, exist_ok=True)

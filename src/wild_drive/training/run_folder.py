@@ -1,7 +1,7 @@
 """A training run folder's fingerprint and the rules for reusing it (``train`` checks them before anything runs).
 
 - a new (absent or empty) folder gets ``fingerprint.json``: the resolved config that shapes the run (components,
-  data options, phases, trainer, seed; not paths, loggers, progress bars), the code revision, and the digests of its
+  data options, phases, trainer, seed, checkpointing; not paths, loggers, other callbacks), the code revision, and the digests of its
   inputs (the benchmark's fingerprint, ``encoders_from`` / ``init_from`` files);
 - a folder with another fingerprint is refused with the keys that differ (another seed, experiment, dataset ...);
 - ``ckpt_path=last`` resumes only a folder that holds this run's fingerprint, else it is an error naming the folder
@@ -22,6 +22,10 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from wild_drive import fingerprint
 from wild_drive.fingerprint import StaleOutputError
 
+class RunFolderError(StaleOutputError):
+    """``hydra.run.dir`` is not a folder this run may write: another run's, or none to resume."""
+
+
 # top-level keys that do not change what a run computes
 IGNORED = ("paths", "logger", "ckpt_path", "test", "task_name", "hydra", "optimized_metric", "encoders_from", "init_from")
 IGNORED_DATA = ("manifest_dir", "num_workers", "cache_frames")
@@ -36,7 +40,8 @@ def run_fingerprint(cfg: DictConfig) -> dict[str, Any]:
         config.pop(key, None)
     for key in IGNORED_DATA:
         config.get("data", {}).pop(key, None)
-    (config.get("callbacks") or {}).pop("progress_bar", None)
+    # of the callbacks only the checkpointing shapes the run (a progress bar, an InterruptAtEpoch drill do not)
+    config["callbacks"] = {k: v for k, v in (config.get("callbacks") or {}).items() if k == "model_checkpoint"}
     inputs = {"manifests": fingerprint.input_digest(cfg.data.manifest_dir),
               "encoders_from": fingerprint.input_digest(cfg.get("encoders_from")),
               "init_from": fingerprint.input_digest(cfg.get("init_from"))}
@@ -58,10 +63,10 @@ def claim_run_folder(cfg: DictConfig, out_dir: Path) -> None:
     start_over = f"delete {out_dir} to start over, or pass another hydra.run.dir"
     if have is None:
         if left:
-            raise StaleOutputError(f"{out_dir} holds a run ({left[0].relative_to(out_dir)}) but no "
+            raise RunFolderError(f"{out_dir} holds a run ({left[0].relative_to(out_dir)}) but no "
                                    f"{fingerprint.FILE} (an older version's run): {start_over}")
         if resume:
-            raise FileNotFoundError(f"ckpt_path=last but {out_dir} holds no run to resume (no {fingerprint.FILE}, no "
+            raise RunFolderError(f"ckpt_path=last but {out_dir} holds no run to resume (no {fingerprint.FILE}, no "
                                     "phase*/checkpoints/last.ckpt): check hydra.run.dir, or drop ckpt_path=last to "
                                     "start a new run there")
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -69,7 +74,7 @@ def claim_run_folder(cfg: DictConfig, out_dir: Path) -> None:
         return
     if have != wanted:
         diff = "; ".join(fingerprint.differences(have, wanted))
-        raise StaleOutputError(f"{out_dir} holds a run of another configuration ({diff}): {start_over}")
+        raise RunFolderError(f"{out_dir} holds a run of another configuration ({diff}): {start_over}")
     if left and cfg.get("ckpt_path") in (None, ""):
-        raise StaleOutputError(f"{out_dir} already holds this run ({', '.join(str(p.relative_to(out_dir)) for p in left[:3])}): "
+        raise RunFolderError(f"{out_dir} already holds this run ({', '.join(str(p.relative_to(out_dir)) for p in left[:3])}): "
                                f"pass ckpt_path=last to resume it, or {start_over}")
