@@ -4,7 +4,8 @@ metrics; after every kill, each file a later step trusts is whole (or absent).
 
 Each step runs in a forked child of this process (its imports already done here, so a child costs only its work) and
 is killed after a delay drawn uniformly over most of the uninterrupted child's duration. A kill that finds its child
-already finished does not count; the test asserts at least ``MIN_KILLS`` kills that hit a running step.
+already finished does not count (the output is then removed and the window halved); the test asserts at least
+``MIN_KILLS`` kills that hit a running step.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import shutil
 import time
 import traceback
 from pathlib import Path
@@ -54,20 +56,24 @@ def _run(step, timeout: float = 300.0) -> float:
     return time.perf_counter() - start
 
 
-def _kill_loop(step, attempts: int, window_s: float, rng: np.random.Generator, check) -> int:
+def _kill_loop(step, attempts: int, window_s: float, rng: np.random.Generator, check, output: Path) -> int:
     """``attempts`` runs of ``step``, each SIGKILLed after a random delay (``check()`` after each), then one to the end;
-    returns how many kills hit a running step."""
+    returns how many kills hit a running step. A run that finishes before its kill leaves nothing to interrupt (its
+    output is kept from then on): ``output`` is removed and the window halved, so the next attempt is a fresh run."""
     kills = 0
     for _ in range(attempts):
         process = mp.get_context("fork").Process(target=_child, args=(step,))
         process.start()
-        process.join(rng.uniform(0.02, 0.9) * window_s)
+        process.join(rng.uniform(0.02, 0.8) * window_s)
         if process.is_alive():
             process.kill()  # SIGKILL: no handler, no cleanup
             process.join()
             kills += 1
         else:
             assert process.exitcode == 0
+            check()
+            shutil.rmtree(output)
+            window_s /= 2
         check()
     _run(step)
     check()
@@ -133,7 +139,7 @@ def test_killed_steps_rerun_to_the_uninterrupted_result(tmp_path, one_thread):
     # synth
     synth_s = _run(lambda: generate(world_cfg, ref / "world", 0))
     kills["synth"] = _kill_loop(lambda: generate(world_cfg, hit / "world", 0), ATTEMPTS["synth"], synth_s, rng,
-                                lambda: _whole(hit / "world", ("world.json", "fingerprint.json")))
+                                lambda: _whole(hit / "world", ("world.json", "fingerprint.json")), hit / "world")
     assert _files(hit / "world") == _files(ref / "world")
 
     # build
@@ -142,7 +148,8 @@ def test_killed_steps_rerun_to_the_uninterrupted_result(tmp_path, one_thread):
                                        log=lambda *a: None)
 
     build_s = _run(build(ref))
-    kills["build"] = _kill_loop(build(hit), ATTEMPTS["build"], build_s, rng, lambda: _whole(hit / "data" / "orc2p"))
+    kills["build"] = _kill_loop(build(hit), ATTEMPTS["build"], build_s, rng, lambda: _whole(hit / "data" / "orc2p"),
+                                hit / "data" / "orc2p")
     made, want = _files(hit / "data" / "orc2p"), _files(ref / "data" / "orc2p")
     assert made.keys() == want.keys()
     assert all(made[k] == want[k] for k in made if k != "metadata.json")  # manifests, trajectory set, anchors
@@ -162,7 +169,7 @@ def test_killed_steps_rerun_to_the_uninterrupted_result(tmp_path, one_thread):
             load_checkpoint(path)  # a partial checkpoint would not load
 
     kills["train"] = _kill_loop(lambda: train(_train_cfg(hit / "data", hit / "run")), ATTEMPTS["train"],
-                                0.5 * train_s, rng, checkpoints_whole)
+                                0.5 * train_s, rng, checkpoints_whole, hit / "run")
     assert json.loads((hit / "run" / "metrics.json").read_text()) == json.loads((ref / "run" / "metrics.json").read_text())
     for phase in ("phase1", "phase2"):
         done = [json.loads((side / "run" / phase / "done.json").read_text()) for side in (hit, ref)]
@@ -178,7 +185,7 @@ def test_killed_steps_rerun_to_the_uninterrupted_result(tmp_path, one_thread):
         return lambda: evaluate(_eval_cfg(best, side / "data", side / "eval"))
 
     eval_s = _run(evaluation(ref))
-    kills["eval"] = _kill_loop(evaluation(hit), ATTEMPTS["eval"], eval_s, rng, lambda: _whole(hit / "eval"))
+    kills["eval"] = _kill_loop(evaluation(hit), ATTEMPTS["eval"], eval_s, rng, lambda: _whole(hit / "eval"), hit / "eval")
     reports = [json.loads((side / "eval" / "metrics.json").read_text()) for side in (hit, ref)]
     for report in reports:
         report.pop("checkpoint"), report["fingerprint"]["inputs"].pop("checkpoint")  # the run folders' paths

@@ -60,6 +60,17 @@ def checkpoint_data(cfg: DictConfig, checkpoint: dict[str, Any]) -> dict[str, An
     return data
 
 
+def eval_fingerprint(cfg: DictConfig, options: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
+    """What an evaluation's metrics come from (:mod:`wild_drive.fingerprint`): its options, seed and data options, the
+    code revision, the checkpoint's SHA-256 and the benchmark's fingerprint."""
+    from wild_drive import fingerprint
+
+    shaping = {k: v for k, v in data.items() if k not in ("manifest_dir", "num_workers", "cache_frames")}
+    return fingerprint.make("eval", {**options, "seed": int(cfg.seed), "data": shaping},
+                            {"checkpoint": fingerprint.input_digest(cfg.ckpt),
+                             "manifests": fingerprint.input_digest(data["manifest_dir"])})
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     from hydra.utils import instantiate
 
@@ -73,15 +84,12 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     discover(cfg.paths.get("plugins_dir"))
     options = eval_options(cfg)  # before the checkpoint loads: a bad option fails in a second
     bridge_tokens, corruption = options["bridge_tokens"], options["corruption"]
-    from wild_drive import fingerprint
     from wild_drive.training.checkpoint import module_from_checkpoint
 
     module, checkpoint = module_from_checkpoint(cfg.ckpt)
     module.bridge_tokens = bridge_tokens
     data = checkpoint_data(cfg, checkpoint)
-    made_by = fingerprint.make("eval", {**options, "seed": int(cfg.seed), "data": {k: v for k, v in data.items() if k not in (
-        "manifest_dir", "num_workers", "cache_frames")}}, {"checkpoint": fingerprint.input_digest(cfg.ckpt),
-                                                           "manifests": fingerprint.input_digest(data["manifest_dir"])})
+    made_by = eval_fingerprint(cfg, options, data)
     datamodule = ORC2PDataModule(**data, seed=int(cfg.seed), corruption=corruption, test_split=cfg.split)
     trainer = instantiate(cfg.trainer, logger=False, callbacks=[], enable_checkpointing=False)
     trainer.test(module, datamodule=datamodule)
