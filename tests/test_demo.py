@@ -62,3 +62,42 @@ def test_the_kernels_note_says_what_the_hardware_costs():
     assert "no bf16 matmul hardware" in kernels_note("cpu", False) and "float32" in kernels_note("cpu", False)
     assert "run in bf16" in kernels_note("cpu", True) and "no bf16" not in kernels_note("cpu", True)
     assert kernels_note("cuda", True).startswith("[demo] training on cuda")
+
+
+def test_every_step_runs_its_own_command_and_a_refusal_stops_the_demo(tmp_path, monkeypatch, capsys):
+    """Nothing is skipped because its files are there (each command keeps or refuses what its fingerprint says), the
+    training steps resume with ``ckpt_path=auto``, and a step that refuses stops the demo with its exit code."""
+    import json
+    import subprocess
+
+    import wild_drive.demo as demo
+
+    ran = []
+
+    def fake_run(args):
+        ran.append(args[2])
+        if args[2] == "wild_drive.train" and "phase=encoders" not in args and len(ran) > 4:
+            raise subprocess.CalledProcessError(1, args)  # the second demo: its run folder holds another experiment
+        for arg in args:
+            if arg.startswith("output_file="):
+                report = {"slot_accuracy": None, "planning": {"fde_10s": 1.0},
+                          "baselines": {"majority_class": {"slot_accuracy": None},
+                                        "constant_velocity": {"planning": {"fde_10s": 2.0}}}}
+                output = tmp_path / arg.split("=", 1)[1]
+                output.parent.mkdir(parents=True, exist_ok=True)
+                output.write_text(json.dumps(report))
+        train = [a for a in args if a.startswith("ckpt_path=")]
+        if args[2] == "wild_drive.train":
+            assert train == ["ckpt_path=auto"], args
+
+    monkeypatch.setattr(demo, "_run", fake_run)
+    monkeypatch.setattr(demo, "final_checkpoint", lambda train_dir: str(train_dir / "best.ckpt"))
+    monkeypatch.setattr(demo, "summary_table", lambda reports: "table")
+    common = ["--data-dir", str(tmp_path / "data"), "--run-dir", "run"]
+    monkeypatch.chdir(tmp_path)
+    assert main(common) == 0
+    assert ran == ["wild_drive.synth", "wild_drive.build", "wild_drive.train", "wild_drive.train", "wild_drive.eval",
+                   "wild_drive.eval"]
+    assert main([*common, "--experiment", "qformer_tiny"]) == 1  # the same steps again; the training refuses
+    assert ran[6:] == ["wild_drive.synth", "wild_drive.build", "wild_drive.train", "wild_drive.train"]
+    assert "[demo] stopped" in capsys.readouterr().err
