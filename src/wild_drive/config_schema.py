@@ -8,7 +8,7 @@ ConfigStore and runs from ``wild_drive.config.config_dir``, which every entry po
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, List, Optional  # noqa: UP035 (OmegaConf reads typing's generics)
+from typing import Any, List, Optional  # typing generics: OmegaConf 2.3 reads them
 
 from omegaconf import MISSING
 
@@ -20,9 +20,9 @@ class DataConfig:
     manifest_dir: str = MISSING
     batch_size: int = 8
     num_workers: int = 0
-    image_size: Optional[List[int]] = None  # noqa: UP006, UP007
-    max_points: Optional[int] = None  # noqa: UP007
-    augmentations: List[Any] = field(default_factory=list)  # noqa: UP006
+    image_size: Optional[List[int]] = None
+    max_points: Optional[int] = None
+    augmentations: List[Any] = field(default_factory=list)
     cache_frames: bool = False
 
 
