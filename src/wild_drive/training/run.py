@@ -3,7 +3,9 @@
 In the manner of lightning-hydra-template, extended to phases: phase ``p`` runs in
 ``<output_dir>/phase<p>/`` and starts from the previous phase's best checkpoint (or ``init_from``).
 ``ckpt_path=last`` resumes an interrupted run in the same output directory: finished phases
-(``done.json``) are skipped and the interrupted one continues from its ``last.ckpt``.
+(``done.json``) are skipped and the interrupted one continues from its ``last.ckpt``; ``ckpt_path=auto`` does the
+same and starts the run where the folder holds none (one command for a first run and its resumes). The folder's fingerprint
+(:mod:`wild_drive.training.run_folder`) must be this run's.
 """
 
 from __future__ import annotations
@@ -15,8 +17,11 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from wild_drive.atomic import write_json, write_jsonl
+
 log = logging.getLogger(__name__)
 
+RESUME = ("last", "auto")  # ckpt_path values that resume this folder's run (auto: or start it where there is none)
 COMPONENTS = ("camera_encoder", "lidar_encoder", "bridge", "llm", "planner", "slot_head", "scene_slot_head",
               "freespace_head", "obstacle_head")
 
@@ -39,7 +44,7 @@ def _instantiate_all(group: DictConfig | None, **overrides: Any) -> list[Any]:
 def _resume_checkpoint(ckpt_path: str | None, phase_dir: Path) -> str | None:
     if ckpt_path in (None, ""):
         return None
-    if ckpt_path == "last":
+    if ckpt_path in RESUME:
         last = phase_dir / "checkpoints" / "last.ckpt"
         return str(last) if last.is_file() else None
     return str(ckpt_path)
@@ -49,8 +54,13 @@ def load_weights(module, path: str) -> None:
     """Load a previous phase's model weights (strict: the components must be the same)."""
     import torch
 
-    state = torch.load(path, map_location="cpu", weights_only=False)["state_dict"]
-    module.load_state_dict(state, strict=True)
+    from wild_drive.training.checkpoint import CheckpointError, load_checkpoint
+
+    state = load_checkpoint(path, what="init_from")["state_dict"]
+    try:
+        module.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(f"init_from {path}: its weights are not this model's ({str(exc).splitlines()[0]})") from None
     log.info("initialised from %s", path)
 
 
@@ -113,13 +123,13 @@ def load_encoder_stage(module, path: str) -> None:
     """Load the encoders and the heads on their tokens (``ENCODER_SIDE``) from an encoder stage's checkpoint: the same
     components (registry names and arguments) or a clear error naming the first that differs; the rest of the model
     keeps its own initial weights."""
-    import torch
+    from wild_drive.training.checkpoint import load_checkpoint
 
     file = Path(path)
     if not file.is_file():
         raise FileNotFoundError(f"encoders_from: {file} does not exist (an encoder stage writes "
                                 "RUN/phase1/checkpoints/last.ckpt: python -m wild_drive.train +experiment=... phase=encoders)")
-    checkpoint = torch.load(file, map_location="cpu", weights_only=False)
+    checkpoint = load_checkpoint(file, what="encoders_from")
     theirs = checkpoint.get("hyper_parameters", {}).get("components", {})
     ours = module.hparams["components"]
     for kind in (*ENCODER_SIDE, "model_dim"):
@@ -145,7 +155,10 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     resume = _resume_checkpoint(cfg.ckpt_path, phase_dir)
     if init_from and resume is None:
         load_weights(module, init_from)
+    from wild_drive.training.checkpoint import RunRecord
+
     callbacks = _instantiate_all(cfg.get("callbacks"), model_checkpoint={"dirpath": str(phase_dir / "checkpoints")})
+    callbacks.append(RunRecord(OmegaConf.to_container(cfg.data, resolve=True)))  # eval reads the data options back
     loggers = _instantiate_all(
         cfg.get("logger"),
         wandb={"save_dir": str(phase_dir), "name": f"{cfg.task_name}-phase{phase}"},
@@ -155,15 +168,15 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     epochs = phase_epochs(cfg, phase)
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False, default_root_dir=str(phase_dir),
                           max_epochs=epochs)
-    # our own checkpoints: they carry hyper-parameters and RNG states, not only tensors
-    trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
+    # our own checkpoints: hyper-parameters and RNG states as plain data, so weights-only loading reads them
+    trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=True)
     best = _best_checkpoint(trainer, phase_dir)
     metrics: dict[str, Any] = {f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
     if cfg.get("test") and not trainer.fast_dev_run and not is_encoder_stage(cfg, phase):  # a stage has no captions
-        trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
+        trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=True)
         report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
-        (phase_dir / "test_records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in module.test_records))
-        (phase_dir / "test_metrics.json").write_text(json.dumps(report, indent=2))
+        write_jsonl(phase_dir / "test_records.jsonl", module.test_records)
+        write_json(phase_dir / "test_metrics.json", report)
         metrics.update({f"phase{phase}/test/{k}": v for k, v in _flatten(report).items()})
     return metrics, best
 
@@ -208,7 +221,7 @@ def finished_phase(phase_dir: Path) -> dict[str, Any] | None:
 
 
 def mark_finished(phase_dir: Path, best: str, metrics: dict[str, Any]) -> None:
-    (Path(phase_dir) / "done.json").write_text(json.dumps({"best": best, "metrics": metrics}, indent=2))
+    write_json(Path(phase_dir) / "done.json", {"best": best, "metrics": metrics})  # after every file of the phase
 
 
 def has_router(cfg: DictConfig) -> bool:
@@ -241,11 +254,14 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     discover(cfg.paths.get("plugins_dir"))
     L.seed_everything(int(cfg.seed), workers=True)
     out_dir = Path(cfg.paths.output_dir)
+    from wild_drive.training.run_folder import claim_run_folder
+
+    claim_run_folder(cfg, out_dir)  # another config's folder, a resume of nothing, a restart over a run: refused
     metrics: dict[str, Any] = {}
     init_from = cfg.get("init_from")
     for phase in phases_to_run(cfg):
         phase_dir = out_dir / f"phase{phase}"
-        finished = finished_phase(phase_dir) if cfg.ckpt_path == "last" else None
+        finished = finished_phase(phase_dir) if cfg.ckpt_path in RESUME else None
         if finished is not None:
             log.info("phase %s already finished in %s: skipped", phase, phase_dir)
             metrics.update(finished["metrics"])
@@ -256,7 +272,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         mark_finished(phase_dir, best, phase_metrics)
         metrics.update(phase_metrics)
         init_from = best
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    write_json(out_dir / "metrics.json", metrics)
     return metrics
 
 
@@ -268,13 +284,15 @@ def train_job(cfg: DictConfig) -> dict[str, Any]:
     """
     import traceback
 
+    from wild_drive.training.run_folder import RunFolderError
+
     try:
         return train(cfg)
+    except RunFolderError:
+        raise  # not this run's folder: nothing is written there
     except Exception as error:
         out_dir = Path(cfg.paths.output_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "failed.json").write_text(
-            json.dumps({"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()}, indent=2)
-        )
+        write_json(out_dir / "failed.json", {"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()})
         log.error("job failed: %s: %s (details in %s)", type(error).__name__, error, out_dir / "failed.json")
         raise
