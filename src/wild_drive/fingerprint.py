@@ -3,20 +3,19 @@
 A fingerprint is plain JSON, written as ``<folder>/fingerprint.json`` before a step writes anything else there:
 
     {"step": "build", "config": {...the resolved options that shape the output...},
-     "code": "git <rev>" | "wild_drive <version>", "inputs": {"root": "<digest of the input's own fingerprint>", ...}}
+     "code": "source <digest of the package's code and configs>", "inputs": {"root": "<digest of the input's own fingerprint>", ...}}
 
 ``claim(folder, fingerprint)`` is the one policy every step follows: an absent or empty folder is new (the
 fingerprint is written); a folder with the same fingerprint is this step's own, complete or interrupted; a folder
 with another fingerprint, or with files and no fingerprint, is refused with the keys that differ (``StaleOutputError``)
-unless the command said ``overwrite`` (the step then removes what it wrote before). Uncommitted edits do not change
-``code``: the revision is the checkout's commit.
+unless the command said ``overwrite`` (the step then removes what it wrote before). ``code`` digests the package's
+sources and configs (:func:`code_revision`), so an uncommitted edit counts and a docs-only commit does not.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
 from collections.abc import Callable, Mapping
 from functools import lru_cache
 from pathlib import Path
@@ -31,21 +30,17 @@ class StaleOutputError(RuntimeError):
 
 @lru_cache(maxsize=1)
 def code_revision() -> str:
-    """The git commit of the checkout the package runs from, else the installed package's version."""
-    package = Path(__file__).resolve().parent
-    try:
-        rev = subprocess.run(["git", "-C", str(package), "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=10, check=True).stdout.strip()
-        if rev:
-            return f"git {rev}"
-    except (OSError, subprocess.SubprocessError):
-        pass
-    from importlib.metadata import PackageNotFoundError, version
+    """A digest of the code that makes outputs: every ``.py`` file of the package and every ``.yaml`` of its config
+    tree, by path and content. Uncommitted edits change it; the README, the docs and the tests do not."""
+    from wild_drive.config import config_dir
 
-    try:
-        return f"wild_drive {version('wild-drive')}"
-    except PackageNotFoundError:
-        return "wild_drive unknown"
+    package = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for root, pattern in ((package, "*.py"), (Path(config_dir()), "*.yaml")):
+        for path in sorted(root.rglob(pattern)):
+            h.update(f"{root.name}/{path.relative_to(root).as_posix()}\0".encode())
+            h.update(path.read_bytes())
+    return f"source {h.hexdigest()[:16]}"
 
 
 def make(step: str, config: Mapping[str, Any], inputs: Mapping[str, str | None] | None = None) -> dict[str, Any]:
