@@ -1,4 +1,4 @@
-"""Masked trajectory metrics: FDE of the highest-scoring mode, minADE@k, hit rate at 2 m."""
+"""Masked trajectory metrics: ADE / FDE of the highest-scoring mode, minADE@k / minFDE@k, hit and miss rate at 2 m."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from wild_drive.metrics.trajectory import aggregate, fde, fde_at, hit_rate, min_ade, top_modes
+from wild_drive.metrics.trajectory import ade_at, aggregate, fde, fde_at, hit_rate, min_ade, min_fde, miss_rate, top_modes
 
 # Two samples, two modes, four horizons. Target of both: straight ahead 1 m per step.
 TARGET = torch.tensor([[[0.0, 1.0], [0.0, 2.0], [0.0, 3.0], [0.0, 4.0]]] * 2)
@@ -63,3 +63,30 @@ def test_samples_without_a_valid_step_are_left_out():
     values, valid = min_ade(PRED, TARGET, mask, k=1)
     assert valid.tolist() == [False, True] and aggregate((values, valid)) == 1.0
     assert math.isnan(aggregate(fde(PRED, TARGET, torch.zeros_like(MASK))))
+
+
+def test_ade_at_each_horizon_averages_the_steps_up_to_it():
+    curved = TRAJS.clone()
+    curved[1, 1, :, 1] += torch.tensor([0.0, 1.0, 2.0, 3.0])  # sample 1's best mode errs 1, 2, 3, 4 m at 1, 2, 5, 10 s
+    pred = {"trajs": curved, "logits": LOGITS}
+    by_horizon = {h: ade_at(pred, TARGET, MASK, horizon=h) for h in (1.0, 2.0, 5.0, 10.0)}
+    assert [float(by_horizon[h][0][1]) for h in (1.0, 2.0, 5.0, 10.0)] == [1.0, 1.5, 2.0, 2.5]
+    assert [bool(by_horizon[h][1][0]) for h in (1.0, 2.0, 5.0, 10.0)] == [True, True, False, False]  # sample 0 ends at 2 s
+    assert float(by_horizon[2.0][0][0]) == 3.0
+    assert aggregate(by_horizon[2.0]) == pytest.approx((3.0 + 1.5) / 2)
+    assert aggregate(by_horizon[10.0]) == 2.5  # sample 0 has no 10 s waypoint
+    assert float(fde_at(pred, TARGET, MASK, horizon=5.0, squared=True)[0][1]) == 9.0
+
+
+def test_min_fde_takes_the_best_end_point_of_the_top_k():
+    assert min_fde(PRED, TARGET, MASK, k=1)[0].tolist() == [3.0, 1.0]
+    # sample 0 ends at its second step: mode A is 3 m off there, mode B 1 m; what comes after does not count
+    moved = TRAJS.clone()
+    moved[0, 1, 2:] += 50.0
+    assert min_fde({"trajs": moved, "logits": LOGITS}, TARGET, MASK, k=2)[0].tolist() == [1.0, 1.0]
+
+
+def test_miss_rate_is_the_share_of_samples_without_a_hit():
+    assert miss_rate(PRED, TARGET, MASK, k=1)[0].tolist() == [1.0, 0.0]  # sample 0's best mode is 3 m off: a miss
+    assert aggregate(miss_rate(PRED, TARGET, MASK, k=1)) == 0.5
+    assert aggregate(miss_rate(PRED, TARGET, MASK, k=2)) == 0.0

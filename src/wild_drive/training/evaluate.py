@@ -28,7 +28,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
     from wild_drive.plugins import discover
     from wild_drive.training.datamodule import ORC2PDataModule
-    from wild_drive.training.report import format_table, summarize
+    from wild_drive.training.report import format_table, model_label, model_parameters, summarize
 
     from wild_drive.training.run import quiet_duplicate_logging
 
@@ -46,8 +46,11 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     datamodule = ORC2PDataModule(**data, seed=int(cfg.seed), corruption=corruption, test_split=cfg.split)
     trainer = instantiate(cfg.trainer, logger=False, callbacks=[], enable_checkpointing=False)
     trainer.test(module, datamodule=datamodule)
-    report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
-    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens})
+    scorer = cfg.get("bertscore")
+    report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons,
+                       bertscore=OmegaConf.to_container(scorer, resolve=True) if scorer is not None else None)
+    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens,
+                   "model": model_label(module.hparams["components"]), "params": model_parameters(module)})
     output = Path(cfg.output_file)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(report, indent=2))

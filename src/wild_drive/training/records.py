@@ -54,9 +54,10 @@ def prediction_records(batch: Batch, texts: list[str] | None, pred: dict[str, to
 
 
 def trajectory_metrics(records: Sequence[dict], horizons: Sequence[float]) -> dict[str, float]:
-    """FDE of mode 0 (highest score) at each horizon (``fde_10s`` ...) and at the last valid one,
-    minADE@5, hit rate at 2 m: masked means over the records."""
-    from wild_drive.metrics.trajectory import aggregate, fde, fde_at, hit_rate, min_ade
+    """ADE / FDE of mode 0 (highest score) at each horizon (``ade_10s``, ``fde_10s``, ``fde_10s_sq`` the squared form
+    the paper writes) and FDE at the last valid one, minADE@5 / minFDE@5, hit and miss rate at 2 m: masked means over
+    the records."""
+    from wild_drive.metrics.trajectory import ade_at, aggregate, fde, fde_at, hit_rate, min_ade, min_fde, miss_rate
 
     trajs = torch.tensor([r["trajs"] for r in records])  # (N, M, T, 2)
     logits = torch.tensor([r["mode_logits"] for r in records])  # (N, M)
@@ -66,8 +67,13 @@ def trajectory_metrics(records: Sequence[dict], horizons: Sequence[float]) -> di
     return {
         "fde_last": aggregate(fde(pred, target, mask)),
         "min_ade": aggregate(min_ade(pred, target, mask, k=5)),
+        "min_fde": aggregate(min_fde(pred, target, mask, k=5)),
         "hit_rate_2m": aggregate(hit_rate(pred, target, mask, threshold=2.0)),
+        "miss_rate_2m": aggregate(miss_rate(pred, target, mask, threshold=2.0)),
         **{f"fde_{h:g}s": aggregate(fde_at(pred, target, mask, horizon=h, horizons=horizons)) for h in horizons},
+        **{f"fde_{h:g}s_sq": aggregate(fde_at(pred, target, mask, horizon=h, horizons=horizons, squared=True))
+           for h in horizons},
+        **{f"ade_{h:g}s": aggregate(ade_at(pred, target, mask, horizon=h, horizons=horizons)) for h in horizons},
     }
 
 

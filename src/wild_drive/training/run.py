@@ -111,8 +111,9 @@ ENCODER_SIDE = ("camera_encoder", "lidar_encoder", "scene_slot_head", "freespace
 
 def load_encoder_stage(module, path: str) -> None:
     """Load the encoders and the heads on their tokens (``ENCODER_SIDE``) from an encoder stage's checkpoint: the same
-    components (registry names and arguments) or a clear error naming the first that differs; the rest of the model
-    keeps its own initial weights."""
+    components (registry names and arguments), or none where this experiment leaves one out (a camera-only row from a
+    camera + LiDAR stage), else a clear error naming the first that differs; the rest of the model keeps its own initial
+    weights."""
     import torch
 
     file = Path(path)
@@ -122,11 +123,12 @@ def load_encoder_stage(module, path: str) -> None:
     checkpoint = torch.load(file, map_location="cpu", weights_only=False)
     theirs = checkpoint.get("hyper_parameters", {}).get("components", {})
     ours = module.hparams["components"]
-    for kind in (*ENCODER_SIDE, "model_dim"):
+    kinds = [kind for kind in ENCODER_SIDE if ours.get(kind) is not None]  # what this experiment has of the stage's
+    for kind in (*kinds, "model_dim"):
         if theirs.get(kind) != ours.get(kind):
             raise ValueError(f"encoders_from: {file} has {kind} {theirs.get(kind)!r}, this experiment "
                              f"{ours.get(kind)!r}: an encoder stage serves the rows with its own encoders and heads")
-    prefixes = tuple(f"model.{kind}." for kind in ENCODER_SIDE)
+    prefixes = tuple(f"model.{kind}." for kind in kinds)
     state = {k: v for k, v in checkpoint["state_dict"].items() if k.startswith(prefixes)}
     missing, _ = module.load_state_dict(state, strict=False)  # the rest of the model is not the stage's
     missing = [k for k in missing if k.startswith(prefixes)]
@@ -139,7 +141,7 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     """Fit one phase, test its best checkpoint; returns (metrics, best checkpoint path)."""
     from hydra.utils import instantiate
 
-    from wild_drive.training.report import summarize
+    from wild_drive.training.report import model_label, model_parameters, summarize
 
     module, datamodule = build_phase(cfg, phase)
     resume = _resume_checkpoint(cfg.ckpt_path, phase_dir)
@@ -162,6 +164,7 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     if cfg.get("test") and not trainer.fast_dev_run and not is_encoder_stage(cfg, phase):  # a stage has no captions
         trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
         report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
+        report.update(model=model_label(module.hparams["components"]), params=model_parameters(module))
         (phase_dir / "test_records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in module.test_records))
         (phase_dir / "test_metrics.json").write_text(json.dumps(report, indent=2))
         metrics.update({f"phase{phase}/test/{k}": v for k, v in _flatten(report).items()})
