@@ -1,0 +1,85 @@
+"""``python -m wild_drive.tables --runs logs/tables --out docs/tables``: each table (and the OR-C2P statistics) from a
+runs folder of ``python -m wild_drive.tables.suite``, as CSV, Markdown, LaTeX and a plot, plus ``tables.md`` (all of
+them in one file)."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shlex
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+from wild_drive.tables.spec import TABLES
+
+
+def _seeds(runs: Path, invocations: list[dict]) -> list[int]:
+    if invocations:
+        return sorted({int(s) for i in invocations for s in i.get("seeds", [])})
+    return sorted(int(m.group(1)) for p in runs.glob("seed*") if (m := re.fullmatch(r"seed(\d+)", p.name)))
+
+
+def header_lines(command: str, invocations: list[dict], seeds: list[int]) -> list[str]:
+    from wild_drive.tables.suite import git_revision
+
+    now = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    notes = [f"Written by `{command}` (git {git_revision()}) on {now}."]
+    seen = []
+    for i in invocations:
+        key = (i.get("command"), i.get("git"))
+        if key not in seen:
+            seen.append(key)
+            notes.append(f"Runs: `{i.get('command')}` (git {i.get('git')}, started {i.get('started')}, {i.get('machine')}).")
+    if not invocations:
+        notes.append("Runs: no suite.jsonl in the runs folder (the command that made them is unknown).")
+    notes.append(f"Seeds {', '.join(map(str, seeds)) or '-'}: mean ± sample standard deviation over the seeds that ran "
+                 "each row (no ± with one).")
+    return notes
+
+
+def main(argv: list[str] | None = None) -> int:
+    from wild_drive.tables.collect import collect, invocations, scorers
+    from wild_drive.tables.statistics import statistics_table
+    from wild_drive.tables.write import to_markdown, write_table
+
+    parser = argparse.ArgumentParser(prog="python -m wild_drive.tables", description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", default="logs/tables", help="a runs folder of python -m wild_drive.tables.suite")
+    parser.add_argument("--out", default="docs/tables")
+    parser.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
+    parser.add_argument("--seeds", type=int, nargs="+", help="default: those the suite ran (RUNS/suite.jsonl)")
+    parser.add_argument("--metadata", help="the builder's metadata.json (default: DATA_DIR/orc2p/metadata.json of the runs)")
+    args = parser.parse_args(argv)
+    runs, out = Path(args.runs).resolve(), Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not runs.is_dir():
+        print(f"python -m wild_drive.tables: runs folder {runs} does not exist", file=sys.stderr)
+        return 2
+    command = shlex.join(["python", "-m", "wild_drive.tables", *(sys.argv[1:] if argv is None else argv)])
+    found = invocations(runs)
+    seeds = args.seeds or _seeds(runs, found)
+    header = header_lines(command, found, seeds)
+    combined = []
+    metadata = Path(args.metadata) if args.metadata else (
+        Path(found[-1]["data_dir"]) / "orc2p" / "metadata.json" if found else None)
+    if metadata is not None and metadata.is_file():
+        table, lines = statistics_table(metadata)
+        write_table(table, lines, header[:1] + [f"From {metadata}."], out)
+        combined.append(to_markdown(table, lines, [f"From {metadata}."]))
+    for name in args.tables:
+        table = TABLES[name]
+        lines = collect(runs, table, seeds)
+        notes = list(header)
+        if any(c.path.startswith("bertscore/") for c in table.columns):
+            models = scorers(runs, table, seeds)
+            notes.append(f"BERT-P / BERT-F1: BERTScore precision / F1 with {'; '.join(models) or 'no model (no captions scored)'}.")
+        paths = write_table(table, lines, notes, out)
+        combined.append(to_markdown(table, lines, notes[2:]))
+        bad = sum(line.status != "ok" for line in lines)
+        print(f"{name}: {len(lines)} rows ({bad} not complete) -> {', '.join(str(p) for p in paths)}")
+    (out / "tables.md").write_text("\n".join([*(f"{n}  " for n in header[:2]), "", *combined]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

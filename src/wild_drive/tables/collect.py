@@ -1,0 +1,134 @@
+"""A runs folder (``wild_drive.tables.suite``'s layout) -> each table's lines: per row the mean and standard deviation
+over the seeds that have it, and for the seeds that do not, why (a failed job, or a job not run yet)."""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wild_drive.tables.spec import TRAINING, Row, Table
+from wild_drive.tables.suite import evaluated, read_json
+
+
+@dataclass(frozen=True)
+class Cell:
+    mean: float | None
+    std: float | None  # sample standard deviation over the seeds (None with one seed)
+    n: int
+
+
+@dataclass
+class Line:
+    row: Row
+    cells: dict[str, Cell]
+    seeds: list[int]                                         # the seeds whose values are in the cells
+    problems: dict[int, str] = field(default_factory=dict)   # seed -> why it has none
+
+    @property
+    def status(self) -> str:
+        if not self.problems:
+            return "ok"
+        reasons = sorted(set(self.problems.values()))
+        failed = any(r != "not run" for r in reasons)
+        if not self.seeds:
+            return ("FAILED: " if failed else "") + "; ".join(reasons)
+        missing = ", ".join(f"seed {s}: {why}" for s, why in sorted(self.problems.items()))
+        return f"{'PARTIAL' if failed else 'partial'} ({len(self.seeds)} of {len(self.seeds) + len(self.problems)} seeds; {missing})"
+
+
+def dig(report: dict[str, Any], path: str) -> Any:
+    """The value at ``path`` ("a/b/c") in a nested dict, None where a key is missing."""
+    value: Any = report
+    for key in filter(None, path.split("/")):
+        if not isinstance(value, dict) or key not in value:
+            return None
+        value = value[key]
+    return value
+
+
+def _failure(path: Path) -> str | None:
+    marker = read_json(path)
+    if marker is None:
+        return None
+    return str(marker.get("error", "failed")).splitlines()[0][:200]
+
+
+def row_report(runs: Path, seed: int, row: Row) -> tuple[dict[str, Any] | None, str | None]:
+    """The row's part of one seed's evaluation report, or ``(None, why not)``."""
+    root = Path(runs) / f"seed{seed}"
+    experiment = root / row.experiment
+    output = experiment / f"{row.evaluation}.json"
+    if evaluated(output):
+        part = dig(read_json(output), row.report)
+        if not isinstance(part, dict):
+            return None, f"{output.name} has no {row.report!r}"
+        return part, None
+    checks = [(experiment / f"{row.evaluation}.failed.json", f"evaluation {row.evaluation} failed"),
+              (experiment / "train" / "failed.json", "training failed"),
+              (root / "encoders" / "failed.json", "encoder stage failed")]
+    after = TRAINING.get(row.experiment)
+    if after is not None and after.after:
+        checks.append((root / after.after / "train" / "failed.json", f"its base {after.after} failed"))
+    for marker, what in checks:
+        error = _failure(marker)
+        if error is not None:
+            return None, f"{what}: {error}"
+    return None, "not run"
+
+
+def _number(value: Any) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or math.isnan(float(value)):
+        return None
+    return float(value)
+
+
+def collect(runs: Path, table: Table, seeds: list[int]) -> list[Line]:
+    """One line per row of ``table``: each column's mean +- std over ``seeds`` (a value missing in a report, such as
+    the captions of a planner without an LLM, is left out of its cell)."""
+    lines = []
+    for row in table.rows:
+        parts, problems = {}, {}
+        for seed in seeds:
+            part, problem = row_report(runs, seed, row)
+            if part is None:
+                problems[seed] = problem
+            else:
+                parts[seed] = part
+        cells = {}
+        for column in table.columns:
+            values = [v * column.scale for v in (_number(dig(p, column.path)) for p in parts.values()) if v is not None]
+            cells[column.header] = Cell(statistics.fmean(values) if values else None,
+                                        statistics.stdev(values) if len(values) > 1 else None, len(values))
+        lines.append(Line(row, cells, sorted(parts), problems))
+    return lines
+
+
+def scorers(runs: Path, table: Table, seeds: list[int]) -> list[str]:
+    """The BERTScore models (``model, layer N``) of the reports behind ``table``'s rows."""
+    found = set()
+    for row in table.rows:
+        for seed in seeds:
+            part, _ = row_report(runs, seed, row)
+            report = read_json(Path(runs) / f"seed{seed}" / row.experiment / f"{row.evaluation}.json") if part else None
+            if report and isinstance(report.get("bertscore"), dict):
+                found.add(f"{report['bertscore'].get('model')}, layer {report['bertscore'].get('num_layers')}")
+    return sorted(found)
+
+
+def invocations(runs: Path) -> list[dict[str, Any]]:
+    """Each suite invocation recorded in ``RUNS/suite.jsonl`` (oldest first)."""
+    path = Path(runs) / "suite.jsonl"
+    if not path.is_file():
+        return []
+    found = []
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        if line.strip():
+            try:
+                found.append(json.loads(line))
+            except ValueError as error:
+                raise ValueError(f"{path}: line {number} is not JSON ({error})") from error
+    return found

@@ -1,0 +1,179 @@
+"""``python -m wild_drive.tables.suite --tables captioning planning ablation robustness --seeds 0 1 2``: every run the
+tables need, restartable, then the tables (``python -m wild_drive.tables``).
+
+Per seed: one encoder stage (``phase=encoders`` of :data:`~wild_drive.tables.spec.STAGE_EXPERIMENT`), each row's
+experiment trained from it (``encoders_from``; a route-target variant's phase 2 from its base experiment's phase 1),
+then each evaluation the tables name (``python -m wild_drive.eval``). Each job is the real Hydra entry point in a
+process of its own. A finished job (its ``metrics.json`` / a readable ``EVALUATION.json``) is skipped, an interrupted
+training resumes (``ckpt_path=last``), and a failed one leaves ``failed.json`` (``EVALUATION.failed.json``) and the
+suite goes on with the jobs that do not need it; running the same command again retries it.
+
+Layout: ``RUNS/seedN/encoders/``, ``RUNS/seedN/EXPERIMENT/train/``, ``RUNS/seedN/EXPERIMENT/EVALUATION.json`` (and
+``_predictions.jsonl``, ``eval_EVALUATION/`` with its log), ``RUNS/suite.jsonl`` (each invocation: command, git
+revision, seeds, overrides), ``RUNS/timings.jsonl`` (each job's wall time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from wild_drive.tables.spec import EVALUATIONS, STAGE_EXPERIMENT, TABLES, TRAINING, jobs, table
+
+
+class Interrupted(RuntimeError):
+    """A job was stopped by a signal (Ctrl-C, kill): the suite stops too, and the next run resumes it."""
+
+
+def git_revision(start: Path | None = None) -> str:
+    """``HEAD``'s commit of the checkout holding ``start`` (this package), ``+dirty`` with uncommitted changes."""
+    where = str(start or Path(__file__).resolve().parent)
+    try:
+        head = subprocess.run(["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", where, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (not a git checkout)"
+    return head + ("+dirty" if dirty else "")
+
+
+def read_json(path: Path) -> dict | None:
+    """The JSON object in ``path``, or None where it is missing or unreadable (half-written: not trusted)."""
+    try:
+        value = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def trained(run_dir: Path) -> bool:
+    return read_json(Path(run_dir) / "metrics.json") is not None
+
+
+def evaluated(output: Path) -> bool:
+    report = read_json(output)
+    return report is not None and "samples" in report
+
+
+def run_job(args: list[str], log_file: Path, failed_file: Path, name: str, timings: Path) -> bool:
+    """Run one Hydra job, its output to ``log_file``; True when it succeeded. A failure is written to ``failed_file``
+    (unless the job wrote it itself); a job stopped by a signal raises :class:`Interrupted`."""
+    failed_file.unlink(missing_ok=True)  # a retry: the old failure is not this run's
+    log_file.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    with open(log_file, "a") as log:
+        log.write(f"\n$ {shlex.join(['python', *args[1:]])}\n")
+        log.flush()
+        code = subprocess.run(args, stdout=log, stderr=subprocess.STDOUT).returncode
+    seconds = time.perf_counter() - start
+    with open(timings, "a") as lines:
+        lines.write(json.dumps({"job": name, "seconds": round(seconds, 1), "returncode": code}) + "\n")
+    if code < 0 or code in (130, 137, 143):  # SIGINT / SIGKILL / SIGTERM
+        raise Interrupted(f"{name} stopped by a signal (exit {code}); run the same command again to resume")
+    if code == 0:
+        print(f"[suite] {name}: done in {seconds:.0f} s", flush=True)
+        return True
+    if read_json(failed_file) is None:  # failed before train_job could say why (e.g. a config error)
+        tail = log_file.read_text(errors="replace").splitlines()[-20:]
+        failed_file.parent.mkdir(parents=True, exist_ok=True)
+        failed_file.write_text(json.dumps({"error": f"exit status {code}", "log": str(log_file), "tail": tail}, indent=2))
+    error = read_json(failed_file).get("error", f"exit status {code}")
+    print(f"[suite] {name}: FAILED after {seconds:.0f} s ({error}); details in {failed_file}", flush=True)
+    return False
+
+
+def run_seed(py: str, data: Path, root: Path, seed: int, needed: dict[str, list[str]], *, train_overrides=(),
+             eval_overrides=(), timings: Path) -> None:
+    """Every job of one seed that is not finished yet (those needing a failed one are left out)."""
+    from wild_drive.demo import final_checkpoint
+    from wild_drive.training.run import finished_phase
+
+    common = [f"paths.data_dir={data}", f"seed={seed}", "test=false", "ckpt_path=last", *train_overrides]
+    stage = root / "encoders"
+    if not trained(stage):
+        ok = run_job([py, "-m", "wild_drive.train", f"+experiment={STAGE_EXPERIMENT}", *common, "phase=encoders",
+                      f"hydra.run.dir={stage}"], stage.parent / "encoders.log", stage / "failed.json",
+                     f"seed {seed} encoder stage", timings)
+        if not ok:
+            return
+    stage_checkpoint = stage / "phase1" / "checkpoints" / "last.ckpt"
+    for experiment, evaluations in needed.items():
+        train_dir = root / experiment / "train"
+        if not trained(train_dir):
+            after = TRAINING.get(experiment)
+            if after is not None and after.after:
+                base = finished_phase(root / after.after / "train" / "phase1")
+                if base is None:  # its base failed: the collector reports this row as failed with it
+                    continue
+                start = [f"init_from='{base['best']}'"]
+            else:
+                start = [f"encoders_from='{stage_checkpoint}'"]
+            ok = run_job([py, "-m", "wild_drive.train", f"+experiment={experiment}", *common, *start,
+                          f"hydra.run.dir={train_dir}"], root / experiment / "train.log", train_dir / "failed.json",
+                         f"seed {seed} {experiment} training", timings)
+            if not ok:
+                continue
+        best = final_checkpoint(train_dir)
+        for name in evaluations:
+            output = root / experiment / f"{name}.json"
+            if evaluated(output):
+                continue
+            run_job([py, "-m", "wild_drive.eval", f"ckpt='{best}'", f"paths.data_dir={data}", f"seed={seed}",
+                     "split=testing", *EVALUATIONS[name], *eval_overrides, f"output_file={output}",
+                     f"hydra.run.dir={root / experiment / ('eval_' + name)}",
+                     f"predictions_file={root / experiment / (name + '_predictions.jsonl')}"],
+                    root / experiment / f"eval_{name}.log", root / experiment / f"{name}.failed.json",
+                    f"seed {seed} {experiment} {name}", timings)
+
+
+def run_suite(tables: list[str], *, runs: Path, data: Path, seeds: list[int], train_overrides=(), eval_overrides=(),
+              evaluations: list[str] | None = None, command: str | None = None, py: str = sys.executable) -> None:
+    """Record the invocation in ``RUNS/suite.jsonl``, then run every seed's jobs."""
+    runs.mkdir(parents=True, exist_ok=True)
+    needed = jobs([table(name) for name in tables], evaluations)
+    invocation = {"command": command or shlex.join(["python", "-m", "wild_drive.tables.suite", *sys.argv[1:]]),
+                  "git": git_revision(), "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                  "machine": f"{platform.machine()}, {platform.processor() or platform.platform()}",
+                  "tables": tables, "seeds": seeds, "data_dir": str(data), "train_overrides": list(train_overrides),
+                  "eval_overrides": list(eval_overrides), "evaluations": evaluations}
+    with open(runs / "suite.jsonl", "a") as lines:
+        lines.write(json.dumps(invocation) + "\n")
+    for seed in seeds:
+        run_seed(py, data, runs / f"seed{seed}", seed, needed, train_overrides=train_overrides,
+                 eval_overrides=eval_overrides, timings=runs / "timings.jsonl")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m wild_drive.tables.suite", description=__doc__.splitlines()[0])
+    parser.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
+    parser.add_argument("--data-dir", default="data", help="the folder holding orc2p/ (make demo's)")
+    parser.add_argument("--runs", default="logs/tables")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--out", default="docs/tables", help="where the tables are written after the runs")
+    parser.add_argument("--evaluations", nargs="+", choices=list(EVALUATIONS),
+                        help="only these evaluations (default: every one the tables name)")
+    parser.add_argument("--train", nargs="*", default=[], metavar="OVERRIDE", help="Hydra overrides of every training")
+    parser.add_argument("--eval", nargs="*", default=[], metavar="OVERRIDE", help="Hydra overrides of every evaluation")
+    args = parser.parse_args(argv)
+    data, runs = Path(args.data_dir).resolve(), Path(args.runs).resolve()
+    command = shlex.join(["python", "-m", "wild_drive.tables.suite", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        run_suite(args.tables, runs=runs, data=data, seeds=args.seeds, train_overrides=args.train,
+                  eval_overrides=args.eval, evaluations=args.evaluations, command=command)
+    except Interrupted as stop:
+        print(f"[suite] {stop}", file=sys.stderr)
+        return 130
+    from wild_drive.tables.__main__ import main as write_tables
+
+    return write_tables(["--runs", str(runs), "--out", args.out, "--tables", *args.tables])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
