@@ -5,6 +5,7 @@ interrupted training resumes, so the command can be run again until it finishes.
     .venv/bin/python scripts/bridge_comparison.py --data-dir data --runs logs/compare --seeds 0 1 2 \\
         --experiments wild_drive_tiny qformer_tiny --router-experiments wild_drive_tiny_route_loss
 
+The jobs are ``wild_drive.tables.suite``'s (``python -m wild_drive.tables.suite`` runs the paper's tables the same way).
 Layout: ``RUNS/seedN/encoders`` (``phase=encoders``), ``RUNS/seedN/EXPERIMENT/train`` (``encoders_from`` that stage; a
 router experiment's phase 2 from the first experiment's phase 1),
 ``RUNS/seedN/EXPERIMENT/EVALUATION.json`` for the evaluations below (``python -m wild_drive.eval``).
@@ -17,51 +18,26 @@ import json
 import sys
 from pathlib import Path
 
-EVALUATIONS = {  # name -> eval overrides
-    "clean": [],
-    "shuffled_bridge": ["bridge_tokens=shuffled"],
-    "camera_blackout": ["corruption=camera_blackout", "severity=5"],
-    "lidar_failure": ["corruption=lidar_failure", "severity=5"],
-}
+EVALUATIONS = ("clean", "shuffled_bridge", "camera_blackout", "lidar_failure")  # names in wild_drive.tables.spec.EVALUATIONS
 
 
-def run_seed(py: str, data: Path, root: Path, seed: int, experiments: list[str],
-             router_experiments: list[str] = (), collect_only: bool = False) -> dict[str, dict[str, dict]]:
-    """Every step of one seed (those done already skipped), then its reports; ``collect_only``: run nothing, report
-    what is there."""
-    from wild_drive.demo import _run, final_checkpoint
-    from wild_drive.training.run import finished_phase
+def run_seed(data: Path, root: Path, seed: int, experiments: list[str], router_experiments: list[str] = (),
+             collect_only: bool = False) -> dict[str, dict[str, dict]]:
+    """Every step of one seed (those done already skipped; wild_drive.tables.suite.run_seed), then its reports;
+    ``collect_only``: run nothing, report what is there."""
+    from wild_drive.tables.spec import Training
+    from wild_drive.tables.suite import run_seed as run_jobs
 
-    encoders = root / "encoders"
-    common = [f"paths.data_dir={data}", f"seed={seed}", "test=false", "ckpt_path=last"]
-    if not (encoders / "metrics.json").is_file() and not collect_only:
-        _run([py, "-m", "wild_drive.train", f"+experiment={experiments[0]}", *common, "phase=encoders",
-              f"hydra.run.dir={encoders}"])
-    stage = encoders / "phase1" / "checkpoints" / "last.ckpt"
+    if not collect_only:
+        needed = {e: list(EVALUATIONS) for e in [*experiments, *router_experiments]}
+        run_jobs(data, root, seed, needed, timings=root.parent / "timings.jsonl", stage_experiment=experiments[0],
+                 training={r: Training(after=experiments[0]) for r in router_experiments})
     reports: dict[str, dict[str, dict]] = {}
     for experiment in [*experiments, *router_experiments]:
-        train_dir = root / experiment / "train"
-        if collect_only:
-            found = {name: json.loads((root / experiment / f"{name}.json").read_text()) for name in EVALUATIONS
-                     if (root / experiment / f"{name}.json").is_file()}
-            if found:
-                reports[experiment] = found
-            continue
-        if experiment in router_experiments:  # phase 2 alone, from the first experiment's phase 1
-            start = [f"init_from='{finished_phase(root / experiments[0] / 'train' / 'phase1')['best']}'"]
-        else:
-            start = [f"encoders_from='{stage}'"]
-        if not (train_dir / "metrics.json").is_file():
-            _run([py, "-m", "wild_drive.train", f"+experiment={experiment}", *common, *start, f"hydra.run.dir={train_dir}"])
-        best = final_checkpoint(train_dir)
-        reports[experiment] = {}
-        for name, overrides in EVALUATIONS.items():
-            output = root / experiment / f"{name}.json"
-            if not output.is_file():
-                _run([py, "-m", "wild_drive.eval", f"ckpt='{best}'", f"paths.data_dir={data}", "split=testing", *overrides,
-                      f"output_file={output}", f"hydra.run.dir={root / experiment / ('eval_' + name)}",
-                      f"predictions_file={root / experiment / (name + '_predictions.jsonl')}"])
-            reports[experiment][name] = json.loads(output.read_text())
+        found = {name: json.loads((root / experiment / f"{name}.json").read_text()) for name in EVALUATIONS
+                 if (root / experiment / f"{name}.json").is_file()}
+        if found:
+            reports[experiment] = found
     return reports
 
 
@@ -138,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     data, runs = Path(args.data_dir).resolve(), Path(args.runs).resolve()
     reports = {}
     for seed in args.seeds:
-        reports[seed] = run_seed(sys.executable, data, runs / f"seed{seed}", seed, args.experiments, args.router_experiments,
+        reports[seed] = run_seed(data, runs / f"seed{seed}", seed, args.experiments, args.router_experiments,
                                  args.collect_only)
         print("\n" + seed_table(seed, reports[seed]), flush=True)
     if args.markdown:

@@ -98,7 +98,8 @@ PLANNING = Table(
 ABLATION = Table(
     "ablation", "Ablation: bridges and sensors on the same encoders (30 queries each)",
     rows=(Row("camera only, Q-Former", "camera_only_tiny"), Row("LiDAR only, Q-Former", "lidar_only_tiny"),
-          Row("camera + LiDAR, Q-Former", "qformer_tiny"), Row("camera + LiDAR, MoRo-Former", "wild_drive_tiny")),
+          Row("camera + LiDAR, Q-Former", "qformer_tiny"), Row("camera + LiDAR, MoRo-Former", "wild_drive_tiny"),
+          Row("majority class", "wild_drive_tiny", report="baselines/majority_class")),
     columns=(*(Column(slot, f"slot_accuracy/{slot}", 100) for slot in SLOTS), SLOT_MEAN,
              Column("B-4", "captioning/bleu4"), Column("BERT-P", "bertscore/precision", 100), FDE10),
     plot="slot acc. %",
@@ -128,7 +129,16 @@ ROBUSTNESS = Table(
     plot="slot acc. %",
 )
 
-TABLES = {t.name: t for t in (CAPTIONING, PLANNING, ABLATION, ROBUSTNESS)}
+BRIDGES = Table(
+    "bridges", "Bridges on the same encoders: per-slot accuracy, own and shuffled bridge tokens, single-sensor failures",
+    rows=(*(Row(label, experiment, evaluation, group=evaluation) for label, experiment in ROBUST_MODELS
+            for evaluation in ("clean", "shuffled_bridge", *FAILURES)),
+          Row("majority class", "wild_drive_tiny", report="baselines/majority_class", group="clean")),
+    columns=(*(Column(slot, f"slot_accuracy/{slot}", 100) for slot in SLOTS), SLOT_MEAN, FDE10, *ROUTING),
+    plot="slot acc. %",
+)
+
+TABLES = {t.name: t for t in (CAPTIONING, PLANNING, ABLATION, ROBUSTNESS, BRIDGES)}
 
 
 def table(name: str) -> Table:
