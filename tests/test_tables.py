@@ -125,3 +125,13 @@ def test_each_experiment_trains_once_and_a_variant_after_its_base():
     assert "camera_blackout" in needed["qformer_tiny"] and "haze_s5" in needed["wild_drive_tiny_route_loss"]
     assert jobs([TABLES["robustness"]], ["clean"]) == {"qformer_tiny": ["clean"], "wild_drive_tiny": ["clean"],
                                                        "wild_drive_tiny_route_loss": ["clean"]}
+
+
+def test_a_condition_without_test_frames_is_no_failure(runs):
+    from wild_drive.tables.spec import ROBUSTNESS
+
+    report = {**_report(60.0, 0.5), "by_condition": {"weather": {"rainy": {"slot_accuracy": {"mean": 0.25}}}}}
+    _write(runs / "seed0" / "qformer_tiny" / "clean.json", report)
+    lines = {(l.row.experiment, l.row.group): l for l in collect(runs, ROBUSTNESS, [0])}
+    assert lines[("qformer_tiny", "weather: rainy")].cells["slot acc. %"].mean == 25.0
+    assert lines[("qformer_tiny", "weather: sunny")].status == "no test frames with weather sunny"

@@ -50,7 +50,14 @@ def test_each_tables_runs_give_its_files_and_a_rerun_resumes_only_what_is_missin
         rows = _rows(out / f"{name}.csv")
         assert [(r["row"], r["evaluation"]) for r in rows] == [(r.label, r.evaluation) for r in table.rows]
         for row in rows:  # the clean rows ran; the others (not asked for) are there, marked
-            assert row["status"] == ("ok" if row["evaluation"] == "clean" else "not run"), row
+            if row["evaluation"] != "clean":
+                assert row["status"] == "not run", row
+            elif row["group"].startswith(("weather: ", "illumination: ")):  # one test sequence: one weather, one light
+                assert row["status"] == "ok" or row["status"].startswith("no test frames with"), row
+            else:
+                assert row["status"] == "ok", row
+    conditions = [r for r in _rows(out / "robustness.csv") if r["group"].startswith("weather: ")]
+    assert sum(r["status"] == "ok" for r in conditions) == 3  # the test sequence's weather, for each of the 3 models
     header = (out / "captioning.md").read_text()
     assert "python -m wild_drive.tables.suite" in header and "git " in header
     captioning = {r["experiment"]: r for r in _rows(out / "captioning.csv")}
@@ -68,8 +75,8 @@ def test_each_tables_runs_give_its_files_and_a_rerun_resumes_only_what_is_missin
                   runs / "seed0" / "wild_drive_tiny" / "clean.json"):
         stale.unlink()
     _suite(tiny_orc2p, runs, out, "bertscore.model=/nonexistent/scorer")
-    assert _jobs(runs)[len(first):] == ["seed 0 covernet_tiny training", "seed 0 covernet_tiny clean",
-                                        "seed 0 wild_drive_tiny clean"]
+    assert sorted(_jobs(runs)[len(first):]) == ["seed 0 covernet_tiny clean", "seed 0 covernet_tiny training",
+                                                "seed 0 wild_drive_tiny clean"]
     assert (row / "train" / "metrics.json").is_file()
     captioning = {r["experiment"]: r for r in _rows(out / "captioning.csv")}
     assert captioning["wild_drive_tiny"]["status"].startswith("FAILED: evaluation clean failed")

@@ -14,6 +14,10 @@ from wild_drive.tables.spec import TRAINING, Row, Table
 from wild_drive.tables.suite import evaluated, read_json
 
 
+NOT_RUN = "not run"
+NO_FRAMES = "no test frames with"  # a condition row whose evaluation had none of its frames: not a failure
+
+
 @dataclass(frozen=True)
 class Cell:
     mean: float | None
@@ -33,7 +37,7 @@ class Line:
         if not self.problems:
             return "ok"
         reasons = sorted(set(self.problems.values()))
-        failed = any(r != "not run" for r in reasons)
+        failed = any(r != NOT_RUN and not r.startswith(NO_FRAMES) for r in reasons)
         if not self.seeds:
             return ("FAILED: " if failed else "") + "; ".join(reasons)
         missing = ", ".join(f"seed {s}: {why}" for s, why in sorted(self.problems.items()))
@@ -65,6 +69,8 @@ def row_report(runs: Path, seed: int, row: Row) -> tuple[dict[str, Any] | None, 
     if evaluated(output):
         part = dig(read_json(output), row.report)
         if not isinstance(part, dict):
+            if row.report.startswith("by_condition/"):  # the split has no frame of that weather / illumination
+                return None, f"{NO_FRAMES} {' '.join(row.report.split('/')[1:])}"
             return None, f"{output.name} has no {row.report!r}"
         return part, None
     checks = [(experiment / f"{row.evaluation}.failed.json", f"evaluation {row.evaluation} failed"),
@@ -77,7 +83,7 @@ def row_report(runs: Path, seed: int, row: Row) -> tuple[dict[str, Any] | None, 
         error = _failure(marker)
         if error is not None:
             return None, f"{what}: {error}"
-    return None, "not run"
+    return None, NOT_RUN
 
 
 def _number(value: Any) -> float | None:
