@@ -26,11 +26,15 @@ def test_each_condition_is_scored_on_its_own_frames(tmp_path):
     manifest.write_text(json.dumps({"labels": {slot: "a" for slot in SLOTS}}) + "\n")
     records = [_record("rainy", "day", True, 1.0), _record("rainy", "night", False, 3.0),
                _record("sunny", "night", False, 5.0), _record("sunny", "night", False, 7.0)]
+    for record, counts in zip(records, ([3, 0, 1], [1, 0, 3], [0, 4, 0], [0, 2, 2])):
+        record["route_counts"] = counts  # [LiDAR, camera, fusion] queries
     report = summarize(records, train_manifest=manifest, horizons=[1.0])
     rainy, sunny = report["by_condition"]["weather"]["rainy"], report["by_condition"]["weather"]["sunny"]
     assert (rainy["samples"], sunny["samples"]) == (2, 2)
     assert rainy["slot_accuracy"]["mean"] == 0.5 and sunny["slot_accuracy"]["mean"] == 0.0
     assert rainy["planning"]["fde_1s"] == 2.0 and sunny["planning"]["fde_1s"] == 6.0  # (1 + 3) / 2, (5 + 7) / 2
+    assert rainy["routing_share"] == {"lidar": 0.5, "camera": 0.0, "fusion": 0.5}
+    assert sunny["routing_share"] == {"lidar": 0.0, "camera": 0.75, "fusion": 0.25}
     night = report["by_condition"]["illumination"]["night"]
     assert night["planning"]["fde_1s"] == 5.0 and night["slot_accuracy"]["mean"] == 0.0
     assert report["planning"]["fde_1s_sq"] == pytest.approx((1 + 9 + 25 + 49) / 4)

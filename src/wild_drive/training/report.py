@@ -85,7 +85,7 @@ def _group_rows(records: Sequence[dict], key: str) -> dict[str, list[int]]:
 
 
 def _group_summary(records: Sequence[dict], rows: list[int], horizons: Sequence[float], scores) -> dict[str, Any]:
-    """One condition's share of the report: its samples' slot accuracy / macro-F1, BLEU, BERTScore, planning."""
+    """One condition's share of the report: its samples' slot accuracy / macro-F1, BLEU, BERTScore, planning, routing."""
     group = [records[i] for i in rows]
     summary: dict[str, Any] = {"samples": len(group), "planning": trajectory_metrics(group, horizons)}
     if "predicted_caption" in group[0]:
@@ -97,6 +97,8 @@ def _group_summary(records: Sequence[dict], rows: list[int], horizons: Sequence[
         from wild_drive.metrics.bertscore import mean_scores
 
         summary["bertscore"] = mean_scores(scores, rows)
+    if "route_counts" in group[0]:
+        summary["routing_share"] = routing_share(group, lambda r: r["route_counts"])
     return summary
 
 
