@@ -1,0 +1,218 @@
+"""Structured decoding of the caption: the template forced, each slot value greedy within its vocabulary.
+
+The answer is fixed text around ten closed-vocabulary slots (:mod:`~wild_drive.models.llm.caption_grammar`), so a
+forward pass is needed only at a *decision* (a token with two or more allowed options): the forced tokens before it go
+in together. The decision takes the argmax over the allowed tokens only (their rows of the LM head), which is
+greedy decoding whenever greedy's own choice is allowed; the planning token follows the closing ``<|im_end|>``, as in
+training. The system prompt and the instruction before the bridge tokens are the same for every sample: their KV
+cache is computed once and copied into each batch. Rows of a batch advance together; a row with fewer tokens to feed
+pads with tokens masked out of attention (positions count attended tokens only, as in ``splice.py``), so padding
+changes nothing. The result always parses.
+
+``drafts`` (one slot-value dict or None per row) turns on speculative verification
+(:mod:`~wild_drive.models.llm.speculative`): the whole drafted answer goes into the first forward pass, each of its
+decisions is checked against the model's choice, and decoding goes on from the first mismatch only. The output is
+the same as without drafts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+
+from wild_drive.models.llm.caption_grammar import DONE, CaptionGrammar, State
+
+
+@dataclass
+class Decoded:
+    texts: list[str]
+    plan_state: torch.Tensor          # (B, hidden) at <|plan|>
+    labels: list[dict[str, str]]       # slot values per row
+    forward_passes: int                # decoder calls for the batch (prefix cache excluded)
+    accepted_slots: list[int] = field(default_factory=list)  # per row: draft slots accepted (drafts only)
+
+
+@dataclass
+class _Rows:
+    """What the batch has fed so far: the cache, the attention mask over it, each row's automaton state."""
+
+    cache: Any
+    mask: torch.Tensor             # (B, L) bool over every cached column
+    states: list[State]
+    pending: list[list[int]]       # tokens each row feeds next (the last chosen token and the forced run after it)
+    values: list[dict[str, str]]
+    plan_state: torch.Tensor       # (B, hidden), filled as rows finish
+    done: list[bool]
+
+
+def head_rows(llm: Any, token_ids: torch.Tensor) -> torch.Tensor:
+    """``(K, hidden)`` float rows of the LM head for ``token_ids`` (dequantised if the head is int8)."""
+    head = llm.causal_lm.get_output_embeddings()
+    weight = head.weight() if callable(getattr(head, "weight", None)) else head.weight
+    weight = weight.dequantize() if weight.is_quantized else weight
+    return weight[token_ids.to(weight.device)].float()
+
+
+class StructuredDecoder:
+    """``decoder(llm, prefix_embeds, prefix_mask, batch=None)`` -> (texts, plan_state); ``decode`` gives the
+    :class:`Decoded` with slot values and counts. ``llm``: a :class:`~wild_drive.models.llm.qwen.QwenBackbone`."""
+
+    name = "structured"
+
+    def __init__(self, spec: Any = None) -> None:
+        self.spec = spec
+        self._grammar: tuple[int, CaptionGrammar] | None = None
+        self._prefix: tuple[tuple, list[tuple[torch.Tensor, torch.Tensor]]] | None = None
+        self.last: Decoded | None = None
+
+    def __call__(self, llm: Any, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, batch: Any = None):
+        self.last = self.decode(llm, prefix_embeds, prefix_mask)
+        return self.last.texts, self.last.plan_state
+
+    # ------------------------------------------------------------------ pieces computed once
+    def grammar(self, llm: Any) -> CaptionGrammar:
+        if self._grammar is None or self._grammar[0] != id(llm.tokenizer):
+            self._grammar = (id(llm.tokenizer), CaptionGrammar(llm.tokenizer, llm.end_token_id, self.spec))
+        return self._grammar[1]
+
+    def prefix_cache(self, llm: Any, device: torch.device, dtype: torch.dtype) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Per layer (keys, values) ``(1, kv_heads, P, head_dim)`` of the prompt before the bridge tokens; computed
+        again when the model's modules change (a quantised copy) or the device / dtype does."""
+        layers = llm.causal_lm.model.layers
+        key = (id(llm), id(layers[0].self_attn.q_proj), id(layers[-1].mlp.down_proj), device, dtype,
+               tuple(llm.prompt_before))
+        if self._prefix is None or self._prefix[0] != key:
+            from transformers import DynamicCache
+
+            cache = DynamicCache()
+            ids = torch.tensor([llm.prompt_before], device=device)  # (1, P)
+            llm._decode(llm.embed(ids).to(dtype), torch.ones_like(ids, dtype=torch.bool),
+                        torch.arange(ids.shape[1], device=device)[None], cache)
+            self._prefix = (key, [(layer.keys, layer.values) for layer in cache.layers])
+        return self._prefix[1]
+
+    # ------------------------------------------------------------------ decoding
+    @torch.no_grad()
+    def decode(self, llm: Any, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor,
+               drafts: list[dict[str, str] | None] | None = None) -> Decoded:
+        from transformers import DynamicCache
+
+        from wild_drive.build.qa import render_caption
+
+        llm._prefix_parts(prefix_embeds, prefix_mask)  # shape checks
+        grammar = self.grammar(llm)
+        batch, device = prefix_embeds.shape[0], prefix_embeds.device
+        drafts = list(drafts) if drafts is not None else [None] * batch
+        if len(drafts) != batch:
+            raise ValueError(f"structured decoding: {len(drafts)} drafts for a batch of {batch}")
+        embed_dtype = llm.embed(torch.zeros(1, 1, dtype=torch.long, device=device)).dtype
+        cache = DynamicCache()
+        for index, (keys, values) in enumerate(self.prefix_cache(llm, device, embed_dtype)):
+            cache.update(keys.expand(batch, -1, -1, -1).contiguous(), values.expand(batch, -1, -1, -1).contiguous(), index)
+        start_tokens, start_state = grammar.start()
+        walks = [grammar.walk(d) if d is not None else None for d in drafts]
+        rows = _Rows(
+            cache=cache, mask=torch.ones(batch, len(llm.prompt_before), dtype=torch.bool, device=device),
+            states=[start_state] * batch,
+            pending=[list(w[0]) + [llm.plan_token_id] if w else list(start_tokens) for w in walks],
+            values=[{} for _ in range(batch)], plan_state=prefix_embeds.new_zeros(batch, llm.hidden_size).float(),
+            done=[False] * batch,
+        )
+        # first pass: bridge tokens, the prompt after them, then each row's forced start (or its whole draft)
+        after = torch.tensor(llm.prompt_after, device=device)[None].expand(batch, -1)  # (B, A)
+        lead = torch.cat((prefix_embeds.to(embed_dtype), llm.embed(after)), dim=1)  # (B, N + A, hidden)
+        lead_mask = torch.cat((prefix_mask.bool(), torch.ones_like(after, dtype=torch.bool)), dim=1)
+        hidden, columns = self._feed(llm, rows, lead, lead_mask)  # (B, W, hidden), (B,) first column of pending
+        accepted = [0] * batch
+        for b, walk in enumerate(walks):
+            if walk is not None:
+                accepted[b] = self._verify(llm, grammar, rows, b, walk, hidden[b], int(columns[b]))
+        self._decide(llm, grammar, rows, hidden, columns, skip=[w is not None for w in walks])
+        passes = 1
+        while not all(rows.done):
+            hidden, columns = self._feed(llm, rows)
+            self._decide(llm, grammar, rows, hidden, columns)
+            passes += 1
+        texts = [render_caption(values, grammar.spec) for values in rows.values]
+        return Decoded(texts, rows.plan_state.to(prefix_embeds.dtype), rows.values, passes,
+                       accepted if any(w is not None for w in walks) else [])
+
+    def _feed(self, llm: Any, rows: _Rows, lead: torch.Tensor | None = None, lead_mask: torch.Tensor | None = None):
+        """One decoder call on every row's pending tokens (after ``lead`` embeddings, first pass only); returns the
+        ``(B, W, hidden)`` hidden states of the pending tokens and ``(B,)`` their first column in the cache mask."""
+        batch, device = rows.mask.shape[0], rows.mask.device
+        width = max(len(p) for p in rows.pending)
+        ids = torch.full((batch, width), llm.pad_token_id, dtype=torch.long)
+        real = torch.zeros(batch, width, dtype=torch.bool)
+        for b, tokens in enumerate(rows.pending):  # token lists: the one loop is at the tokenizer level
+            ids[b, : len(tokens)] = torch.tensor(tokens, dtype=torch.long)
+            real[b, : len(tokens)] = True
+        ids, real = ids.to(device), real.to(device)
+        embeds = llm.embed(ids)  # (B, W, hidden)
+        lead_width = 0
+        if lead is not None:
+            embeds, real, lead_width = torch.cat((lead, embeds), dim=1), torch.cat((lead_mask, real), dim=1), lead.shape[1]
+        start = rows.mask.shape[1]
+        rows.mask = torch.cat((rows.mask, real), dim=1)
+        positions = (rows.mask.long().cumsum(-1) - 1).clamp(min=0)[:, start:]  # (B, W') attended tokens before
+        out = llm._decode(embeds, rows.mask, positions, rows.cache)
+        rows.pending = [[] for _ in range(batch)]
+        columns = torch.full((batch,), start + lead_width, dtype=torch.long)
+        return out.last_hidden_state[:, lead_width:], columns
+
+    def _choose(self, llm: Any, hidden: torch.Tensor, options: list[tuple[int, ...]]) -> list[int]:
+        """Per row the allowed token with the highest logit: ``hidden`` (K, hidden), ``options`` K tuples of ids."""
+        width = max(len(o) for o in options)
+        ids = torch.tensor([list(o) + [o[0]] * (width - len(o)) for o in options], device=hidden.device)  # (K, C)
+        logits = torch.einsum("kh,kch->kc", hidden.float(), head_rows(llm, ids.flatten()).view(*ids.shape, -1))
+        allowed = torch.arange(width, device=hidden.device)[None] < torch.tensor([len(o) for o in options],
+                                                                               device=hidden.device)[:, None]
+        picks = logits.masked_fill(~allowed, float("-inf")).argmax(-1).tolist()
+        return [options[k][p] for k, p in enumerate(picks)]
+
+    def _decide(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, hidden: torch.Tensor, columns: torch.Tensor,
+                skip: list[bool] | None = None) -> None:
+        """After a pass: rows that fed ``<|plan|>`` keep its state; the others choose at their decision."""
+        fed = rows.mask[:, int(columns[0]):].sum(-1).tolist()  # real tokens each row fed (pending first column alike)
+        deciding = []
+        for b in range(len(rows.states)):
+            if rows.done[b] or (skip and skip[b]) or fed[b] == 0:
+                continue
+            last = fed[b] - 1
+            if rows.states[b].slot == DONE:  # that pass fed the closing tokens and <|plan|>
+                rows.plan_state[b] = hidden[b, last].float()
+                rows.done[b] = True
+            else:
+                deciding.append((b, last))
+        if not deciding:
+            return
+        picks = self._choose(llm, torch.stack([hidden[b, last] for b, last in deciding]),
+                             [grammar.options(rows.states[b]) for b, _ in deciding])
+        for (b, _), token in zip(deciding, picks):
+            self._take(llm, grammar, rows, b, token)
+
+    def _take(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, b: int, token: int) -> None:
+        forced, rows.states[b], completed = grammar.advance(rows.states[b], token)
+        rows.values[b].update(completed)
+        rows.pending[b] = [token] + forced + ([llm.plan_token_id] if rows.states[b].slot == DONE else [])
+
+    def _verify(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, b: int, walk, hidden: torch.Tensor,
+                column: int) -> int:
+        """Check row ``b``'s draft (fed whole in the first pass) decision by decision; mask out what follows the first
+        mismatch and continue from the model's choice there. Returns the number of draft slots accepted."""
+        tokens, decisions = walk
+        picks = self._choose(llm, hidden[[i - 1 for i, _ in decisions]], [grammar.options(s) for _, s in decisions])
+        mismatch = next((k for k, ((i, _), p) in enumerate(zip(decisions, picks)) if p != tokens[i]), None)
+        for index, state in decisions[: len(decisions) if mismatch is None else mismatch]:
+            rows.values[b].update(grammar.advance(state, tokens[index])[2])
+        if mismatch is None:  # the whole draft, <|im_end|> and <|plan|> are the model's own
+            rows.plan_state[b] = hidden[len(tokens)].float()
+            rows.states[b], rows.done[b] = State(DONE), True
+            return len(grammar.slots)
+        index, state = decisions[mismatch]
+        rows.mask[b, column + index:] = False  # the draft from the mismatch on leaves attention
+        rows.states[b] = state
+        self._take(llm, grammar, rows, b, picks[mismatch])
+        return state.slot  # the slots before the mismatch
