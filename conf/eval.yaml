@@ -16,6 +16,10 @@ severity: 3
 # own: each frame's captions read its own bridge tokens; shuffled: another sequence's frame's (half a batch away), which
 # measures how much the captions depend on the bridge
 bridge_tokens: own
+# caption decoding: greedy (free text) | structured (the template forced, slot values within their vocabularies) |
+# speculative (structured, the previous frame's answer as a draft); LLM weights: none | int8 (CPU) | nf4 (CUDA)
+decoding: greedy
+quantize: none
 output_file: ${hydra:runtime.output_dir}/metrics.json
 # One JSON line per frame: predicted and reference captions, their parsed slot values, trajectories (null: none).
 predictions_file: ${hydra:runtime.output_dir}/predictions.jsonl

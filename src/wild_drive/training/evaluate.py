@@ -41,13 +41,20 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         raise ValueError(f"bridge_tokens={bridge_tokens!r}: one of {list(BRIDGE_TOKENS)}")
     module = load_module(cfg.ckpt)
     module.bridge_tokens = bridge_tokens
+    from wild_drive.inference.decoding import build_decoder, quantize_llm
+
+    module.decoder = build_decoder(str(cfg.get("decoding", "greedy")))
+    quantize_llm(module.model.llm, str(cfg.get("quantize", "none")))
     corruption = {"name": cfg.corruption, "severity": int(cfg.severity)} if cfg.get("corruption") else None
     data = OmegaConf.to_container(cfg.data, resolve=True)
     datamodule = ORC2PDataModule(**data, seed=int(cfg.seed), corruption=corruption, test_split=cfg.split)
     trainer = instantiate(cfg.trainer, logger=False, callbacks=[], enable_checkpointing=False)
     trainer.test(module, datamodule=datamodule)
     report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
-    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens})
+    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens,
+                   "decoding": str(cfg.get("decoding", "greedy")), "quantize": str(cfg.get("quantize", "none"))})
+    if hasattr(module.decoder, "acceptance"):  # speculative decoding: how much of the drafts the model kept
+        report["speculative"] = module.decoder.acceptance()
     output = Path(cfg.output_file)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(report, indent=2))

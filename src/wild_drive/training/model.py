@@ -208,10 +208,12 @@ class WildDrive(nn.Module):
         return self.bridge(self.encode(batch))
 
     @torch.no_grad()
-    def predict(self, batch: Batch, max_new_tokens: int = 96,
-                bridge_tokens: str = "own") -> tuple[list[str] | None, dict[str, torch.Tensor], Any]:
+    def predict(self, batch: Batch, max_new_tokens: int = 96, bridge_tokens: str = "own",
+                decoder: Any = None) -> tuple[list[str] | None, dict[str, torch.Tensor], Any]:
         """Inference: greedy captions, then the planner on the planning-token state. ``bridge_tokens="shuffled"``: the
-        LLM reads another sample's bridge tokens (:func:`swap_bridge_tokens`)."""
+        LLM reads another sample's bridge tokens (:func:`swap_bridge_tokens`). ``decoder``: a caption decoder
+        ``decoder(llm, tokens, mask, batch) -> (texts, plan_state)`` instead of greedy ``generate``
+        (:func:`wild_drive.inference.decoding.build_decoder`)."""
         if bridge_tokens not in BRIDGE_TOKENS:
             raise ValueError(f"bridge_tokens must be one of {BRIDGE_TOKENS}, got {bridge_tokens!r}")
         scene = self.encode(batch)
@@ -219,5 +221,8 @@ class WildDrive(nn.Module):
             return None, self.planner(pool_scene(scene)), None
         bridged = self.bridge(scene)
         read = swap_bridge_tokens(bridged) if bridge_tokens == "shuffled" else bridged
-        texts, plan_state = self.llm.generate(read.tokens, read.mask, max_new_tokens=max_new_tokens)
+        if decoder is not None:
+            texts, plan_state = decoder(self.llm, read.tokens, read.mask, batch)
+        else:
+            texts, plan_state = self.llm.generate(read.tokens, read.mask, max_new_tokens=max_new_tokens)
         return texts, self.planner(plan_state), bridged

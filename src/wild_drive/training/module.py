@@ -121,6 +121,7 @@ class WildDriveModule(L.LightningModule):
         self.parameter_groups()  # a bad optimizer.lr_scale fails here, not at the first step
         self.test_records: list[dict[str, Any]] = []
         self.bridge_tokens = "own"  # "shuffled": the test step's LLM reads another sample's bridge tokens (eval option)
+        self.decoder = None  # the test step's caption decoder (eval's decoding=); None: greedy generate
 
     # ---------------------------------------------------------------- parameters
     def pretrained_frozen(self) -> list[torch.nn.Module]:
@@ -295,7 +296,8 @@ class WildDriveModule(L.LightningModule):
         from wild_drive.training.records import prediction_records
 
         self.model.set_routing(self.routing["eval"])
-        texts, pred, bridged = self.model.predict(batch, max_new_tokens=self.max_new_tokens, bridge_tokens=self.bridge_tokens)
+        texts, pred, bridged = self.model.predict(batch, max_new_tokens=self.max_new_tokens, bridge_tokens=self.bridge_tokens,
+                                                  decoder=self.decoder)
         self.test_records.extend(prediction_records(batch, texts, pred, bridged))
 
     def on_test_epoch_start(self) -> None:

@@ -1,0 +1,90 @@
+"""``python -m wild_drive.predict`` on OR-C2P samples, a raw synthetic sequence and the real ORFD frames (no LiDAR),
+with a randomly initialised checkpoint of the smoke experiment's components."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from wild_drive.batch import SLOTS
+from wild_drive.inference.timing import STAGES
+
+pytestmark = pytest.mark.slow  # seconds each: a model load, a few frames, a figure per frame
+
+
+@pytest.fixture(scope="module")
+def random_ckpt(smoke_components, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    import lightning as L
+
+    from wild_drive.training.module import WildDriveModule
+
+    torch.manual_seed(0)
+    module = WildDriveModule(components=smoke_components(), phase=2)
+    path = tmp_path_factory.mktemp("ckpt") / "random.ckpt"
+    torch.save({"state_dict": module.state_dict(), "hyper_parameters": dict(module.hparams),
+                "pytorch-lightning_version": L.__version__}, path)
+    return path
+
+
+def predict(ckpt: Path, out_dir: Path, *overrides: str) -> list[dict]:
+    from hydra import compose, initialize_config_dir
+
+    from wild_drive.config import config_dir
+    from wild_drive.inference.predict_run import run_predict
+
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("predict", overrides=[f"ckpt={ckpt}", f"out_dir={out_dir}", *overrides])
+    run_predict(cfg)
+    return [json.loads(line) for line in (out_dir / "predictions.jsonl").read_text().splitlines()]
+
+
+def check_figures(records: list[dict], out_dir: Path) -> None:
+    from PIL import Image
+
+    for record in records:
+        with Image.open(out_dir / f"{record['sequence']}_{record['timestamp']}.png") as image:
+            assert image.size[0] > 800 and image.size[1] > 300
+
+
+def test_orc2p_samples_get_captions_trajectories_routing_timings_and_figures(random_ckpt, tiny_orc2p, tmp_path,
+                                                                               one_thread):
+    records = predict(random_ckpt, tmp_path, "input=testing", f"paths.data_dir={tiny_orc2p}", "limit=3", "batch_size=2")
+    assert len(records) == 3
+    for record in records:
+        assert record["known"] and sorted(record["slots"]) == sorted(SLOTS) and None not in record["slots"].values()
+        assert len(record["trajs"]) == len(record["mode_scores"]) and abs(sum(record["mode_scores"]) - 1) < 1e-5
+        assert record["routing"] and set(record["seconds"]) == {*STAGES, "total"}
+        assert record["seconds"]["total"] >= sum(record["seconds"][s] for s in STAGES) * 0.999
+        assert record["labels"] and record["waypoints"]
+    check_figures(records, tmp_path)
+
+
+def test_a_raw_sequence_gives_a_figure_per_frame_and_a_gif(random_ckpt, tiny_world, tmp_path, one_thread):
+    from PIL import Image
+
+    sequence = sorted((tiny_world / "testing").iterdir())[0]
+    records = predict(random_ckpt, tmp_path, f"input={sequence}", "limit=3", "decoding=speculative")
+    assert [r["timestamp"] for r in records] == sorted(r["timestamp"] for r in records) and len(records) == 3
+    assert all(not r["known"] and "labels" not in r and r["lidar_present"] for r in records)
+    check_figures(records, tmp_path)
+    with Image.open(tmp_path / f"{sequence.name}.gif") as gif:
+        assert gif.n_frames == 3
+    structured = predict(random_ckpt, tmp_path / "structured", f"input={sequence}", "limit=3", "gif=false")
+    assert [r["predicted_caption"] for r in structured] == [r["predicted_caption"] for r in records]
+
+
+def test_real_orfd_frames_without_lidar_run_camera_only(random_ckpt, orfd_sample, tmp_path, one_thread):
+    frame = sorted((orfd_sample / "image_data").iterdir())[0]
+    records = predict(random_ckpt, tmp_path, f"input={frame}", "image_size=[144,256]")
+    assert len(records) == 1
+    record = records[0]
+    assert record["camera_present"] and not record["lidar_present"] and record["timestamp"] == int(frame.stem)
+    check_figures(records, tmp_path)
+
+
+def test_an_input_that_is_neither_split_nor_folder_nor_frame_is_named(random_ckpt, tmp_path):
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        predict(random_ckpt, tmp_path, f"input={tmp_path / 'nowhere'}")
