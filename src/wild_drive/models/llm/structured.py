@@ -79,9 +79,10 @@ class StructuredDecoder:
 
     def prefix_cache(self, llm: Any, device: torch.device, dtype: torch.dtype) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """Per layer (keys, values) ``(1, kv_heads, P, head_dim)`` of the prompt before the bridge tokens; computed
-        again when the model's modules change (a quantised copy) or the device / dtype does."""
+        again when the model's modules change (a quantised copy) or the device, dtype or autocast does."""
         layers = llm.causal_lm.model.layers
-        key = (id(llm), id(layers[0].self_attn.q_proj), id(layers[-1].mlp.down_proj), device, dtype,
+        autocast = torch.get_autocast_dtype(device.type) if torch.is_autocast_enabled(device.type) else None
+        key = (id(llm), id(layers[0].self_attn.q_proj), id(layers[-1].mlp.down_proj), device, dtype, autocast,
                tuple(llm.prompt_before))
         if self._prefix is None or self._prefix[0] != key:
             from transformers import DynamicCache
