@@ -11,6 +11,8 @@ ckpt: ???
 input: testing
 manifest_dir: ${paths.data_dir}/orc2p
 root: null            # the ORAD-3D root of the manifests (null: the one in their metadata.json)
+sequence: null        # OR-C2P input: only this sequence's samples
+timestamp: null       # OR-C2P input: only the sample of this timestamp
 limit: null           # the first N frames
 image_size: null      # [height, width] to resize images to (null: as stored)
 batch_size: 1

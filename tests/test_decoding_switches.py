@@ -25,6 +25,16 @@ def test_decoders_by_name():
         build_decoder("beam")
 
 
+def test_the_benchmark_s_hf_generate_writes_what_our_greedy_loop_writes(llm, one_thread):
+    from wild_drive.inference.bench import HFGenerate
+
+    torch.manual_seed(3)
+    prefix, mask = torch.randn(2, 3, llm.hidden_size), torch.tensor([[1, 1, 1], [0, 1, 1]], dtype=torch.bool)
+    ours, _ = llm.generate(prefix, mask, max_new_tokens=6)
+    theirs, plan_state = HFGenerate(6)(llm, prefix, mask)
+    assert theirs == ours and plan_state.shape == (2, llm.hidden_size)
+
+
 @pytest.mark.skipif(torch.cuda.is_available(), reason="the CPU's error")
 def test_nf4_without_cuda_says_so(llm):
     with pytest.raises(RuntimeError, match="CUDA"):

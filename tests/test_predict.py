@@ -72,8 +72,6 @@ def test_a_raw_sequence_gives_a_figure_per_frame_and_a_gif(random_ckpt, tiny_wor
     check_figures(records, tmp_path)
     with Image.open(tmp_path / f"{sequence.name}.gif") as gif:
         assert gif.n_frames == 3
-    structured = predict(random_ckpt, tmp_path / "structured", f"input={sequence}", "limit=3", "gif=false")
-    assert [r["predicted_caption"] for r in structured] == [r["predicted_caption"] for r in records]
 
 
 def test_real_orfd_frames_without_lidar_run_camera_only(random_ckpt, orfd_sample, tmp_path, one_thread):

@@ -30,9 +30,11 @@ class Inputs:
 
 
 def read_inputs(source: str, *, manifest_dir: str | Path, limit: int | None = None,
-                image_size: tuple[int, int] | None = None, root: str | Path | None = None) -> Inputs:
-    """``source``: a split name of the OR-C2P manifests in ``manifest_dir`` (``testing``), an ORAD-3D sequence
-    folder, or one frame's image / ``.bin`` file inside one. ``limit``: the first N frames."""
+                image_size: tuple[int, int] | None = None, root: str | Path | None = None,
+                sequence: str | None = None, timestamp: int | None = None) -> Inputs:
+    """``source``: a split name of the OR-C2P manifests in ``manifest_dir`` (``testing``; ``sequence`` and
+    ``timestamp`` pick among its samples), an ORAD-3D sequence folder, or one frame's image / ``.bin`` file inside
+    one. ``limit``: the first N frames."""
     from wild_drive.data.orad3d.dataset import SPLITS
 
     if source in SPLITS:
@@ -40,8 +42,12 @@ def read_inputs(source: str, *, manifest_dir: str | Path, limit: int | None = No
 
         manifest = Path(manifest_dir) / f"{source}.jsonl"
         dataset = ORC2PDataset(manifest, image_size=image_size, root=root, obstacle_location=True)
-        count = len(dataset) if limit is None else min(int(limit), len(dataset))
-        return Inputs("orc2p", source, [dataset[i] for i in range(count)], True)
+        chosen = [i for i, r in enumerate(dataset.records) if (sequence is None or r["sequence"] == str(sequence))
+                  and (timestamp is None or int(r["timestamp"]) == int(timestamp))]
+        if not chosen:
+            raise ValueError(f"{manifest}: no sample of sequence={sequence} timestamp={timestamp}")
+        chosen = chosen[: None if limit is None else int(limit)]
+        return Inputs("orc2p", source, [dataset[i] for i in chosen], True)
     path = Path(source)
     if path.is_dir():
         from wild_drive.data.orad3d import Sequence

@@ -45,7 +45,7 @@ def run_predict(cfg) -> list[dict[str, Any]]:
         torch.set_num_threads(int(cfg.threads))
     image_size = tuple(cfg.image_size) if cfg.get("image_size") else None
     inputs = read_inputs(str(cfg.input), manifest_dir=cfg.manifest_dir, limit=cfg.get("limit"), image_size=image_size,
-                         root=cfg.get("root"))
+                         root=cfg.get("root"), sequence=cfg.get("sequence"), timestamp=cfg.get("timestamp"))
     if not inputs.samples:
         raise ValueError(f"predict input {cfg.input}: no frames")
     decoder = build_decoder(str(cfg.decoding))

@@ -65,6 +65,7 @@ class StructuredDecoder:
         self.spec = spec
         self._grammar: tuple[int, CaptionGrammar] | None = None
         self._prefix: tuple[tuple, list[tuple[torch.Tensor, torch.Tensor]]] | None = None
+        self._head: tuple[tuple, tuple[dict[int, int], torch.Tensor]] | None = None
         self.last: Decoded | None = None
 
     def __call__(self, llm: Any, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, batch: Any = None):
@@ -163,11 +164,26 @@ class StructuredDecoder:
         columns = torch.full((batch,), start + lead_width, dtype=torch.long)
         return out.last_hidden_state[:, lead_width:], columns
 
+    def head_table(self, llm: Any, device: torch.device) -> tuple[dict[int, int], torch.Tensor]:
+        """The LM head's rows of every token a decision can choose, ``(U, hidden)`` float, and token -> row; taken
+        once per model (a quantised head is dequantised once, not at every decision)."""
+        grammar = self.grammar(llm)
+        head = llm.causal_lm.get_output_embeddings()
+        key = (id(llm), id(head), device)
+        if self._head is None or self._head[0] != key:
+            tokens = sorted({t for trie in grammar.tries for kids in trie.children.values() for t in kids}
+                            | {lit[0] for lit in grammar.literals[1:]})
+            rows = head_rows(llm, torch.tensor(tokens)).to(device)
+            self._head = (key, ({t: i for i, t in enumerate(tokens)}, rows))
+        return self._head[1]
+
     def _choose(self, llm: Any, hidden: torch.Tensor, options: list[tuple[int, ...]]) -> list[int]:
         """Per row the allowed token with the highest logit: ``hidden`` (K, hidden), ``options`` K tuples of ids."""
+        index, table = self.head_table(llm, hidden.device)
         width = max(len(o) for o in options)
-        ids = torch.tensor([list(o) + [o[0]] * (width - len(o)) for o in options], device=hidden.device)  # (K, C)
-        logits = torch.einsum("kh,kch->kc", hidden.float(), head_rows(llm, ids.flatten()).view(*ids.shape, -1))
+        ids = torch.tensor([list(o) + [o[0]] * (width - len(o)) for o in options])  # (K, C)
+        rows = torch.tensor([[index[t] for t in row] for row in ids.tolist()], device=hidden.device)  # (K, C)
+        logits = torch.einsum("kh,kch->kc", hidden.float(), table[rows])
         allowed = torch.arange(width, device=hidden.device)[None] < torch.tensor([len(o) for o in options],
                                                                                device=hidden.device)[:, None]
         picks = logits.masked_fill(~allowed, float("-inf")).argmax(-1).tolist()

@@ -1,0 +1,27 @@
+"""``python -m wild_drive.bench`` at the tiny size only (the paper sizes are the benchmark's, not CI's)."""
+
+from __future__ import annotations
+
+import pytest
+from omegaconf import OmegaConf
+
+from wild_drive.inference.timing import STAGES
+
+
+@pytest.mark.slow  # ~20 s: the tiny model's build and a few decodes
+def test_bench_prints_llm_and_pipeline_rows_at_the_tiny_size(pytestconfig, one_thread, capsys):
+    from wild_drive.inference.bench import run_bench
+
+    cfg = OmegaConf.create({
+        "sizes": ["tiny"], "variants": ["structured", "speculative_hit"], "pipeline_variants": ["structured"],
+        "quantize": ["none"], "dtypes": ["fp32"], "batch_sizes": [1, 2], "repeats": 1, "budget_s": 600,
+        "threads": None, "device": "cpu", "cache_dir": str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
+        "output_file": None,
+    })
+    rows = run_bench(cfg)
+    llm = {(r["variant"], r["batch"]): r for r in rows if r["table"] == "llm"}
+    assert set(llm) == {("structured", 1), ("speculative_hit", 1), ("structured", 2)}
+    assert llm[("structured", 2)]["samples_per_s"] > 0
+    (pipeline,) = [r for r in rows if r["table"] == "pipeline"]
+    assert all(pipeline[stage] >= 0 for stage in STAGES) and pipeline["total"] > 0
+    assert "machine:" in capsys.readouterr().out
