@@ -99,9 +99,14 @@ def test_speculative_drafts_change_nothing_but_the_passes(tiny_llm, one_thread):
     drafted = decoder.decode(tiny_llm, prefix, mask, drafts=[own, near, random_labels(rng)])
     assert drafted.texts == plain.texts
     torch.testing.assert_close(drafted.plan_state, plain.plan_state, atol=1e-4, rtol=1e-4)
-    assert drafted.accepted_slots[:2] == [len(SLOTS), 4]  # the own answer whole; the near one up to its wrong slot
+    assert drafted.accepted_slots[:2] == [len(SLOTS), len(SLOTS) - 1]  # the own answer whole; the near one but a slot
     whole = decoder.decode(tiny_llm, prefix[:1], mask[:1], drafts=[own])
     assert whole.forward_passes == 1 and whole.texts == plain.texts[:1]
+    # one wrong slot: the draft's pass, then the model's value with a new draft of the slots after it (and at most
+    # one more pass where that value has a second decision of its own)
+    redrafted = decoder.decode(tiny_llm, prefix[1:2], mask[1:2], drafts=[near])
+    alone = decoder.decode(tiny_llm, prefix[1:2], mask[1:2])
+    assert redrafted.texts == plain.texts[1:2] and redrafted.forward_passes <= 3 < alone.forward_passes
 
 
 def is_caption(text: str) -> bool:

@@ -138,10 +138,10 @@ class CaptionGrammar:
             forced = forced + [options[0]] + tail
         return forced, state, completed
 
-    def walk(self, labels: dict[str, str]) -> tuple[list[int], list[tuple[int, State]]]:
+    def walk(self, labels: dict[str, str], state: State | None = None) -> tuple[list[int], list[tuple[int, State]]]:
         """The caption of ``labels`` as tokens (end-of-turn included) and its decisions: (index of the decided token
-        in those tokens, the state it was decided at)."""
-        tokens, state = self.start()
+        in those tokens, the state it was decided at). From ``state`` (a decision): the tokens from there on."""
+        tokens, state = self.start() if state is None else ([], state)
         decisions: list[tuple[int, State]] = []
         while state.slot != DONE:
             slot = self.slots[state.slot]

@@ -2,8 +2,9 @@
 
 Consecutive frames of a sequence mostly share their slot values, so the previous frame's answer of the same sequence
 is fed whole with the prompt (one forward pass) and verified decision by decision; decoding goes on from the first
-slot the model decides otherwise (:meth:`StructuredDecoder.decode` with ``drafts``). The output is that of
-structured decoding; only the number of forward passes changes.
+slot the model decides otherwise, and the draft's later slots are offered again after it
+(:meth:`StructuredDecoder.decode` with ``drafts``). The output is that of structured decoding; only the number of
+forward passes changes.
 
 The draft of a frame is the answer of the frame before it in time, so the frames of one sequence are decoded one after
 another (the rows of a batch that belong to different sequences still go together). A frame with no earlier frame of
@@ -70,8 +71,8 @@ class TemporalSpeculativeDecoder(StructuredDecoder):
                 self.accepted += out.accepted_slots[k]
 
     def acceptance(self) -> dict[str, float]:
-        """Slots accepted from the drafts (those before a draft's first mismatch) over slots drafted; frames; decoder
-        forward passes per decoding call (structured decoding without drafts: one per decision plus one)."""
+        """Slots taken whole from the drafts over slots drafted; frames; decoder forward passes per decoding call
+        (structured decoding without drafts: one per decision, and one for the planning token)."""
         return {"acceptance_rate": self.accepted / self.drafted if self.drafted else float("nan"),
                 "drafted_slots": self.drafted, "frames": self.frames,
                 "passes_per_call": self.passes / self.calls if self.calls else float("nan")}

@@ -11,8 +11,9 @@ changes nothing. The result always parses.
 
 ``drafts`` (one slot-value dict or None per row) turns on speculative verification
 (:mod:`~wild_drive.models.llm.speculative`): the whole drafted answer goes into the first forward pass, each of its
-decisions is checked against the model's choice, and decoding goes on from the first mismatch only. The output is
-the same as without drafts.
+decisions is checked against the model's choice there, and what follows the first mismatch leaves attention; decoding
+goes on from the model's choice, and once that slot's value is complete the draft's values of the slots after it are
+fed again with the next pass and checked alike. The output is the same as without drafts.
 """
 
 from __future__ import annotations
@@ -45,6 +46,10 @@ class _Rows:
     values: list[dict[str, str]]
     plan_state: torch.Tensor       # (B, hidden), filled as rows finish
     done: list[bool]
+    drafts: list[dict[str, str] | None]
+    # per row, the drafted decisions inside its pending tokens: (index in pending, state decided at, drafted token)
+    checks: list[list[tuple[int, State, int]]]
+    accepted: list[int]            # per row, slots taken whole from its draft
 
 
 def head_rows(llm: Any, token_ids: torch.Tensor) -> torch.Tensor:
@@ -114,24 +119,20 @@ class StructuredDecoder:
         for index, (keys, values) in enumerate(self.prefix_cache(llm, device, embed_dtype)):
             cache.update(keys.expand(batch, -1, -1, -1).contiguous(), values.expand(batch, -1, -1, -1).contiguous(), index)
         start_tokens, start_state = grammar.start()
-        walks = [grammar.walk(d) if d is not None else None for d in drafts]
         rows = _Rows(
             cache=cache, mask=torch.ones(batch, len(llm.prompt_before), dtype=torch.bool, device=device),
-            states=[start_state] * batch,
-            pending=[list(w[0]) + [llm.plan_token_id] if w else list(start_tokens) for w in walks],
+            states=[start_state] * batch, pending=[list(start_tokens) for _ in range(batch)],
             values=[{} for _ in range(batch)], plan_state=prefix_embeds.new_zeros(batch, llm.hidden_size).float(),
-            done=[False] * batch,
+            done=[False] * batch, drafts=drafts, checks=[[] for _ in range(batch)], accepted=[0] * batch,
         )
-        # first pass: bridge tokens, the prompt after them, then each row's forced start (or its whole draft)
+        for b in range(batch):
+            self._extend_draft(llm, grammar, rows, b)
+        # first pass: bridge tokens, the prompt after them, then each row's forced start (and its whole draft)
         after = torch.tensor(llm.prompt_after, device=device)[None].expand(batch, -1)  # (B, A)
         lead = torch.cat((prefix_embeds.to(embed_dtype), llm.embed(after)), dim=1)  # (B, N + A, hidden)
         lead_mask = torch.cat((prefix_mask.bool(), torch.ones_like(after, dtype=torch.bool)), dim=1)
         hidden, columns = self._feed(llm, rows, lead, lead_mask)  # (B, W, hidden), (B,) first column of pending
-        accepted = [0] * batch
-        for b, walk in enumerate(walks):
-            if walk is not None:
-                accepted[b] = self._verify(llm, grammar, rows, b, walk, hidden[b], int(columns[b]))
-        self._decide(llm, grammar, rows, hidden, columns, skip=[w is not None for w in walks])
+        self._decide(llm, grammar, rows, hidden, columns)
         passes = 1
         while not all(rows.done):
             hidden, columns = self._feed(llm, rows)
@@ -139,7 +140,7 @@ class StructuredDecoder:
             passes += 1
         texts = [render_caption(values, grammar.spec) for values in rows.values]
         return Decoded(texts, rows.plan_state.to(prefix_embeds.dtype), rows.values, passes,
-                       accepted if any(w is not None for w in walks) else [])
+                       rows.accepted if any(d is not None for d in drafts) else [])
 
     def _feed(self, llm: Any, rows: _Rows, lead: torch.Tensor | None = None, lead_mask: torch.Tensor | None = None):
         """One decoder call on every row's pending tokens (after ``lead`` embeddings, first pass only); returns the
@@ -189,47 +190,68 @@ class StructuredDecoder:
         picks = logits.masked_fill(~allowed, float("-inf")).argmax(-1).tolist()
         return [options[k][p] for k, p in enumerate(picks)]
 
-    def _decide(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, hidden: torch.Tensor, columns: torch.Tensor,
-                skip: list[bool] | None = None) -> None:
-        """After a pass: rows that fed ``<|plan|>`` keep its state; the others choose at their decision."""
-        fed = rows.mask[:, int(columns[0]):].sum(-1).tolist()  # real tokens each row fed (pending first column alike)
+    def _decide(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, hidden: torch.Tensor,
+                columns: torch.Tensor) -> None:
+        """After a pass: check each row's drafted decisions (all rows' in one head product), then rows that fed
+        ``<|plan|>`` keep its state and the others choose at their decision."""
+        start = int(columns[0])  # every row's pending began at the same column
+        fed = rows.mask[:, start:].sum(-1).tolist()  # real tokens each row fed
+        checks = [(b, index, state, token) for b in range(len(rows.states)) for index, state, token in rows.checks[b]]
+        picks = self._choose(llm, torch.stack([hidden[b, i - 1] for b, i, _, _ in checks]),
+                             [grammar.options(state) for _, _, state, _ in checks]) if checks else []
+        verified: dict[int, list[tuple[int, State, int, int]]] = {}
+        for (b, index, state, token), pick in zip(checks, picks):
+            verified.setdefault(b, []).append((index, state, token, pick))
         deciding = []
         for b in range(len(rows.states)):
-            if rows.done[b] or (skip and skip[b]) or fed[b] == 0:
+            if rows.done[b] or fed[b] == 0:
                 continue
+            if b in verified and not self._verify(llm, grammar, rows, b, verified[b], start):
+                continue  # a drafted decision was the model's choice no more: decoding goes on from there
             last = fed[b] - 1
             if rows.states[b].slot == DONE:  # that pass fed the closing tokens and <|plan|>
                 rows.plan_state[b] = hidden[b, last].float()
                 rows.done[b] = True
             else:
                 deciding.append((b, last))
-        if not deciding:
-            return
-        picks = self._choose(llm, torch.stack([hidden[b, last] for b, last in deciding]),
-                             [grammar.options(rows.states[b]) for b, _ in deciding])
-        for (b, _), token in zip(deciding, picks):
-            self._take(llm, grammar, rows, b, token)
+        if deciding:
+            picks = self._choose(llm, torch.stack([hidden[b, last] for b, last in deciding]),
+                                 [grammar.options(rows.states[b]) for b, _ in deciding])
+            for (b, _), token in zip(deciding, picks):
+                self._take(llm, grammar, rows, b, token)
+
+    def _verify(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, b: int, checked: list, start: int) -> bool:
+        """Walk row ``b``'s drafted decisions with the model's picks; True when all held (its state is then past the
+        draft). At the first that did not, the draft from there leaves attention and decoding goes on from the
+        model's pick (a new draft of the slots after it follows, :meth:`_extend_draft`); False."""
+        rows.checks[b] = []
+        for index, state, token, pick in checked:
+            if pick != token:
+                rows.mask[b, start + index:] = False
+                rows.states[b] = state
+                self._take(llm, grammar, rows, b, pick)
+                return False
+            _, rows.states[b], completed = grammar.advance(state, token)
+            rows.values[b].update(completed)
+            rows.accepted[b] += len(completed)
+        return True
 
     def _take(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, b: int, token: int) -> None:
         forced, rows.states[b], completed = grammar.advance(rows.states[b], token)
         rows.values[b].update(completed)
-        rows.pending[b] = [token] + forced + ([llm.plan_token_id] if rows.states[b].slot == DONE else [])
+        rows.pending[b] = [token] + forced
+        if rows.states[b].slot == DONE:
+            rows.pending[b].append(llm.plan_token_id)
+        else:
+            self._extend_draft(llm, grammar, rows, b)
 
-    def _verify(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, b: int, walk, hidden: torch.Tensor,
-                column: int) -> int:
-        """Check row ``b``'s draft (fed whole in the first pass) decision by decision; mask out what follows the first
-        mismatch and continue from the model's choice there. Returns the number of draft slots accepted."""
-        tokens, decisions = walk
-        picks = self._choose(llm, hidden[[i - 1 for i, _ in decisions]], [grammar.options(s) for _, s in decisions])
-        mismatch = next((k for k, ((i, _), p) in enumerate(zip(decisions, picks)) if p != tokens[i]), None)
-        for index, state in decisions[: len(decisions) if mismatch is None else mismatch]:
-            rows.values[b].update(grammar.advance(state, tokens[index])[2])
-        if mismatch is None:  # the whole draft, <|im_end|> and <|plan|> are the model's own
-            rows.plan_state[b] = hidden[len(tokens)].float()
-            rows.states[b], rows.done[b] = State(DONE), True
-            return len(grammar.slots)
-        index, state = decisions[mismatch]
-        rows.mask[b, column + index:] = False  # the draft from the mismatch on leaves attention
-        rows.states[b] = state
-        self._take(llm, grammar, rows, b, picks[mismatch])
-        return state.slot  # the slots before the mismatch
+    def _extend_draft(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, b: int) -> None:
+        """A row with a draft, at the start of a slot: its pending tokens go on with the draft's values of this and
+        every later slot (and ``<|plan|>``), each drafted decision to be checked after the pass."""
+        state, draft = rows.states[b], rows.drafts[b]
+        if draft is None or state.slot == DONE or state.prefix:
+            return
+        tokens, decisions = grammar.walk(draft, state)
+        offset = len(rows.pending[b])
+        rows.checks[b] = [(offset + i, s, tokens[i]) for i, s in decisions]
+        rows.pending[b] = rows.pending[b] + tokens + [llm.plan_token_id]
