@@ -29,17 +29,17 @@ import torch
 
 log = logging.getLogger(__name__)
 
-# size -> (experiment, image (H, W), LiDAR points of a sweep)
-SIZES: dict[str, tuple[str, tuple[int, int], int]] = {
-    "tiny": ("wild_drive_tiny", (150, 250), 30000),
-    "0_5b": ("wild_drive_0_5b", (720, 1280), 120000),
-    "3b": ("wild_drive_3b", (720, 1280), 120000),
+# size -> (experiment, image (H, W), LiDAR points of a sweep, the LLM's weight dtype)
+SIZES: dict[str, tuple[str, tuple[int, int], int, str]] = {
+    "tiny": ("wild_drive_tiny", (150, 250), 30000, "float32"),
+    "0_5b": ("wild_drive_0_5b", (720, 1280), 120000, "float32"),
+    "3b": ("wild_drive_3b", (720, 1280), 120000, "bfloat16"),  # 12 GiB in float32: more than a small box spares
 }
 LLM_VARIANTS = ("hf_generate", "greedy", "structured", "speculative_hit", "speculative_miss")
 
 
 def build_model(size: str, *, cache_dir: str) -> Any:
-    """The ``size``'s experiment components with random weights (the LLM in float32), in eval mode."""
+    """The ``size``'s experiment components with random weights (the LLM in its ``SIZES`` dtype), in eval mode."""
     from hydra import compose, initialize_config_dir
 
     from wild_drive.config import config_dir
@@ -49,7 +49,7 @@ def build_model(size: str, *, cache_dir: str) -> Any:
     experiment = SIZES[size][0]
     overrides = [f"+experiment={experiment}", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent"]
     if size != "tiny":
-        overrides += ["camera_encoder.init=random", "llm.init=random", "llm.lora=null", "llm.dtype=float32"]
+        overrides += ["camera_encoder.init=random", "llm.init=random", "llm.lora=null", f"llm.dtype={SIZES[size][3]}"]
     from hydra.core.global_hydra import GlobalHydra
 
     if GlobalHydra.instance().is_initialized():  # inside ``python -m wild_drive.bench``: the same config tree
@@ -226,11 +226,12 @@ def run_bench(cfg) -> list[dict[str, Any]]:
         over = lambda: time.perf_counter() - started > float(cfg.budget_s)  # noqa: E731
         for quant in cfg.quantize:
             if quant != "none":
-                if (quant == "int8") == (device.type == "cuda"):
-                    skipped.append(f"{size} {quant} on {device.type}")
+                if (quant == "int8") == (device.type == "cuda") or (quant == "int8" and SIZES[size][3] != "float32"):
+                    skipped.append(f"{size} {quant} ({device.type}, LLM weights {SIZES[size][3]})")
                     continue
                 quantize_llm(llm, quant)
-            for dtype in cfg.dtypes if quant == "none" else ["fp32" if quant == "int8" else "bf16"]:
+            dtypes = cfg.dtypes if SIZES[size][3] == "float32" else ["bf16"]  # bf16 weights: bf16 it is
+            for dtype in dtypes if quant == "none" else ["fp32" if quant == "int8" else "bf16"]:
                 baseline = None
                 with torch.no_grad(), precision(dtype):
                     for name, decoder in decoders(llm, bridged, tuple(cfg.variants)).items():
