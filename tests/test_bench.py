@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-from omegaconf import OmegaConf
 
 from wild_drive.inference.timing import STAGES
 
@@ -12,12 +11,16 @@ from wild_drive.inference.timing import STAGES
 def test_bench_prints_llm_and_pipeline_rows_at_the_tiny_size(pytestconfig, one_thread, capsys):
     from wild_drive.inference.bench import run_bench
 
-    cfg = OmegaConf.create({
-        "sizes": ["tiny"], "variants": ["structured", "speculative_hit"], "pipeline_variants": ["structured"],
-        "quantize": ["none"], "dtypes": ["fp32"], "batch_sizes": [1, 2], "repeats": 1, "budget_s": 600,
-        "threads": None, "device": "cpu", "cache_dir": str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
-        "output_file": None,
-    })
+    from hydra import compose, initialize_config_dir
+
+    from wild_drive.config import config_dir
+
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        cfg = compose("bench", overrides=[
+            "sizes=[tiny]", "variants=[structured,speculative_hit]", "pipeline_variants=[structured]", "quantize=[none]",
+            "dtypes=[fp32]", "batch_sizes=[1,2]", "repeats=1", "device=cpu", "output_file=null",
+            f"cache_dir={pytestconfig.cache.mkdir('wild_drive_qwen_tokenizer')}",
+        ])
     rows = run_bench(cfg)
     llm = {(r["variant"], r["batch"]): r for r in rows if r["table"] == "llm"}
     assert set(llm) == {("structured", 1), ("speculative_hit", 1), ("structured", 2)}
