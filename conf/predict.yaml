@@ -14,7 +14,7 @@ root: null            # the ORAD-3D root of the manifests (null: the one in thei
 sequence: null        # OR-C2P input: only this sequence's samples
 timestamp: null       # OR-C2P input: only the sample of this timestamp
 limit: null           # the first N frames
-image_size: null      # [height, width] to resize images to (null: as stored)
+image_size: null      # [height, width] to resize images to (null: the checkpoint's training size, else as stored)
 batch_size: 1
 decoding: structured  # greedy | structured | speculative
 quantize: none        # none | int8 (CPU) | nf4 (CUDA)

@@ -37,34 +37,37 @@ def run_predict(cfg) -> list[dict[str, Any]]:
     from wild_drive.inference.inputs import batches, read_inputs
     from wild_drive.inference.timing import stage_timer
     from wild_drive.plugins import discover
-    from wild_drive.training.evaluate import load_module
+    from wild_drive.training.checkpoint import data_options, module_from_checkpoint
     from wild_drive.training.records import prediction_records
 
     discover(cfg.paths.get("plugins_dir"))
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
-    image_size = tuple(cfg.image_size) if cfg.get("image_size") else None
-    inputs = read_inputs(str(cfg.input), manifest_dir=cfg.manifest_dir, limit=cfg.get("limit"), image_size=image_size,
-                         root=cfg.get("root"), sequence=cfg.get("sequence"), timestamp=cfg.get("timestamp"))
+    decoder = build_decoder(str(cfg.decoding))
+    module, checkpoint = module_from_checkpoint(cfg.ckpt)
+    trained = data_options(checkpoint)  # the image size and point cap it was trained with ({} for older checkpoints)
+    image_size = tuple(cfg.image_size) if cfg.get("image_size") else trained.get("image_size")
+    inputs = read_inputs(str(cfg.input), manifest_dir=cfg.manifest_dir, limit=cfg.get("limit"),
+                         image_size=tuple(image_size) if image_size else None, root=cfg.get("root"),
+                         sequence=cfg.get("sequence"), timestamp=cfg.get("timestamp"))
     if not inputs.samples:
         raise ValueError(f"predict input {cfg.input}: no frames")
-    decoder = build_decoder(str(cfg.decoding))
-    module = load_module(cfg.ckpt)
     model = module.model.eval()
     model.set_routing(module.routing["eval"])
     quantize_llm(model.llm, str(cfg.quantize))
     out_dir = Path(cfg.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     size = int(cfg.batch_size)
+    max_points = trained.get("max_points")
     predict = lambda batch: model.predict(batch, max_new_tokens=int(cfg.max_new_tokens), decoder=decoder)  # noqa: E731
     with torch.no_grad():
         if cfg.get("warmup", True):  # first calls build caches and pick kernels: not what a frame costs
-            predict(collate(inputs.samples[:size]))
+            predict(collate(inputs.samples[:size], max_points=max_points))
             if hasattr(decoder, "reset"):
                 decoder.reset()
         records, figures = [], {}
         for chunk in batches(inputs.samples, size):
-            batch = collate(chunk)
+            batch = collate(chunk, max_points=max_points)
             with stage_timer(model) as seconds:
                 texts, pred, bridged = predict(batch)
             for i, base in enumerate(prediction_records(batch, texts, pred, bridged)):
