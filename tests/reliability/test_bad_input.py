@@ -222,6 +222,8 @@ def _eval_cfg(*overrides: str):
     (["corruption=haze", "severity=9"], "severity=9 is out of range"),
     (["corruption=hailstorm"], "unknown corruption 'hailstorm'.*haze"),
     (["bridge_tokens=mixed"], "bridge_tokens='mixed'"),
+    (["decoding=beam"], "decoding='beam'.*structured"),
+    (["quantize=int4"], "quantize='int4'.*int8"),
 ])
 def test_bad_eval_options_fail_before_the_checkpoint_loads(tmp_path, overrides, message):
     from wild_drive.registry import RegistryError
