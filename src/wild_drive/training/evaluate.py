@@ -23,8 +23,8 @@ def load_module(ckpt: str):
 
 
 def eval_options(cfg: DictConfig) -> dict[str, Any]:
-    """The evaluation's own options, checked before any checkpoint loads: ``split``, ``bridge_tokens`` and the
-    corruption (a registered name, severity 1-5) or None."""
+    """The evaluation's own options, checked before any checkpoint loads: ``split``, ``bridge_tokens``, the
+    corruption (a registered name, severity 1-5) or None, ``decoding`` and ``quantize``."""
     from wild_drive.data.corruptions.base import SEVERITIES
     from wild_drive.training.model import BRIDGE_TOKENS
 
@@ -43,7 +43,15 @@ def eval_options(cfg: DictConfig) -> dict[str, Any]:
             raise ValueError(f"severity={severity} is out of range (one of {list(SEVERITIES)})")
         registry.get("corruption", str(cfg.corruption))  # an unknown name lists the known ones
         corruption = {"name": str(cfg.corruption), "severity": severity}
-    return {"split": str(cfg.split), "bridge_tokens": bridge_tokens, "corruption": corruption}
+    from wild_drive.inference.decoding import DECODINGS, QUANTIZATIONS
+
+    decoding, quantize = str(cfg.get("decoding", "greedy")), str(cfg.get("quantize", "none"))
+    if decoding not in DECODINGS:
+        raise ValueError(f"decoding={decoding!r}: one of {list(DECODINGS)}")
+    if quantize not in QUANTIZATIONS:
+        raise ValueError(f"quantize={quantize!r}: one of {list(QUANTIZATIONS)}")
+    return {"split": str(cfg.split), "bridge_tokens": bridge_tokens, "corruption": corruption, "decoding": decoding,
+            "quantize": quantize}
 
 
 def checkpoint_data(cfg: DictConfig, checkpoint: dict[str, Any]) -> dict[str, Any]:
@@ -88,6 +96,10 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
     module, checkpoint = module_from_checkpoint(cfg.ckpt)
     module.bridge_tokens = bridge_tokens
+    from wild_drive.inference.decoding import build_decoder, quantize_llm
+
+    module.decoder = build_decoder(options["decoding"])
+    quantize_llm(module.model.llm, options["quantize"])
     data = checkpoint_data(cfg, checkpoint)
     made_by = eval_fingerprint(cfg, options, data)
     datamodule = ORC2PDataModule(**data, seed=int(cfg.seed), corruption=corruption, test_split=cfg.split)
@@ -98,7 +110,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                        bertscore=OmegaConf.to_container(scorer, resolve=True) if scorer is not None else None)
     report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens,
                    "model": model_label(module.hparams["components"]), "params": model_parameters(module),
-                   "fingerprint": made_by})
+                   "fingerprint": made_by, "decoding": options["decoding"], "quantize": options["quantize"]})
+    if hasattr(module.decoder, "acceptance"):  # speculative decoding: how much of the drafts the model kept
+        report["speculative"] = module.decoder.acceptance()
     if cfg.get("predictions_file"):  # one JSON line per frame (records.prediction_records), before the metrics
         from wild_drive.build.manifest import write_jsonl
 
