@@ -58,6 +58,20 @@ def test_shapes(name):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_mode_scores_follow_the_context(name):
+    """With generic weights (all drawn at random: MultiPath's head starts at zero), two frames with different
+    contexts get different mode probabilities; a score head that adds the same context term to every mode's logit
+    gives every frame the same ones, whatever its weights."""
+    torch.manual_seed(0)
+    planner = make(name)
+    with torch.no_grad():
+        for parameter in planner.parameters():
+            parameter.normal_(0.0, 0.3)
+    probs = planner(torch.randn(2, 16))["logits"].softmax(-1)  # (2, M)
+    assert (probs[0] - probs[1]).abs().max() > 1e-3, probs
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_loss_decreases_on_a_fixed_set(name):
     torch.manual_seed(0)
     planner = make(name)

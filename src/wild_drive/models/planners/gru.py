@@ -2,7 +2,7 @@
 
     z = MLP(s)                                  # action latent (B, latent)
     y_t = GRU([z_m, y_{t-1}, dt_t], h_{t-1})    # one step per horizon, mode m's latent z_m = z + e_m
-    waypoint_t = waypoint_{t-1} + head(h_t)     # (B, M, T, 2), scored by a head on z_m
+    waypoint_t = waypoint_{t-1} + head(h_t)     # (B, M, T, 2); the M mode scores by a head on z
 Loss: winner-takes-all squared L2 (the paper's L_waypoint) plus cross-entropy on the mode scores.
 """
 
@@ -39,14 +39,17 @@ class GRUPlanner(Planner):
         self.initial_state = nn.Linear(latent_dim, hidden_dim)
         self.cell = nn.GRUCell(latent_dim + 3, hidden_dim)  # input: z_m, previous waypoint (2), dt (1)
         self.step_head = nn.Linear(hidden_dim, 2)
-        self.score_head = nn.Linear(latent_dim, 1)
+        # the mode scores from the context alone: a linear score of z + e_m is w.z + w.e_m, whose softmax over the modes
+        # drops w.z, so every frame would get the same scores
+        self.score_head = nn.Linear(latent_dim, num_modes)
         gaps = torch.diff(torch.tensor((0.0,) + self.horizons))
         self.register_buffer("time_steps", gaps, persistent=False)  # (T,) seconds between horizons
 
     def forward(self, context: torch.Tensor) -> dict[str, torch.Tensor]:
         check_context(self, context)
         batch, modes = context.shape[0], self.num_modes
-        latent = self.to_latent(context)[:, None] + self.mode_embedding  # (B, M, latent)
+        shared = self.to_latent(context)  # (B, latent)
+        latent = shared[:, None] + self.mode_embedding  # (B, M, latent)
         flat = latent.reshape(batch * modes, -1)  # (B*M, latent)
         state = torch.tanh(self.initial_state(flat))  # (B*M, hidden)
         point = flat.new_zeros(batch * modes, 2)
@@ -57,7 +60,7 @@ class GRUPlanner(Planner):
             point = point + self.step_head(state) * dt  # displacement scales with the time gap
             points.append(point)
         trajs = torch.stack(points, dim=1).reshape(batch, modes, len(self.horizons), 2)  # (B, M, T, 2)
-        return {"trajs": trajs, "logits": self.score_head(latent).squeeze(-1)}  # logits (B, M)
+        return {"trajs": trajs, "logits": self.score_head(shared)}  # logits (B, M)
 
     def loss(self, pred: dict[str, torch.Tensor], target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return winner_takes_all(pred, target, mask, classification_weight=self.classification_weight)
