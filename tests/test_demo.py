@@ -7,6 +7,7 @@ import shutil
 import pytest
 
 from wild_drive.demo import final_checkpoint, kernels_note, main, stale_world
+from wild_drive.synth.labels import LABELS_FORMAT
 
 
 def test_a_world_matches_its_own_preset_and_seed_only(tiny_world):
@@ -29,7 +30,7 @@ def test_a_world_written_before_an_option_existed_matches_where_the_option_is_at
     assert "world" in stale_world(world, "tiny", 0)
     del meta["config"]["world"]["block_probability"], meta["labels_format"]  # labels written before obstacles_ahead
     (world / "world.json").write_text(json.dumps(meta))
-    assert stale_world(world, "tiny", 0).startswith("labels format 1 where this version writes 2")
+    assert stale_world(world, "tiny", 0).startswith(f"labels format 1 where this version writes {LABELS_FORMAT}")
 
 
 def test_demo_stops_on_a_stale_world_before_running_anything(tiny_world, tmp_path, capsys):

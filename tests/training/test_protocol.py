@@ -67,9 +67,13 @@ def test_a_row_starts_from_the_stages_encoders_and_its_own_bridge(smoke_componen
     assert _same(_state(row.model.bridge), fresh_bridge)
     assert row.encoders_fixed()  # from the first epoch: no warm-up of its own
 
-    other = WildDriveModule(components=smoke_components("scene_slot_head=null"), phase=1)
-    with pytest.raises(ValueError, match="scene_slot_head"):
+    other = WildDriveModule(components=smoke_components("+scene_slot_head.positions=true"), phase=1)
+    with pytest.raises(ValueError, match="scene_slot_head"):  # another head than the stage trained
         load_encoder_stage(other, str(path))
+    headless = WildDriveModule(components=smoke_components("scene_slot_head=null"), phase=1)
+    load_encoder_stage(headless, str(path))  # a row that leaves the head out still takes the stage's encoders
+    for kind in ("camera_encoder", "lidar_encoder"):
+        assert _same(_state(getattr(headless.model, kind)), _state(getattr(stage.model, kind))), kind
     with pytest.raises(FileNotFoundError, match="phase=encoders"):
         load_encoder_stage(row, str(tmp_path / "missing.ckpt"))
     with pytest.raises(ValueError, match="no warm-up of its own"):
