@@ -11,14 +11,26 @@ a fraction F of the rows made confident (loss ~0) and ``skip_below=S``, whose se
 from __future__ import annotations
 
 import argparse
+import statistics
+import time
 
 import torch
 import torch.nn.functional as F
 
-from bench_llm import median_time
 from wild_drive.models.llm.head_loss import linear_cross_entropy
 
 QWEN2_5_VOCAB = 151936
+
+
+def median_time(fn, repeats: int) -> float:
+    """Median seconds of ``fn()`` over ``repeats`` calls after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
 
 
 def main() -> None:

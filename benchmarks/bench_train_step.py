@@ -14,7 +14,7 @@ import statistics
 import time
 from collections import defaultdict
 
-from bridge_reading import tiny_config
+from common import tiny_config
 
 
 def main() -> None:

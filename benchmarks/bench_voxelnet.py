@@ -45,7 +45,7 @@ def time_ms(fn, repeats: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    X
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (1: stable on a shared machine; 0: torch's default)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--model-dim", type=int, default=128)
     args = parser.parse_args()

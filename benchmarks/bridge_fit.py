@@ -25,7 +25,7 @@ def reader_logits(name: str, cfg, width: int):
     from omegaconf import OmegaConf
 
     from wild_drive import registry
-    from bridge_reading import always_fusion
+    from common import always_fusion
 
     if name == "probe":
         head = registry.build("slot_head", {**OmegaConf.to_container(cfg.scene_slot_head), "positions": True}, in_dim=width)
@@ -91,7 +91,7 @@ def main() -> None:
     from wild_drive.metrics.captions import majority_labels, slot_accuracy
     from wild_drive.plugins import discover
     from wild_drive.training.run import build_phase
-    from bridge_reading import encode_split, tiny_config
+    from common import encode_split, tiny_config
 
     discover(None)
     cfg = tiny_config(args.data_dir, f"encoders_from={args.ckpt}")

@@ -120,7 +120,7 @@ def render_caption(labels: Mapping[str, str], spec: QASpec | None = None) -> str
 def caption_prefix(labels: Mapping[str, str], slot: str, spec: QASpec | None = None) -> str:
     """The start of ``render_caption(labels)`` up to and including ``slot``'s value and the punctuation that closes
     it (so "front" and "front left" are told apart): what a causal LM has read when it has written that slot
-    (teacher-forced slot reading, ``benchmarks/caption_reading.py``)."""
+    (teacher-forced slot reading, ``benchmarks/diagnostics/caption_reading.py``)."""
     spec = spec or default_spec()
     task = next((t for t in TASKS if slot in spec.task_slots(t)), None)
     if task is None:

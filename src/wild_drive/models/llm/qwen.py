@@ -139,7 +139,7 @@ class QwenBackbone(LLMBackbone):
                             end: bool = False, given: str | Sequence[str] = "") -> torch.Tensor:
         """(B,) fp32 summed log-probability of each answer text (teacher-forced, exact fp32 head), after the prompt
         and the bridge tokens; ``end``: with the end-of-turn token that closes an answer. Scoring candidate
-        answers with it reads what the LLM believes without decoding (``benchmarks/caption_reading.py``).
+        answers with it reads what the LLM believes without decoding (``benchmarks/diagnostics/caption_reading.py``).
 
         ``given``: answer text that comes before each text (one for all rows, or one per row), read teacher-forced
         and not scored: ``log p(text | prompt, tokens, given)``. Its tokens are encoded apart from the text's, so

@@ -4,19 +4,24 @@ For every sample of ``--split`` and every slot, each value of the slot's vocabul
 log-likelihood of the caption up to that value (the true answers before it, ``wild_drive.build.qa.caption_prefix``;
 ``QwenBackbone.text_log_likelihood``), on the bridge tokens of the checkpoint's own evaluation layout; the most
 likely value is the teacher-forced answer. Printed per slot beside the greedy captions' accuracy and the training
-split's majority class. A slot that ``benchmarks/head_reading.py`` finds on the bridge tokens and this finds at
+split's majority class. A slot that ``benchmarks/diagnostics/head_reading.py`` finds on the bridge tokens and this finds at
 the majority in both columns is lost in the LLM's reading; one read teacher-forced but not in the captions, in
 decoding (an earlier wrong answer leads the later ones). The teacher-forced answer knows the true earlier slots,
 so slots that follow from them (the obstacle's direction and distance after "Obstacle: none") read higher.
 
-    .venv/bin/python benchmarks/caption_reading.py --ckpt RUN/train/phase2/checkpoints/last.ckpt --data-dir DATA
+    .venv/bin/python benchmarks/diagnostics/caption_reading.py --ckpt RUN/train/phase2/checkpoints/last.ckpt --data-dir DATA
 """
 
 from __future__ import annotations
 
 import time
 
-from bridge_reading import captioning_checkpoint, checkpoint_parser
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/: the shared helpers (common.py)
+
+from common import captioning_checkpoint, checkpoint_parser
 
 
 def main() -> None:

@@ -5,12 +5,17 @@ world's rule, ``corridor`` / ``beside`` / ``off``) and whose centre lies on the 
 that cell (none, corridor, beside, off), counted by true role and range bin (the caption's near < 10 m, mid
 10-25 m, far 25-40 m). An obstacle the head answers "none" for is one the encoders do not see there.
 
-    .venv/bin/python benchmarks/role_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA [--split training]
+    .venv/bin/python benchmarks/diagnostics/role_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA [--split training]
 """
 
 from __future__ import annotations
 
-from bridge_reading import checkpoint_parser, tiny_config
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/: the shared helpers (common.py)
+
+from common import checkpoint_parser, tiny_config
 
 from wild_drive.data.obstacle_location import ROLE_CODES
 

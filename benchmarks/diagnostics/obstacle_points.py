@@ -4,7 +4,7 @@ Re-renders every frame of ``--split`` of the world that ``--preset`` and ``--see
 from their seeds; nothing is read from disk) and counts the points of its scan that hit the obstacle its labels
 answer (``obstacle_index``), per ``obstacle_distance`` bin: near < 10 m, mid 10-25 m, far 25-40 m.
 
-    .venv/bin/python benchmarks/obstacle_points.py [--preset mini] [--seed 0] [--split testing]
+    .venv/bin/python benchmarks/diagnostics/obstacle_points.py [--preset mini] [--seed 0] [--split testing]
 """
 
 from __future__ import annotations

@@ -4,8 +4,8 @@ The scene tokens are oracles: one learned embedding per true slot value (ten tok
 what is measured is only the LLM's side (prompt layout, size, learning rate). Trains on an OR-C2P
 manifest, then greedy-decodes the validation split and prints the text CE and the slot accuracy.
 
-    .venv/bin/python benchmarks/llm_reading.py --data-dir data --steps 150
-    .venv/bin/python benchmarks/llm_reading.py --data-dir data --steps 150 \
+    .venv/bin/python benchmarks/diagnostics/llm_reading.py --data-dir data --steps 150
+    .venv/bin/python benchmarks/diagnostics/llm_reading.py --data-dir data --steps 150 \
         llm.system_prompt=null llm.instruction=null          # the full default prompt
 """
 

@@ -11,12 +11,17 @@ task's queries vary together, so the task reads one pooled view of the scene). W
 (``obstacle_head``) it also prints the obstacle direction and distance that the head's decoded location gives
 (:func:`wild_drive.synth.labels.location_bins` of ``locate``; the other slots are not its to answer, ``-``).
 
-    .venv/bin/python benchmarks/head_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA [--confusion obstacle]
+    .venv/bin/python benchmarks/diagnostics/head_reading.py --ckpt RUN/train/phase1/checkpoints/last.ckpt --data-dir DATA [--confusion obstacle]
 """
 
 from __future__ import annotations
 
-from bridge_reading import always_fusion, checkpoint_parser, encode_split, tiny_config
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/: the shared helpers (common.py)
+
+from common import always_fusion, checkpoint_parser, encode_split, tiny_config
 
 
 def main() -> None:
