@@ -33,6 +33,10 @@ from wild_drive.batch import Batch
 from wild_drive.training.model import ENCODER_WARMUP_NEEDS, WildDrive
 from wild_drive.training.schedule import lr_factor
 
+# losses only batches with their targets have: logged unsynced, since a reduction that one rank alone enters would hang
+# under DDP (every other metric is the ranks' mean, sync_dist)
+PER_BATCH_LOSSES = ("freespace", "obstacle")
+
 
 def availability_targets(batch: Batch) -> torch.Tensor:
     """(B,) long: 0 LiDAR-only, 1 camera-only, 2 both (the router's [l, c, lc] order)."""
@@ -276,21 +280,21 @@ class WildDriveModule(L.LightningModule):
                                             per_query_targets(bridge.route_task, bridge.routed_tasks, targets))
             else:
                 loss, accuracy = route_loss(self.model.route(batch).route_logits, availability_targets(batch))
-            self.log(f"{stage}/route_acc", accuracy, batch_size=size, prog_bar=True)
+            self.log(f"{stage}/route_acc", accuracy, batch_size=size, prog_bar=True, sync_dist=True)
         else:
             warmup = stage == "train" and self.encoder_warmup()
             losses = self.model.encoder_losses(batch) if warmup else self.model(batch).losses
             loss = sum(self.loss_weights[k] * v for k, v in losses.items())
             for key, value in losses.items():
-                self.log(f"{stage}/loss_{key}", value, batch_size=size)
-        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
+                self.log(f"{stage}/loss_{key}", value, batch_size=size, sync_dist=key not in PER_BATCH_LOSSES)
+        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True, sync_dist=True)  # the ranks' mean
         return loss
 
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
         return self._losses(batch, "train")
 
-    def validation_step(self, batch: Batch, batch_idx: int) -> None:
-        self._losses(batch, "val")
+    def validation_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
+        return self._losses(batch, "val")  # callbacks read it (on_validation_batch_end)
 
     def test_step(self, batch: Batch, batch_idx: int) -> None:
         from wild_drive.training.records import prediction_records
