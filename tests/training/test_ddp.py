@@ -22,7 +22,7 @@ def ddp_run(tiny_orc2p: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple
     env = {**os.environ, "WANDB_MODE": "offline", "OMP_NUM_THREADS": "1",
            "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
     overrides = ["+experiment=smoke", f"paths.data_dir={tiny_orc2p}", f"hydra.run.dir={run_dir}", "trainer=ddp",
-                 "trainer.devices=2", "trainer.accelerator=cpu", "phase.phases=[1]", "test=false",
+                 "trainer.devices=2", "trainer.accelerator=cpu", "phase.phases=[1]",
                  "trainer.limit_train_batches=2", "+trainer.num_sanity_val_steps=0",
                  "+callbacks.probe._target_=_rank_probe.RankProbe", f"+callbacks.probe.out_dir={probe_dir}"]
     result = subprocess.run([sys.executable, "-m", "wild_drive.train", *overrides], capture_output=True, text=True,
@@ -69,3 +69,9 @@ def test_logged_validation_loss_is_the_mean_over_both_ranks_batches(ddp_run):
     assert own[0] != pytest.approx(own[1], rel=1e-4), "both ranks saw the same validation loss: the check would not tell"
     (logged,) = [float(row["val/loss"]) for row in _logged(run_dir) if row.get("val/loss")]
     assert logged == pytest.approx(_mean(ranks[0]["val"] + ranks[1]["val"]), rel=1e-5)
+
+
+def test_the_test_split_is_left_to_one_device(ddp_run):
+    run_dir, _ = ddp_run
+    assert (run_dir / "phase1" / "done.json").is_file()
+    assert not (run_dir / "phase1" / "test_metrics.json").exists()  # each rank would have scored its shard alone
