@@ -24,5 +24,5 @@ reference_z: -1.7
 reference_half_angle: 20.0      # fan of +-20 deg (inside the camera's view); null: rectangle
 routing: all                    # phase 1; phase 2 / inference set bridge.routing = "hard"
 mask_unavailable_experts: true
-expert_windows: true            # located queries' expert cross-attention stays inside their eq.-3 windows (false: whole sequence)
+expert_windows: true            # located queries' expert cross-attention stays inside their eq.-2 windows (false: whole sequence)
 query_identity: true            # a learned embedding per query, added where it attends in every layer (DETR; not in the paper)

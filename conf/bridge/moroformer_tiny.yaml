@@ -1,6 +1,6 @@
 # CPU-size MoRo-Former: 5 tasks x 6 queries, width 64, two decoder layers per expert, every query a token
 # (5 x 3 x 6 = 90 LLM tokens stacked, 30 in a routed sample). The drivable area's queries are located too (fixed to the
-# fusion expert), so every task but the weather reads the scene through its queries' eq.-3 windows.
+# fusion expert), so every task but the weather reads the scene through its queries' eq.-2 windows.
 name: moroformer
 dim: 64
 heads: 4
@@ -25,5 +25,5 @@ reference_z: -1.7
 reference_half_angle: 25.0
 routing: all
 mask_unavailable_experts: true
-expert_windows: true            # located queries' expert cross-attention stays inside their eq.-3 windows
+expert_windows: true            # located queries' expert cross-attention stays inside their eq.-2 windows
 query_identity: true            # a learned embedding per query, added where it attends in every layer (DETR)

@@ -230,7 +230,7 @@ def test_sampled_stacked_p_sets_the_share_of_stacked_samples(p):
 
 @pytest.mark.parametrize("expert_windows", [False, True])
 def test_expert_windows_keep_routed_queries_inside_their_window(expert_windows):
-    """A LiDAR token outside every routed query's eq.-3 window reaches the routed queries' LiDAR-expert
+    """A LiDAR token outside every routed query's eq.-2 window reaches the routed queries' LiDAR-expert
     outputs only without expert_windows; the fixed-expert tasks always see the whole sequence."""
     torch.manual_seed(0)
     tasks = ("weather", "terrain")
@@ -261,7 +261,7 @@ def test_token_task_names_the_task_of_each_output_token():
 
 def test_located_fixed_task_keeps_the_router_to_the_routed_queries_and_can_be_windowed():
     """A fixed-expert task in located_tasks gets reference points (and, with expert_windows, windows) while the
-    router still scores only the routed queries, over the same eq.-3 windows as without it."""
+    router still scores only the routed queries, over the same eq.-2 windows as without it."""
     torch.manual_seed(0)
     tasks = ("weather", "drivable", "terrain")
     plain = tiny_bridge(tasks=tasks, routed_tasks=("terrain",)).eval()

@@ -1,4 +1,4 @@
-"""MoRo-Former's local mask (eq. 3), reference points and their projection through real ORFD calibration."""
+"""MoRo-Former's local mask (eq. 2), reference points and their projection through real ORFD calibration."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""MoRo-Former reads what lies at its located queries' reference points (the locality of eq. 3).
+"""MoRo-Former reads what lies at its located queries' reference points (the locality of eq. 2).
 
 The scene: noise tokens on a 24 x 24 BEV grid (2 m cells) and a 9 x 16 camera grid, the real ORFD calibration; for
 each of the K located queries one of 4 classes is written, as a one-hot code, into the BEV cell nearest to its

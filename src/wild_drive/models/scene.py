@@ -31,8 +31,8 @@ class SceneFeatures:
     camera_valid: torch.Tensor    # (B, N_c) bool
     lidar_grid: tuple[int, int]   # (H_l, W_l); (0, 0) without LiDAR encoder
     camera_grid: tuple[int, int]  # (H_c, W_c)
-    lidar_coords: torch.Tensor    # (N_l, 2) float [row, col] of each LiDAR token (phi_l of eq. 3)
-    camera_coords: torch.Tensor   # (N_c, 2) float [row, col] of each camera token (phi_c of eq. 3)
+    lidar_coords: torch.Tensor    # (N_l, 2) float [row, col] of each LiDAR token (phi_l of eq. 2)
+    camera_coords: torch.Tensor   # (N_c, 2) float [row, col] of each camera token (phi_c of eq. 2)
     cam_K: torch.Tensor           # (B, 3, 3) at the image's resolution
     cam_RT: torch.Tensor          # (B, 4, 4) vehicle -> camera
     camera_stride: float          # pixels per camera cell
@@ -86,7 +86,7 @@ class SceneFeatures:
         return torch.cat((torch.cat((lidar, camera)), self.token_modality[:, None].float()), dim=1)
 
     def project_to_bev(self, xyz: torch.Tensor) -> torch.Tensor:
-        """Vehicle-frame points ``(B, Q, 3)`` -> BEV grid ``(B, Q, 2)`` [row, col] (pi_l of eq. 3)."""
+        """Vehicle-frame points ``(B, Q, 3)`` -> BEV grid ``(B, Q, 2)`` [row, col] (pi_l of eq. 2)."""
         if self.point_cloud_range is None or self.bev_cell is None:
             return xyz.new_full((*xyz.shape[:-1], 2), float("nan"))
         return metric_to_bev(xyz[..., :2], self.point_cloud_range, self.bev_cell)

@@ -11,7 +11,7 @@ The paper compresses "intra-task tokens within each branch" without saying how; 
   features land in their own input columns, so a token can tell what the query with reference point i saw
   from what query j saw (which side an obstacle is on, where the free space is). Parameters: 117k at the tiny
   size (52k for the seeds), 21.5M at the paper's 5 x 64 queries, width 256, 8 tokens (0.8M for the seeds).
-  Measured on the tiny default, with eq.-3 windows: the slot head reads more off its tokens, the LLM's captions
+  Measured on the tiny default, with eq.-2 windows: the slot head reads more off its tokens, the LLM's captions
   less (docs/tiny-recipe.md, "Its queries collapse"); not adopted.
 - ``none`` (not in the paper): no compression, each of a branch's K queries is a token (``compressed_tokens`` =
   ``queries_per_task``), as a Q-Former's queries are.

@@ -1,4 +1,4 @@
-"""Pure geometry of MoRo-Former's locality (paper eq. 3): reference points and the local window mask."""
+"""Pure geometry of MoRo-Former's locality (paper eq. 2): reference points and the local window mask."""
 
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ def local_mask(
     camera_coords: torch.Tensor,
     window_camera: float,
 ) -> torch.Tensor:
-    """Eq. 3 over the fused sequence ``[F'_l ; F'_c]``: ``(B, Q, N_l + N_c)`` bool.
+    """Eq. 2 over the fused sequence ``[F'_l ; F'_c]``: ``(B, Q, N_l + N_c)`` bool.
 
     ``bev_centres`` / ``camera_centres`` are pi_l(r_i) / pi_c(r_i) in grid units, ``*_coords`` are
     phi_l / phi_c; ``camera_visible (B, Q)`` is False for reference points behind the camera.

@@ -7,10 +7,10 @@ expert's output never depends on the routing of other queries or on the other mo
 Router (routed tasks only): each query has a fixed 3D reference point on a grid in front of the vehicle
 (``reference_grid``: a fan inside the camera's view; fixed rather than learnable because a binary mask passes no gradient to the point),
 projected onto the BEV and camera grids through the sample's calibration; masked cross-attention over
-the fused tokens inside the eq.-3 windows, then an MLP on that and four availability flags gives
-``p_i = [p_l, p_c, p_lc]`` (eq. 2). Tasks not routed use a fixed expert.
+the fused tokens inside the eq.-2 windows, then an MLP on that and four availability flags gives
+``p_i = [p_l, p_c, p_lc]`` (eq. 3). Tasks not routed use a fixed expert.
 Locality-aware experts (``expert_windows``, on by default): a located query's cross-attention in every expert is
-restricted to the same eq.-3 window ``M_i`` (each expert to its own modality's part), so each such query decodes
+restricted to the same eq.-2 window ``M_i`` (each expert to its own modality's part), so each such query decodes
 what lies around its reference point and the queries of a task differ by place; the other tasks keep the whole
 sequence. Without the windows the K queries of a task see the same tokens and start as near-copies (drawn at std
 0.02 in a pre-LayerNorm stream, the first self-attention's shared output swamps them), so they decode one pooled
@@ -276,7 +276,7 @@ class MoRoFormer(Bridge):
         return points
 
     def local_windows(self, scene, projections=None) -> torch.Tensor:
-        """Eq. 3 for the located queries of every sample, AND the tokens' validity: ``(B, Q_loc, N_l + N_c)``."""
+        """Eq. 2 for the located queries of every sample, AND the tokens' validity: ``(B, Q_loc, N_l + N_c)``."""
         bev, camera_centres, visible = self.project_references(scene) if projections is None else projections
         mask = local_mask(
             bev_centres=bev, lidar_coords=scene.lidar_coords, window_lidar=self.window_lidar,
@@ -286,7 +286,7 @@ class MoRoFormer(Bridge):
         return mask & scene.fused_valid[:, None]
 
     def router_mask(self, scene) -> torch.Tensor:
-        """Eq. 3 for the routed queries: ``(B, Q_r, N_l + N_c)``."""
+        """Eq. 2 for the routed queries: ``(B, Q_r, N_l + N_c)``."""
         return self.local_windows(scene)[:, self.routed_in_located]
 
     def query_position_codes(self, scene, projections) -> torch.Tensor:
@@ -309,7 +309,7 @@ class MoRoFormer(Bridge):
 
     def expert_masks(self, scene, local: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """Key masks of the three experts: ``(B, N_l)``, ``(B, N_c)``, ``(B, N_l + N_c)`` validity, or with
-        ``expert_windows`` ``(B, Q, N_m)`` where each located query sees only its eq.-3 window ``local (B, Q_loc, N_l + N_c)``
+        ``expert_windows`` ``(B, Q, N_m)`` where each located query sees only its eq.-2 window ``local (B, Q_loc, N_l + N_c)``
         of that expert's modality (tasks without points keep the whole sequence)."""
         valids = (scene.lidar_valid, scene.camera_valid, scene.fused_valid)
         if not self.expert_windows:
