@@ -82,6 +82,7 @@ def terrain_answer(seq, frame, s: float, world_xyz: np.ndarray) -> tuple[str, st
 
 def blocked_side(seq, frame, s: float, world_xyz: np.ndarray, seen: set[int]) -> str | None:
     """The side with more room between the seen blocker's low returns and the corridor edge (None: no returns)."""
+    from wild_drive.synth.labels import shorter_way_round
     from wild_drive.synth.motion import SHOULDER_M
 
     blockers = [ob.index for ob in seq.obstacles if ob.role in ("block", "partial") and ob.index in seen]
@@ -98,11 +99,11 @@ def blocked_side(seq, frame, s: float, world_xyz: np.ndarray, seen: set[int]) ->
         return None
     ids = frame.lidar.obstacle[hit]
     ends = low & np.isin(ids, np.unique(ids[on]))  # the whole extent of the blockers on the corridor
-    return "left" if half - pd[ends].max() > pd[ends].min() + half else "right"
+    return shorter_way_round(float(pd[ends].min()), float(pd[ends].max()), half)
 
 
 def action_answer(seq, tick: int, seen: set[int], cfg) -> str:
-    from wild_drive.synth.labels import bearing, to_vehicle
+    from wild_drive.synth.labels import action_of_move, to_vehicle
     from wild_drive.synth.motion import stop_point, swerve_plan
 
     ego = seq.ego
@@ -113,11 +114,7 @@ def action_answer(seq, tick: int, seen: set[int], cfg) -> str:
     if stop is not None:
         end_s = min(end_s, max(stop, s))
     end_d = float(np.interp(end_s, seq.track.s, swerve_plan(seq.track, seen_list)))
-    move = to_vehicle(ego.pose[tick], seq.track.point(end_s, end_d))
-    if np.linalg.norm(move) < 2.0:
-        return "stop"
-    b = float(bearing(move))
-    return "turn_left" if b > 8 else "turn_right" if b < -8 else "go_straight"
+    return action_of_move(to_vehicle(ego.pose[tick], seq.track.point(end_s, end_d)))
 
 
 def oracle(seq, frame, cfg) -> dict[str, str | None]:

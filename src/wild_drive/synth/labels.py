@@ -145,7 +145,13 @@ def roomier_side(obstacles: list[Obstacle], s0: float, s1: float, edge: float) -
     lows = [ob.low_footprint() for ob in obstacles]
     on = [fp for fp in lows if len(fp) and ((fp[:, 1] >= s0) & (fp[:, 0] <= s1) & (fp[:, 3] >= -edge) & (fp[:, 2] <= edge)).any()]
     low = np.concatenate(on)
-    return "left" if edge - low[:, 3].max() > low[:, 2].min() + edge else "right"
+    return shorter_way_round(float(low[:, 2].min()), float(low[:, 3].max()), edge)
+
+
+def shorter_way_round(lo: float, hi: float, edge: float) -> str:
+    """Of blockers spanning the lateral offsets [lo, hi] (left positive), the side whose end is nearer the corridor's
+    edge at +-``edge``: where the room beside them is the larger (or the overhang the smaller)."""
+    return "left" if edge - hi > lo + edge else "right"
 
 
 def drivable_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray,
@@ -174,7 +180,11 @@ def drivable_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.
 def suggested_action(poses: np.ndarray, k: int, horizon: int) -> str:
     """Coarse action of the next ``horizon`` ticks: stop / turn by heading change / straight."""
     end = min(len(poses) - 1, k + horizon)
-    move = to_vehicle(poses[k], poses[end, :2, 3])
+    return action_of_move(to_vehicle(poses[k], poses[end, :2, 3]))
+
+
+def action_of_move(move: np.ndarray) -> str:
+    """The action of a vehicle-frame displacement ``(2,)``: stop under 2 m, a turn beyond 8 degrees, else straight."""
     if np.linalg.norm(move) < 2.0:
         return "stop"
     b = float(bearing(move))
