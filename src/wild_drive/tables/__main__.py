@@ -1,10 +1,12 @@
 """``python -m wild_drive.tables --runs logs/tables --out docs/tables``: each table (and the OR-C2P statistics) from a
 runs folder of ``python -m wild_drive.tables.suite``, as CSV, Markdown, LaTeX and a plot, plus ``tables.md`` (all of
-them in one file)."""
+them in one file); ``--results docs/results.md`` also writes the results page: the runs' time, the paper's claims
+checked against the tables (:mod:`wild_drive.tables.claims`), and the tables."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import shlex
 import sys
@@ -48,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="docs/tables")
     parser.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
     parser.add_argument("--seeds", type=int, nargs="+", help="default: those the suite ran (RUNS/suite.jsonl)")
+    parser.add_argument("--results", help="also write the results page here (e.g. docs/results.md)")
     parser.add_argument("--metadata", help="the builder's metadata.json (default: DATA_DIR/orc2p/metadata.json of the runs)")
     args = parser.parse_args(argv)
     runs, out = Path(args.runs).resolve(), Path(args.out)
@@ -59,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     found = invocations(runs)
     seeds = args.seeds or _seeds(runs, found)
     header = header_lines(command, found, seeds)
-    combined = []
+    combined, collected = [], {}
     metadata = Path(args.metadata) if args.metadata else (
         Path(found[-1]["data_dir"]) / "orc2p" / "metadata.json" if found else None)
     if metadata is not None and metadata.is_file():
@@ -68,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         combined.append(to_markdown(table, lines, [f"From {metadata}."]))
     for name in args.tables:
         table = TABLES[name]
-        lines = collect(runs, table, seeds)
+        lines = collected[name] = collect(runs, table, seeds)
         notes = list(header)
         if any(c.path.startswith("bertscore/") for c in table.columns):
             models = scorers(runs, table, seeds)
@@ -78,7 +81,40 @@ def main(argv: list[str] | None = None) -> int:
         bad = sum(line.status != "ok" for line in lines)
         print(f"{name}: {len(lines)} rows ({bad} not complete) -> {', '.join(str(p) for p in paths)}")
     (out / "tables.md").write_text("\n".join([*(f"{n}  " for n in header[:2]), "", *combined]))
+    if args.results:
+        from wild_drive.tables.results import results_page
+
+        page = results_page(header, time_lines(runs), collected, combined, plots=[
+            Path(os.path.relpath(out / f"{name}.png", Path(args.results).resolve().parent)) for name in collected])
+        Path(args.results).write_text(page)
+        print(f"results -> {args.results}")
     return 0
+
+
+def time_lines(runs: Path) -> list[str]:
+    """Each seed's summed job wall time from ``RUNS/timings.jsonl`` (finished jobs and failed ones apart)."""
+    path, per_seed = runs / "timings.jsonl", {}
+    if not path.is_file():
+        return ["No timings.jsonl in the runs folder."]
+    for text in path.read_text().splitlines():
+        record = read_json_line(text)
+        if record is None or not str(record.get("job", "")).startswith("seed "):
+            continue
+        seed = str(record["job"]).split()[1]
+        ok, bad = per_seed.setdefault(seed, [0.0, 0.0])
+        per_seed[seed] = [ok + record["seconds"], bad] if record.get("ok") else [ok, bad + record["seconds"]]
+    return [f"seed {seed}: {ok / 60:.1f} min of jobs that finished" + (f", {bad / 60:.1f} min in failed or interrupted "
+            "ones" if bad else "") for seed, (ok, bad) in sorted(per_seed.items())] or ["No job has run."]
+
+
+def read_json_line(text: str) -> dict | None:
+    import json
+
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
 
 
 if __name__ == "__main__":

@@ -1,0 +1,80 @@
+"""The paper's claims checked against collected tables: held, failed (with the numbers), not measured; the results
+page written by ``python -m wild_drive.tables --results``."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from wild_drive.tables.__main__ import main as write_tables
+from wild_drive.tables.claims import CLAIMS, FAILED, HELD, NOT_MEASURED, verdicts
+from wild_drive.tables.collect import collect
+from wild_drive.tables.spec import TABLES
+
+
+def _report(slots: float, bleu4: float, bert_p: float, fde: float = 5.0, routing=None) -> dict:
+    report = {"samples": 4, "slot_accuracy": {"mean": slots}, "captioning": {"bleu1": 50.0, "bleu2": 40.0, "bleu4": bleu4},
+              "bertscore": {"model": "m", "num_layers": 6, "precision": bert_p, "f1": bert_p},
+              "planning": {"fde_10s": fde, "min_ade": fde / 2}}
+    if routing is not None:
+        report["routing_share"] = dict(zip(("lidar", "camera", "fusion"), routing))
+    return report
+
+
+def _write(path, value) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(value))
+
+
+@pytest.fixture
+def runs(tmp_path):
+    runs = tmp_path / "runs"
+    seed = runs / "seed0"
+    _write(seed / "wild_drive_tiny" / "clean.json", _report(0.70, 20.0, 0.90, routing=(0.2, 0.3, 0.5)))
+    _write(seed / "qformer_tiny" / "clean.json", _report(0.60, 25.0, 0.80))  # higher B-4 than MoRo-Former
+    _write(seed / "camera_only_tiny" / "clean.json", _report(0.50, 10.0, 0.70))
+    _write(seed / "lidar_only_tiny" / "clean.json", _report(0.55, 12.0, 0.75))
+    _write(seed / "wild_drive_tiny" / "camera_blackout.json", _report(0.50, 1.0, 0.5, routing=(0.9, 0.0, 0.1)))
+    _write(seed / "qformer_tiny" / "camera_blackout.json", _report(0.40, 1.0, 0.5))
+    _write(seed / "wild_drive_tiny" / "lidar_failure.json", _report(0.45, 1.0, 0.5, routing=(0.3, 0.6, 0.1)))  # LiDAR share up
+    _write(seed / "qformer_tiny" / "lidar_failure.json", _report(0.50, 1.0, 0.5))
+    return runs
+
+
+def _lines(runs):
+    return {name: collect(runs, TABLES[name], [0]) for name in ("captioning", "ablation", "planning", "bridges")}
+
+
+def test_each_claim_is_held_failed_or_not_measured_by_its_numbers(runs):
+    found = {v.claim.name: v for v in verdicts(_lines(runs))}
+    assert set(found) == {c.name for c in CLAIMS}
+    # 25 > 20 on B-4: MoRo-Former over Q-Former fails, though it wins on slot accuracy and BERT-P
+    moro = found["MoRo-Former over Q-Former"]
+    assert moro.status == FAILED
+    assert any(d.startswith("B-4:") and "20.00 not > " in d and "25.00" in d for d in moro.details)
+    assert any(d.startswith("slot acc. %:") and "70.00 > " in d for d in moro.details)
+    assert found["camera + LiDAR over either alone"].status == HELD  # 60 > 50, 55; 25 > 10, 12; 80 > 70, 75
+    # camera blackout 50 > 40 holds; LiDAR failure 45 < 50 fails
+    assert found["more stable under single-sensor failure"].status == FAILED
+    # camera share 30 -> 0 under camera blackout (held), LiDAR share 20 -> 30 under LiDAR failure (not a fall)
+    shift = found["routing moves away from a failed sensor"]
+    assert shift.status == FAILED and any("camera %" in d and "30.00 > " in d for d in shift.details)
+    # no LLaVA row, no planners: not measured, not failed
+    assert found["Wild-Drive captions best"].status == NOT_MEASURED
+    assert found["LLM-based GRU plans best"].status == NOT_MEASURED
+
+
+def test_the_results_page_holds_the_claims_the_time_and_every_table(runs, tmp_path):
+    (runs / "timings.jsonl").write_text("\n".join(json.dumps(r) for r in (
+        {"job": "seed 0 encoder stage", "seconds": 120.0, "ok": True},
+        {"job": "seed 0 qformer_tiny training", "seconds": 60.0, "ok": False},
+        {"job": "seed 0 qformer_tiny training", "seconds": 240.0, "ok": True})) + "\nnot json\n")
+    page = tmp_path / "docs" / "results.md"
+    assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "docs" / "tables"), "--results", str(page)]) == 0
+    text = page.read_text()
+    assert "seed 0: 6.0 min of jobs that finished, 1.0 min in failed or interrupted ones" in text
+    assert "1 of 6 held" in text and "| MoRo-Former over Q-Former |" in text and "**failed**" in text
+    assert "![captioning](tables/captioning.png)" in text and (tmp_path / "docs" / "tables" / "captioning.png").is_file()
+    for table in TABLES.values():
+        assert f"### {table.title}" in text
