@@ -35,7 +35,7 @@ def reader_logits(name: str, cfg, width: int):
 
     from wild_drive.config import config_dir
 
-    bridge, *options = name.split("@")  # e.g. moroformer_tiny@expert_windows=false@queries_per_task=4
+    bridge, *options = name.split("@")  # e.g. moroformer_tiny@queries_per_task=4@window_lidar=11
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
         bridge_cfg = compose("train", overrides=[f"bridge={bridge}", *(f"+bridge.{o[1:]}" if o.startswith("+") else f"bridge.{o}" for o in options)]).bridge
     bridge = registry.build("bridge", bridge_cfg, in_dim=width, d_llm=width)

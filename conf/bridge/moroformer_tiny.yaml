@@ -8,15 +8,11 @@ tasks: [weather, drivable, terrain, obstacle, suggestion]
 queries_per_task: 6
 routed_tasks: [terrain, obstacle, suggestion]
 located_tasks: [drivable, terrain, obstacle, suggestion]
-query_positions: false
-proposal_tasks: []
 fixed_expert: fusion
 expert_layers: 2
 router_layers: 1
 compressed_tokens: 6
 compression: none               # every query a token (not in the paper, which pools 64 queries into 8 tokens)
-group_embedding: true
-projector: mlp
 window_lidar: 9                 # BEV cells (2 m each with voxelnet_small.yaml): 18 m windows
 window_camera: 7                # camera cells (16 px each)
 reference_x: [-16.0, 16.0]
@@ -24,6 +20,4 @@ reference_y: [9.0, 27.0]        # 2 rows x 3 columns: the windows cover 0-36 m a
 reference_z: -1.7
 reference_half_angle: 25.0
 routing: all
-mask_unavailable_experts: true
-expert_windows: true            # located queries' expert cross-attention stays inside their eq.-2 windows
 query_identity: true            # a learned embedding per query, added where it attends in every layer (DETR)

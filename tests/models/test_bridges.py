@@ -13,20 +13,15 @@ TINY = {
     "qformer_tiny": {"name": "qformer", "dim": 64, "heads": 4, "num_queries": 40, "layers": 2},
     "moroformer_tiny": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
                         "compressed_tokens": 2},
-    "moroformer_tiny_ordered": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
-                                "compressed_tokens": 2, "compression": "ordered"},
-    # every query a token, no group embedding, a linear projector: what a Q-Former does with its queries
-    "moroformer_tiny_plain": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
-                              "compressed_tokens": 8, "compression": "none", "group_embedding": False,
-                              "projector": "linear"},
+    # every query a token (moroformer_tiny.yaml's compression)
+    "moroformer_tiny_none": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
+                             "compressed_tokens": 8, "compression": "none"},
 }
 PAPER = {
     "mlp": {"name": "mlp", "lidar_pool": 2, "camera_pool": 2},
     "qformer": {"name": "qformer", "dim": 256, "heads": 8, "num_queries": 320, "layers": 4},
     "moroformer": {"name": "moroformer", "dim": 256, "heads": 8, "queries_per_task": 64, "expert_layers": 2,
                    "compressed_tokens": 8},
-    "moroformer_ordered": {"name": "moroformer", "dim": 256, "heads": 8, "queries_per_task": 64, "expert_layers": 2,
-                           "compressed_tokens": 8, "compression": "ordered"},
 }
 
 
@@ -103,24 +98,18 @@ def test_token_positions_place_each_fused_token_on_its_own_grid():
     assert camera_only.shape == (144, 3) and camera_only[:, 2].eq(1).all()
 
 
-def test_moroformer_without_group_embedding_and_with_a_linear_projector():
-    kwargs = dict(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2)
+def test_moroformer_group_embedding_is_added_to_every_query_of_its_task():
+    """Eq. 1: ``q~_{t,k} = q_{t,k} + E_g[t]``, checked query by query."""
     torch.manual_seed(0)
-    paper = registry.build("bridge", {"name": "moroformer", **kwargs})
-    torch.manual_seed(0)
-    plain = registry.build("bridge", {"name": "moroformer", **kwargs, "group_embedding": False, "projector": "linear"})
-    # eq. 1 adds E_g to every query of its task; without it the queries are their own (the same draw)
-    assert not torch.allclose(paper.grouped_queries(), paper.queries)
-    torch.testing.assert_close(plain.grouped_queries(), plain.queries)
-    torch.testing.assert_close(plain.queries, paper.queries)
-    assert "group_embed" in dict(paper.named_parameters()) and "group_embed" not in dict(plain.named_parameters())
-    assert "group_embed" not in plain.state_dict()
-    assert isinstance(plain.to_llm, torch.nn.Linear) and isinstance(paper.to_llm, torch.nn.Sequential)
-    out = plain(random_scene(2, 16))
-    assert out.tokens.shape == (2, 5 * 3 * 2, 24) and torch.isfinite(out.tokens).all()
+    bridge = registry.build("bridge", {"name": "moroformer", "dim": 32, "heads": 2, "queries_per_task": 4,
+                                       "expert_layers": 1, "compressed_tokens": 2}, in_dim=16, d_llm=24)
+    grouped = bridge.grouped_queries()
+    for q in range(bridge.num_queries):
+        torch.testing.assert_close(grouped[q], bridge.queries[q] + bridge.group_embed[q // 4])
+    assert isinstance(bridge.group_embed, torch.nn.Parameter) and bridge.group_embed.shape == (5, 32)
 
 
-def test_moroformer_unknown_projector_is_named():
-    with pytest.raises(ValueError, match="projector must be one of"):
+def test_moroformer_unknown_fixed_expert_is_named():
+    with pytest.raises(ValueError, match="fixed_expert"):
         registry.build("bridge", {"name": "moroformer", "dim": 32, "heads": 2, "queries_per_task": 4,
-                                  "projector": "mlp3"}, in_dim=16, d_llm=24)
+                                  "fixed_expert": "radar"}, in_dim=16, d_llm=24)

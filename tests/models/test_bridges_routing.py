@@ -217,24 +217,23 @@ def test_sampled_routing_lays_out_stacked_or_single_expert_samples():
     assert lidar_picked, "the LiDAR expert is sampled when the LiDAR is present"
 
 
-@pytest.mark.parametrize("p", [0.0, 0.5, 1.0])
-def test_sampled_stacked_p_sets_the_share_of_stacked_samples(p):
-    torch.manual_seed(0)
-    bridge = tiny_bridge(sampled_stacked_p=p)
-    available = torch.ones(400, 3, dtype=torch.bool)
-    share = bridge.sampled_branches(available).all(dim=(1, 2)).float().mean().item()
-    assert abs(share - p) < 0.08, share
-    with pytest.raises(ValueError, match="sampled_stacked_p"):
-        tiny_bridge(sampled_stacked_p=1.5)
+class WholeSequenceExperts(MoRoFormer):
+    """The experts' cross-attention over every valid token (only the router windowed): the ablation of the
+    locality-aware experts (docs/experiments.md, "a task's queries decoded one pooled view")."""
+
+    def expert_masks(self, scene, local):
+        return scene.lidar_valid, scene.camera_valid, scene.fused_valid
 
 
-@pytest.mark.parametrize("expert_windows", [False, True])
-def test_expert_windows_keep_routed_queries_inside_their_window(expert_windows):
+@pytest.mark.parametrize("windowed", [False, True])
+def test_expert_windows_keep_routed_queries_inside_their_window(windowed):
     """A LiDAR token outside every routed query's eq.-2 window reaches the routed queries' LiDAR-expert
-    outputs only without expert_windows; the fixed-expert tasks always see the whole sequence."""
+    outputs only without the experts' windows; the fixed-expert tasks always see the whole sequence."""
     torch.manual_seed(0)
     tasks = ("weather", "terrain")
-    bridge = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), expert_windows=expert_windows).eval()
+    kwargs = dict(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2,
+                  window_lidar=3, window_camera=5, tasks=tasks, routed_tasks=("terrain",))
+    bridge = (MoRoFormer if windowed else WholeSequenceExperts)(**kwargs).eval()
     scene = random_scene(1, 16, lidar_grid=(12, 12))
     local = bridge.router_mask(scene)[0, :, : scene.num_lidar]  # (Q_r, N_l)
     outside = (~local.any(0)).nonzero().squeeze(1)
@@ -247,7 +246,7 @@ def test_expert_windows_keep_routed_queries_inside_their_window(expert_windows):
     routed = bridge.routed_query_index
     fixed = torch.tensor([q for q in range(bridge.num_queries) if q not in routed.tolist()])
     assert not torch.allclose(before[:, fixed], after[:, fixed])
-    assert torch.allclose(before[:, routed], after[:, routed], atol=1e-6) == expert_windows
+    assert torch.allclose(before[:, routed], after[:, routed], atol=1e-6) == windowed
 
 
 def test_token_task_names_the_task_of_each_output_token():
@@ -260,12 +259,12 @@ def test_token_task_names_the_task_of_each_output_token():
 
 
 def test_located_fixed_task_keeps_the_router_to_the_routed_queries_and_can_be_windowed():
-    """A fixed-expert task in located_tasks gets reference points (and, with expert_windows, windows) while the
+    """A fixed-expert task in located_tasks gets reference points and windows while the
     router still scores only the routed queries, over the same eq.-2 windows as without it."""
     torch.manual_seed(0)
     tasks = ("weather", "drivable", "terrain")
     plain = tiny_bridge(tasks=tasks, routed_tasks=("terrain",)).eval()
-    located = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"), expert_windows=True).eval()
+    located = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain")).eval()
     located.load_state_dict(plain.state_dict())
     scene = random_scene(2, 16, lidar_grid=(12, 12))
     assert torch.equal(plain.router_mask(scene), located.router_mask(scene))
@@ -288,39 +287,6 @@ def test_located_fixed_task_keeps_the_router_to_the_routed_queries_and_can_be_wi
         tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable",))
 
 
-def test_query_positions_add_the_code_of_each_located_querys_projections():
-    torch.manual_seed(0)
-    tasks = ("weather", "drivable", "terrain")
-    bridge = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"), query_positions=True,
-                         expert_windows=False, query_identity=False).eval()  # either alone would tell two queries apart
-    scene = random_scene(2, 16, lidar_grid=(12, 12))
-    projections = bridge.project_references(scene)
-    codes = bridge.query_position_codes(scene, projections)  # (B, Q, C)
-    k = bridge.queries_per_task
-    assert torch.equal(codes[:, :k], torch.zeros_like(codes[:, :k]))  # weather has no points
-    bev, cam, visible = projections
-    assert visible.all()
-    expected = (bridge.inputs.encode_positions(bev.reshape(-1, 2), scene.lidar_grid)
-                + bridge.inputs.encode_positions(cam.reshape(-1, 2), scene.camera_grid)).view(2, 2 * k, -1)
-    assert torch.allclose(codes[:, k:], expected, atol=1e-6)
-    # the same learned query at two different points decodes differently only with query_positions
-    with torch.no_grad():
-        bridge.queries[k + 1].copy_(bridge.queries[k])
-        out = bridge.route_and_decode(scene).expert_outputs
-        assert not torch.allclose(out[:, :, k], out[:, :, k + 1], atol=1e-4)
-        bridge.query_positions = False
-        out = bridge.route_and_decode(scene).expert_outputs
-        assert torch.allclose(out[:, :, k], out[:, :, k + 1], atol=1e-5)
-    # no LiDAR encoder: pi_l does not exist and adds nothing; a point behind the camera adds no camera code
-    bev_nan = torch.full_like(bev, float("nan"))
-    behind = visible.clone()
-    behind[:, 0] = False
-    codes = bridge.query_position_codes(scene, (bev_nan, cam, behind))
-    camera_only = bridge.inputs.encode_positions(cam.reshape(-1, 2), scene.camera_grid).view(2, 2 * k, -1)
-    assert torch.allclose(codes[:, k + 1:], camera_only[:, 1:], atol=1e-6)
-    assert torch.equal(codes[:, k], torch.zeros_like(codes[:, k]))
-
-
 def test_output_of_decoded_queries_is_the_forward_pass():
     """``output(route_and_decode(scene))`` is what ``forward`` returns (head_reading decodes once and reads both)."""
     torch.manual_seed(0)
@@ -330,31 +296,3 @@ def test_output_of_decoded_queries_is_the_forward_pass():
         whole, split = bridge(scene), bridge.output(bridge.route_and_decode(scene))
     assert torch.equal(whole.tokens, split.tokens) and torch.equal(whole.mask, split.mask)
     assert torch.equal(whole.route_logits, split.route_logits)
-
-
-def test_proposal_tasks_put_their_queries_at_the_heatmaps_best_cells():
-    torch.manual_seed(0)
-    bridge = tiny_bridge(proposal_tasks=("obstacle",), query_positions=True, expert_windows=True).eval()
-    scene = random_scene(2, 16, lidar_grid=(12, 12), lidar_present=torch.tensor([True, False]))
-    with pytest.raises(ValueError, match="obstacle head"):
-        bridge(scene)
-    k, n_l = bridge.queries_per_task, scene.num_lidar
-    heatmap = torch.randn(2, n_l)
-    scene = replace(scene, bev_heatmap=heatmap)
-    bev, _, _ = bridge.project_references(scene)  # (B, Q_loc, 2): terrain, obstacle, suggestion
-    best = heatmap.topk(k, dim=1).indices  # (B, K)
-    cells = torch.stack((best // 12, best % 12), dim=-1).float()
-    assert torch.allclose(bev[0, k:2 * k], cells[0], atol=1e-4)  # the obstacle queries sit on the peaks
-    grid_bev, _, _ = tiny_bridge().project_references(scene)
-    assert torch.allclose(bev[0, :k], grid_bev[0, :k]) and torch.allclose(bev[0, 2 * k:], grid_bev[0, 2 * k:])
-    assert torch.allclose(bev[1], grid_bev[1])  # no LiDAR in sample 1: its heatmap means nothing, the grid stays
-    # the obstacle tokens follow the heatmap: moving its peaks changes them and nothing of the other tasks' windows
-    with torch.no_grad():
-        before = bridge.route_and_decode(scene).expert_outputs
-        after = bridge.route_and_decode(replace(scene, bev_heatmap=heatmap.flip(1))).expert_outputs
-    obstacle = bridge.task_of_query == bridge.tasks.index("obstacle")  # (Q,)
-    assert not torch.allclose(before[0][:, obstacle], after[0][:, obstacle], atol=1e-4)
-    assert torch.allclose(before[:, :, ~obstacle], after[:, :, ~obstacle], atol=1e-5)
-    assert torch.allclose(before[1], after[1], atol=1e-5)
-    with pytest.raises(ValueError, match="located"):
-        tiny_bridge(proposal_tasks=("weather",))

@@ -1,4 +1,4 @@
-"""MoRo-Former's token compression: what each way keeps of a branch's queries, masks, old checkpoints."""
+"""MoRo-Former's token compression: what each way keeps of a branch's queries, masks."""
 
 from __future__ import annotations
 
@@ -47,26 +47,14 @@ def test_shape_and_a_masked_query_contributes_nothing(name):
         assert not torch.allclose(module(changed, mask), out)
 
 
-def test_ordered_tells_which_query_saw_what_where_seeds_cannot():
-    """Swapping what two queries saw: the seeds' weighted sum is blind to it, the ordered layout is not."""
+def test_attention_pools_a_branch_blind_to_which_query_saw_what():
+    """The seeds' attention is a weighted sum over the branch's queries: swapping two queries changes nothing."""
     values, mask = branch_values()
     swapped = values.clone()
     swapped[..., [0, 2], :] = values[..., [2, 0], :]
     with torch.no_grad():
-        seeds, ordered = compression("attention"), compression("ordered")
+        seeds = compression("attention")
         torch.testing.assert_close(seeds(swapped, mask), seeds(values, mask))
-        assert (ordered(swapped, mask) - ordered(values, mask)).abs().amax() > 1e-2
-
-
-def test_ordered_keeps_tasks_apart():
-    values, mask = branch_values()
-    other = values.clone()
-    other[:, 1] = torch.randn_like(other[:, 1])
-    with torch.no_grad():
-        module = compression("ordered")
-        out, out_other = module(values, mask), module(other, mask)
-    torch.testing.assert_close(out[:, 0], out_other[:, 0])
-    assert not torch.allclose(out[:, 1], out_other[:, 1])
 
 
 def test_none_keeps_each_query_as_its_own_token():
@@ -121,19 +109,3 @@ def test_none_needs_as_many_tokens_as_queries():
 def test_unknown_compression_is_named():
     with pytest.raises(ValueError, match="compression must be one of"):
         build_compression("mean", **SIZES)
-
-
-def test_checkpoint_with_the_old_seed_name_loads():
-    """Checkpoints written before compression.py held the seeds as ``compress_seeds``: they load unchanged."""
-    kwargs = dict(in_dim=16, d_llm=8, dim=16, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=1)
-    torch.manual_seed(0)
-    source = MoRoFormer(**kwargs).eval()
-    old = {("compress_seeds" if k == "compress.seeds" else k): v for k, v in source.state_dict().items()}
-    assert "compress_seeds" in old
-    torch.manual_seed(1)
-    target = MoRoFormer(**kwargs).eval()
-    target.load_state_dict(old)  # strict
-    scene = random_scene(2, 16)
-    with torch.no_grad():
-        torch.testing.assert_close(target(scene).tokens, source(scene).tokens)
-

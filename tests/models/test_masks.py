@@ -9,7 +9,7 @@ import torch
 
 from _scenes import ORFD_CALIB, random_scene
 from wild_drive.models.bridges.layers import Attention
-from wild_drive.models.bridges.masks import heatmap_peaks, local_mask, reference_grid, window_mask
+from wild_drive.models.bridges.masks import local_mask, reference_grid, window_mask
 from wild_drive.models.bridges.moroformer import MoRoFormer
 from wild_drive.models.encoders.base import metric_to_bev
 from wild_drive.models.scene import grid_coordinates, project_to_camera_grid
@@ -94,8 +94,6 @@ def test_reference_grid_is_in_front_of_the_vehicle():
     assert points[:, 1].min() == 6 and points[:, 1].max() == 36 and (points[:, 2] == -1.7).all()
     assert (points[:, 0].abs() <= points[:, 1] * torch.tan(torch.deg2rad(torch.tensor(20.0))) + 1e-5).all()
     assert (points[:, 0].abs() <= 10).all()
-    rectangle = reference_grid(64, x_range=(-10, 10), half_angle_deg=None)
-    assert rectangle[:, 0].min() == -10 and rectangle[:, 0].max() == 10
     assert len({tuple(p) for p in points.tolist()}) == 64
     assert reference_grid(8).shape == (8, 3)
 
@@ -128,21 +126,3 @@ def test_orfd_calibration_projects_reference_points_into_the_camera_grid(width, 
     # a point behind the vehicle is not in front of the camera
     _, behind = project_to_camera_grid(torch.tensor([[[0.0, -10.0, -1.7]]], dtype=torch.float64), k[None], calib["cam_RT"][None], 16)
     assert not behind.any()
-
-
-def test_heatmap_peaks_are_the_best_cells_centres_best_first():
-    grid, pcr, cell = (4, 6), (-24.0, -8.0, -3.0, 24.0, 40.0, 1.0), 2.0
-    heatmap = torch.zeros(2, 24)
-    heatmap[0, 2 * 6 + 5], heatmap[0, 1 * 6 + 0] = 3.0, 2.0  # row 2 col 5 best, then row 1 col 0
-    heatmap[1, 3 * 6 + 3] = 1.0
-    peaks = heatmap_peaks(heatmap, 2, grid, pcr, cell, z=-1.7)  # (B, 2, 3)
-    assert peaks.shape == (2, 2, 3)
-    rows_cols = metric_to_bev(peaks[..., :2], pcr, cell)
-    assert torch.allclose(rows_cols[0], torch.tensor([[2.0, 5.0], [1.0, 0.0]]), atol=1e-5)
-    assert torch.allclose(rows_cols[1, 0], torch.tensor([3.0, 3.0]), atol=1e-5)
-    assert torch.all(peaks[..., 2] == -1.7)
-    # more peaks than cells repeats the last; a heatmap of another grid is refused
-    small = heatmap_peaks(heatmap[:, :4], 6, (2, 2), pcr, cell, 0.0)  # (B, 6, 3) from 4 cells
-    assert torch.equal(small[:, 4:], small[:, 3:4].expand(-1, 2, -1))
-    with pytest.raises(ValueError, match="4 x 6"):
-        heatmap_peaks(heatmap[:, :20], 2, grid, pcr, cell, 0.0)

@@ -108,6 +108,13 @@ def test_queries_collapsed_into_one_place_and_vector_do_not():
     assert max(accuracy.values()) < 0.5, accuracy  # chance is 0.25; measured 0.24 / 0.26 / 0.25
 
 
+class WholeSequenceExperts(MoRoFormer):
+    """Every expert's cross-attention over the whole sequence (only the router windowed)."""
+
+    def expert_masks(self, scene, local):
+        return scene.lidar_valid, scene.camera_valid, scene.fused_valid
+
+
 def test_without_the_windows_the_queries_do_not_tell_the_cells_apart():
-    accuracy = train_and_read(expert_windows=False)
+    accuracy = train_and_read(WholeSequenceExperts)
     assert max(accuracy.values()) < 0.8, accuracy  # measured 0.23 / 0.26 / 0.25

@@ -55,32 +55,6 @@ def test_phase_one_reads_the_locations_only_with_the_head(smoke_config):
     assert not datamodules()[0].obstacle_location
 
 
-def test_the_scene_carries_the_heads_cell_logits_for_the_bridges_proposals(module, batch, smoke_components):
-    """``encode`` sets ``bev_heatmap`` (the head's logits without "no obstacle", no gradient) for a MoRo-Former with
-    ``proposal_tasks``, which puts its obstacle queries there; other bridges get none, and without the head such a
-    bridge says what it lacks."""
-    from wild_drive.models.bridges.masks import heatmap_peaks
-
-    assert module.model.encode(batch).bev_heatmap is None  # the bridge does not ask for it
-
-    proposing = WildDriveModule(components=smoke_components("obstacle_head={name: cells}", "bridge.proposal_tasks=[obstacle]"),
-                                phase=1).model
-    scene = proposing.encode(batch)
-    logits = proposing.obstacle_head(scene)  # (B, N_l + 1)
-    assert torch.allclose(scene.bev_heatmap, logits[:, :-1]) and not scene.bev_heatmap.requires_grad
-    bridge, k = proposing.bridge, proposing.bridge.queries_per_task
-    bev, _, _ = bridge.project_references(scene)  # (B, Q_loc, 2)
-    obstacle = bridge.located_tasks.index("obstacle")
-    peaks = heatmap_peaks(scene.bev_heatmap, k, scene.lidar_grid, scene.point_cloud_range, scene.bev_cell, 0.0)
-    assert torch.allclose(bev[:, obstacle * k:(obstacle + 1) * k], scene.project_to_bev(peaks), atol=1e-4)
-    assert torch.isfinite(proposing(batch).losses["text"])
-
-    no_head = WildDriveModule(components=smoke_components("bridge.proposal_tasks=[obstacle]"), phase=1).model
-    assert no_head.encode(batch).bev_heatmap is None
-    with pytest.raises(ValueError, match="obstacle head"):
-        no_head(batch)
-
-
 def test_cells_roles_adds_the_role_loss_of_the_listed_obstacles(smoke_components, batch):
     from wild_drive.models.heads.obstacle import ObstacleCells
 

@@ -1,6 +1,6 @@
 """Seconds per stage of one ``WildDrive.predict`` call, read from forward hooks (the model's code is unchanged).
 
-Stages: ``camera_encoder``, ``lidar_encoder``, ``bridge`` (the obstacle head's proposals included), ``llm_prefill``
+Stages: ``camera_encoder``, ``lidar_encoder``, ``bridge``, ``llm_prefill``
 (the LLM decoder's first call after the bridge: the prompt, the bridge tokens and, for structured decoding, the
 forced text up to the first decision), ``llm_decode`` (the rest of the LLM stage, up to the planning state),
 ``planner``, and ``total``. On CUDA each boundary synchronises, so the figures are the GPU's.

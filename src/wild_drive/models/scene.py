@@ -40,9 +40,6 @@ class SceneFeatures:
     bev_cell: float | None        # metres per BEV cell
     lidar_present: torch.Tensor   # (B,) bool (False for every sample without LiDAR encoder)
     camera_present: torch.Tensor  # (B,) bool
-    # (B, N_l) a score per BEV cell of where an obstacle is (the obstacle head's cell logits, detached), the
-    # proposals of a MoRo-Former's ``proposal_tasks``; None unless the bridge has such tasks
-    bev_heatmap: torch.Tensor | None = None
 
     @property
     def batch_size(self) -> int:

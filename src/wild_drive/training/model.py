@@ -123,18 +123,7 @@ class WildDrive(nn.Module):
     def encode(self, batch: Batch):
         from wild_drive.models.scene import encode_scene
 
-        scene = encode_scene(self.camera_encoder, self.lidar_encoder, batch)
-        if getattr(self.bridge, "proposal_tasks", ()):  # only a bridge that places queries at its peaks reads it
-            scene.bev_heatmap = self.obstacle_heatmap(scene)
-        return scene
-
-    def obstacle_heatmap(self, scene) -> torch.Tensor | None:
-        """``(B, N_l)`` the obstacle head's cell logits without the "no obstacle" one, detached (proposals only:
-        ``L_obstacle`` alone trains the head); None without the head or a LiDAR encoder."""
-        if self.obstacle_head is None or not scene.num_lidar:
-            return None
-        with torch.no_grad():
-            return self.obstacle_head(scene)[:, :-1]
+        return encode_scene(self.camera_encoder, self.lidar_encoder, batch)
 
     @property
     def routed(self) -> bool:

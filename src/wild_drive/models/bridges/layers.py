@@ -156,7 +156,3 @@ def projector(*, in_dim: int, out_dim: int, hidden: int | None = None) -> nn.Seq
     hidden = out_dim if hidden is None else hidden
     return nn.Sequential(nn.Linear(in_dim, hidden), nn.GELU(), nn.Linear(hidden, out_dim))
 
-
-def linear_projector(*, in_dim: int, out_dim: int) -> nn.Linear:
-    """One linear layer to the LLM width, as the Q-Former's (``bridge.projector=linear``)."""
-    return nn.Linear(in_dim, out_dim)

@@ -6,18 +6,15 @@ import math
 
 import torch
 
-from wild_drive.models.encoders.base import bev_index_to_metric
-
 
 def reference_grid(
-    num: int, *, x_range=(-10.0, 10.0), y_range=(6.0, 36.0), z: float = -1.7, half_angle_deg: float | None = 20.0
+    num: int, *, x_range=(-10.0, 10.0), y_range=(6.0, 36.0), z: float = -1.7, half_angle_deg: float = 20.0
 ) -> torch.Tensor:
     """``(num, 3)`` vehicle-frame points on a near-square grid in front of the vehicle.
 
-    Rows run forward (Y, ``y_range``), columns across (X). With ``half_angle_deg`` the columns of a row
-    at distance y span ``+-y tan(half_angle)`` (clipped to ``x_range``): a fan inside a forward camera's
-    view (ORFD's camera sees about +-23 degrees), so every point has a camera window as well as a BEV
-    one; ``None`` gives a rectangle over ``x_range``. ``z`` defaults to the ground under ORAD-3D's
+    Rows run forward (Y, ``y_range``), columns across (X): the columns of a row at distance y span
+    ``+-y tan(half_angle_deg)`` (clipped to ``x_range``), a fan inside a forward camera's view (ORFD's camera
+    sees about +-23 degrees), so every point has a camera window as well as a BEV one. ``z`` defaults to the ground under ORAD-3D's
     vehicle origin (the LiDAR, about 1.7 m above the road). A rows x cols >= num grid is filled row by row.
     """
     if num <= 0:
@@ -26,28 +23,11 @@ def reference_grid(
     cols = int(math.ceil(num / rows))
     ys = torch.linspace(float(y_range[0]), float(y_range[1]), rows) if rows > 1 else torch.tensor([sum(y_range) / 2])
     unit = torch.linspace(-1.0, 1.0, cols) if cols > 1 else torch.zeros(1)
-    low, high = float(x_range[0]), float(x_range[1])
-    if half_angle_deg is None:
-        xx = (low + (unit + 1) / 2 * (high - low))[None].expand(rows, cols)
-    else:
-        spread = ys * math.tan(math.radians(half_angle_deg))  # (rows,)
-        xx = (unit[None] * spread[:, None]).clamp(low, high)
+    spread = ys * math.tan(math.radians(half_angle_deg))  # (rows,)
+    xx = (unit[None] * spread[:, None]).clamp(float(x_range[0]), float(x_range[1]))
     yy = ys[:, None].expand(rows, cols)
     points = torch.stack((xx, yy, torch.full_like(xx, float(z))), dim=-1).reshape(-1, 3)
     return points[:num]
-
-
-def heatmap_peaks(heatmap: torch.Tensor, num: int, grid: tuple[int, int], point_cloud_range, bev_cell: float,
-                  z: float) -> torch.Tensor:
-    """``(B, H * W)`` BEV cell scores -> ``(B, num, 3)`` vehicle-frame centres of the ``num`` best cells, best first,
-    at height ``z`` (the proposal reference points of ``proposal_tasks``; a grid with fewer cells repeats the last)."""
-    rows, cols = grid
-    if heatmap.shape[-1] != rows * cols:
-        raise ValueError(f"heatmap_peaks: {heatmap.shape[-1]} scores for a {rows} x {cols} BEV grid")
-    index = heatmap.topk(min(num, rows * cols), dim=-1).indices  # (B, k)
-    index = torch.cat((index, index[:, -1:].expand(-1, num - index.shape[1])), dim=1)  # (B, num)
-    xy = bev_index_to_metric(index, grid, point_cloud_range, bev_cell, heatmap.dtype)  # (B, num, 2)
-    return torch.cat((xy, xy.new_full((*xy.shape[:-1], 1), float(z))), dim=-1)
 
 
 def window_mask(centres: torch.Tensor, coords: torch.Tensor, window: float) -> torch.Tensor:

@@ -1,67 +1,32 @@
 """``moroformer``: Modality Routing Transformer with grouped queries (paper section III-B).
 
-Queries: T tasks x K learnable queries plus a learnable group embedding per task (eq. 1).
-Experts: three query decoders (self-attention within a task, cross-attention, FFN) over ``F'_l``,
-``F'_c`` and ``F'_lc`` (eq. 4). Every expert decodes every query (cheap next to the LLM), so an
-expert's output never depends on the routing of other queries or on the other modality.
-Router (routed tasks only): each query has a fixed 3D reference point on a grid in front of the vehicle
-(``reference_grid``: a fan inside the camera's view; fixed rather than learnable because a binary mask passes no gradient to the point),
-projected onto the BEV and camera grids through the sample's calibration; masked cross-attention over
-the fused tokens inside the eq.-2 windows, then an MLP on that and four availability flags gives
-``p_i = [p_l, p_c, p_lc]`` (eq. 3). Tasks not routed use a fixed expert.
-Locality-aware experts (``expert_windows``, on by default): a located query's cross-attention in every expert is
-restricted to the same eq.-2 window ``M_i`` (each expert to its own modality's part), so each such query decodes
-what lies around its reference point and the queries of a task differ by place; the other tasks keep the whole
-sequence. Without the windows the K queries of a task see the same tokens and start as near-copies (drawn at std
-0.02 in a pre-LayerNorm stream, the first self-attention's shared output swamps them), so they decode one pooled
-view: a scene whose answers lie in the cells under the reference points is then read at chance
-(``tests/models/test_moroformer_locality.py``; docs/experiments.md).
-Query identity (``query_identity``, on by default; not in the paper): a learned embedding per query added to the
-normalised query wherever it attends, in every layer of every expert (DETR's query positions), so two queries with the
-same content still attend as themselves.
+- Eq. 1: T tasks x K learnable queries, plus a learnable group embedding ``E_g`` per task.
+- Eq. 2: the queries of the located tasks (the routed ones, plus ``located_tasks``) have fixed 3D reference points
+  (:func:`.masks.reference_grid`, a fan inside the camera's view), projected onto the BEV and camera grids through the
+  sample's calibration; ``M_i`` is the window around both projections.
+- Eq. 3: the router (masked cross-attention inside ``M_i``, then an MLP on that and four availability flags) gives
+  ``p_i = [p_l, p_c, p_lc]`` for the routed tasks; ``m_i = argmax p_i`` over the experts whose input is present.
+  The other tasks use ``fixed_expert``.
+- Eq. 4: three query decoders (self-attention within a task, cross-attention, FFN) over ``F'_l``, ``F'_c`` and
+  ``F'_lc``. Every expert decodes every query; a located query's cross-attention stays inside its window ``M_i``
+  (each expert in its own modality's part: the paper's locality-aware masked attention).
+- Eq. 5: per task and branch the branch's queries are compressed to S tokens (:mod:`.compression`), giving
+  ``[S_D^l ; S_D^c ; S_D^lc]`` task after task (``T * 3 * S`` tokens), then an MLP to ``d_llm``. A branch with no
+  query, or whose modality is absent, gives tokens with mask False.
 
-Two options beyond the paper, off by default: ``located_tasks`` (default: the routed tasks) are the tasks
-whose queries carry reference points (a task may be located and still use a fixed expert, e.g. the
-drivable area); with ``query_positions`` each located query adds the positional code of its projections
-``pi_l(r_i)`` and ``pi_c(r_i)``, the same :meth:`TokenInput.encode_positions` code its keys carry, so a
-query can find the tokens around its point without a window (added once, to the input: measured to hurt, not used).
-``proposal_tasks`` (not in the
-paper, empty by default) are located tasks whose K queries take, per sample, the K best cells of the scene's
-``bev_heatmap`` (the obstacle head's detached cell logits) as their reference points instead of the fixed grid:
-queries initialised at heatmap peaks, as TransFusion's, so with ``query_positions`` and ``expert_windows`` an
-obstacle query says where the obstacle is and reads what lies there. Two more whose defaults
-are the paper's: ``group_embedding`` (true: eq. 1's ``E_g``; false: a task's queries share nothing but their
-place in the self-attention mask) and ``projector`` (``mlp``: eq. 5's MLP; ``linear``: one linear layer, as
-the Q-Former's).
+Not in the paper: ``query_identity``, a learned embedding per query added wherever it attends (DETR's query
+positions), so queries with the same content still attend as themselves (docs/experiments.md).
 
-``routing`` (an attribute, settable at any time):
-
-- ``"all"`` (phase 1): every query's output of every expert is kept; the three branches are stacked.
-- ``"sampled"`` (phase-1 training augmentation): per sample, either every branch as in ``"all"`` or
-  one available expert for every routed query, fixed tasks keeping theirs (the four layouts with equal
-  chance, or the stacked one with probability ``sampled_stacked_p``),
-  laid out exactly as ``"hard"`` lays out a routed sample. A phase-1 LLM that only ever saw the
-  stacked layout cannot read routed tokens (measured: greedy captions collapse to "Weather: front."
-  under hard routing), and phase 2 freezes the LLM, so phase 1 must show it both layouts.
-- ``"hard"`` (phase 2 / inference): each query keeps only its argmax expert's output (experts whose
-  modality is absent from the sample are excluded when ``mask_unavailable_experts``). When training
-  with gradients the kept output is the straight-through mix ``sum_m (onehot_m + p_m - sg(p_m)) y_m``
-  (value: the assigned expert's output ``y_m``; gradient: that of the soft mixture ``sum_m p_m y_m``), so a
-  downstream loss reaches the router and compares all experts at each query's slot; phase 2's own
-  ``L_route`` uses ``route_logits``.
-
-Compression (``compression``, :mod:`.compression`): per task and branch, the branch's queries of that task
-become S tokens (``attention``: S learned seeds attend to them, masked; ``ordered``, not in the paper: the
-queries' projections flattened in query order through a linear layer, so each token keeps which query saw
-what), so the output is always ``T * 3 * S`` tokens in both modes: ``[S_D^l ; S_D^c ; S_D^lc]`` per task, task
-after task, then the eq.-5 MLP to ``d_llm``. A branch with no query (or whose modality is absent) gives
-tokens with mask False. ``BridgeOutput.token_task`` names each output token's task (for task-aligned
-slot heads).
+``routing`` (settable at any time): ``"all"`` (phase 1: every expert's output of every query, the branches stacked);
+``"sampled"`` (phase-1 training: per sample, the stacked layout or one available expert for every routed query, with
+equal chance, so the LLM also learns to read routed tokens before phase 2 freezes it); ``"hard"`` (phase 2 and
+inference: each query keeps its assigned expert's output; in training the straight-through mix
+``sum_m (onehot_m + p_m - sg(p_m)) y_m``, so a downstream loss reaches the router).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -71,15 +36,13 @@ from torch.nn import functional as F
 from wild_drive.batch import TASKS
 from wild_drive.models.bridges.base import Bridge, BridgeOutput
 from wild_drive.models.bridges.compression import build_compression
-from wild_drive.models.bridges.layers import CrossAttentionBlock, DecoderLayer, TokenInput, linear_projector
-from wild_drive.models.bridges.layers import projector as mlp_projector
-from wild_drive.models.bridges.masks import heatmap_peaks, local_mask, reference_grid
+from wild_drive.models.bridges.layers import CrossAttentionBlock, DecoderLayer, TokenInput, projector
+from wild_drive.models.bridges.masks import local_mask, reference_grid
 from wild_drive.registry import register
 
 EXPERTS = ("lidar", "camera", "fusion")
 LIDAR_EXPERT, CAMERA_EXPERT, FUSION_EXPERT = 0, 1, 2
 ROUTING_MODES = ("all", "hard", "sampled")
-PROJECTORS = {"mlp": mlp_projector, "linear": linear_projector}  # eq. 5's MLP, or one linear layer (not in the paper)
 
 
 def expert_availability(lidar_present: torch.Tensor, camera_present: torch.Tensor) -> torch.Tensor:
@@ -125,9 +88,7 @@ class MoRoFormer(Bridge):
         queries_per_task: int = 64,
         routed_tasks: Sequence[str] = ("terrain", "obstacle", "suggestion"),
         located_tasks: Sequence[str] | None = None,
-        query_positions: bool = False,
-        proposal_tasks: Sequence[str] = (),
-        fixed_expert: str | Mapping[str, str] = "fusion",
+        fixed_expert: str = "fusion",
         expert_layers: int = 2,
         router_layers: int = 1,
         compressed_tokens: int = 8,
@@ -139,12 +100,7 @@ class MoRoFormer(Bridge):
         reference_z: float = -1.7,
         reference_half_angle: float | None = 20.0,
         routing: str = "all",
-        mask_unavailable_experts: bool = True,
-        expert_windows: bool = True,
         query_identity: bool = True,
-        sampled_stacked_p: float | None = None,
-        group_embedding: bool = True,
-        projector: str = "mlp",
         ffn_ratio: float = 4.0,
         dropout: float = 0.0,
     ) -> None:
@@ -153,10 +109,8 @@ class MoRoFormer(Bridge):
         unknown = sorted(set(routed_tasks) - set(self.tasks))
         if unknown:
             raise ValueError(f"moroformer: routed_tasks {unknown} are not among tasks {self.tasks}")
-        fixed = {t: fixed_expert for t in self.tasks} if isinstance(fixed_expert, str) else dict(fixed_expert)
-        for task in self.tasks:
-            if task not in routed_tasks and fixed.get(task) not in EXPERTS:
-                raise ValueError(f"moroformer: task {task!r} is not routed and needs fixed_expert in {EXPERTS}, got {fixed.get(task)!r}")
+        if fixed_expert not in EXPERTS:
+            raise ValueError(f"moroformer: fixed_expert (of the tasks not routed) must be one of {EXPERTS}, got {fixed_expert!r}")
         self.routed_tasks = tuple(t for t in self.tasks if t in routed_tasks)
         located = self.routed_tasks if located_tasks is None else tuple(located_tasks)
         unlocated = sorted(set(self.routed_tasks) - set(located))
@@ -166,31 +120,16 @@ class MoRoFormer(Bridge):
                 f"routed task (missing {unlocated}): a routed query needs a reference point"
             )
         self.located_tasks = tuple(t for t in self.tasks if t in located)
-        if sorted(set(proposal_tasks) - set(self.located_tasks)):
-            raise ValueError(f"moroformer: proposal_tasks {list(proposal_tasks)} must be among the located tasks "
-                             f"{list(self.located_tasks)}: a proposal replaces a query's reference point")
-        self.proposal_tasks = tuple(t for t in self.located_tasks if t in proposal_tasks)
-        self.reference_z = float(reference_z)
-        self.query_positions = bool(query_positions)
         self.in_dim, self.d_llm, self.dim = int(in_dim), int(d_llm), int(dim)
         self.queries_per_task, self.compressed_tokens = int(queries_per_task), int(compressed_tokens)
         self.window_lidar, self.window_camera = float(window_lidar), float(window_camera)
-        self.mask_unavailable_experts = bool(mask_unavailable_experts)
-        self.expert_windows = bool(expert_windows)
-        if sampled_stacked_p is not None and not 0.0 <= float(sampled_stacked_p) <= 1.0:
-            raise ValueError(f"moroformer: sampled_stacked_p must be in [0, 1], got {sampled_stacked_p}")
-        self.sampled_stacked_p = None if sampled_stacked_p is None else float(sampled_stacked_p)
         self.routing = routing
         num_tasks, k = len(self.tasks), self.queries_per_task
         self.num_queries = num_tasks * k
         self.num_tokens = num_tasks * len(EXPERTS) * self.compressed_tokens
 
         self.queries = nn.Parameter(torch.randn(self.num_queries, dim) * 0.02)   # (T*K, C)
-        group_embed = torch.randn(num_tasks, dim) * 0.02  # E_g (T, C), drawn either way: the RNG order stays
-        if group_embedding:
-            self.group_embed = nn.Parameter(group_embed)
-        else:
-            self.register_buffer("group_embed", torch.zeros_like(group_embed), persistent=False)
+        self.group_embed = nn.Parameter(torch.randn(num_tasks, dim) * 0.02)  # E_g (T, C)
         # (Q, C) each query's identity where it attends, in every layer (DETR's query positions); None: off
         self.query_pos = nn.Parameter(torch.randn(self.num_queries, dim)) if query_identity else None
         self.inputs = TokenInput(in_dim=in_dim, dim=dim)
@@ -207,15 +146,13 @@ class MoRoFormer(Bridge):
             heads=heads, ffn_ratio=ffn_ratio, dropout=dropout,
         )
         self.out_norm = nn.LayerNorm(dim)
-        if projector not in PROJECTORS:
-            raise ValueError(f"moroformer: projector must be one of {sorted(PROJECTORS)}, got {projector!r}")
-        self.to_llm = PROJECTORS[projector](in_dim=dim, out_dim=d_llm)
+        self.to_llm = projector(in_dim=dim, out_dim=d_llm)  # eq. 5's MLPs
 
         task_of_query = torch.arange(num_tasks).repeat_interleave(k)  # (Q,)
         routed = torch.tensor([self.tasks[t] in self.routed_tasks for t in task_of_query.tolist()])
         located_q = torch.tensor([self.tasks[t] in self.located_tasks for t in task_of_query.tolist()])
         fixed_assignment = torch.tensor([
-            -1 if self.tasks[t] in self.routed_tasks else EXPERTS.index(fixed[self.tasks[t]]) for t in task_of_query.tolist()
+            -1 if self.tasks[t] in self.routed_tasks else EXPERTS.index(fixed_expert) for t in task_of_query.tolist()
         ])
         grid = reference_grid(k, x_range=reference_x, y_range=reference_y, z=reference_z, half_angle_deg=reference_half_angle)  # (K, 3)
         self.register_buffer("task_of_query", task_of_query, persistent=False)
@@ -225,9 +162,6 @@ class MoRoFormer(Bridge):
         # where each routed query sits among the located ones
         self.register_buffer("routed_in_located", routed[located_q].nonzero().squeeze(1), persistent=False)  # (Q_r,)
         self.register_buffer("reference_points", grid.repeat(len(self.located_tasks), 1), persistent=False)  # (Q_loc, 3)
-        proposed = torch.tensor([self.tasks[t] in self.proposal_tasks for t in task_of_query.tolist()])
-        # where the queries of the proposal tasks sit among the located ones, K per task in query order
-        self.register_buffer("proposed_in_located", proposed[located_q].nonzero().squeeze(1), persistent=False)  # (P*K,)
         self.register_buffer("self_mask", task_of_query[:, None] == task_of_query[None, :], persistent=False)  # (Q, Q)
         token_task = torch.tensor([TASKS.index(t) if t in TASKS else -1 for t in self.tasks])
         self.register_buffer("token_task", token_task.repeat_interleave(len(EXPERTS) * self.compressed_tokens), persistent=False)  # (N,)
@@ -254,30 +188,12 @@ class MoRoFormer(Bridge):
     def project_references(self, scene) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """pi_l and pi_c of the located queries' points: BEV ``(B, Q_loc, 2)``, camera ``(B, Q_loc, 2)``, in front ``(B, Q_loc)``."""
         points = self.reference_points[None].expand(scene.batch_size, -1, -1).to(scene.cam_K.dtype)  # (B, Q_loc, 3)
-        if self.proposal_tasks:
-            points = self.proposed_points(scene, points)
         camera_centres, visible = scene.project_to_camera(points)
         return scene.project_to_bev(points), camera_centres, visible
 
-    def proposed_points(self, scene, points: torch.Tensor) -> torch.Tensor:
-        """``proposal_tasks``: the K queries of each such task take the K best cells of ``scene.bev_heatmap`` as their
-        reference points, best first (samples without LiDAR keep the fixed grid): ``(B, Q_loc, 3)``."""
-        if scene.bev_heatmap is None:
-            raise ValueError(
-                f"moroformer: proposal_tasks {list(self.proposal_tasks)} take their reference points from the scene's "
-                "bev_heatmap, which only a model with an obstacle head sets (obstacle_head: {name: cells})"
-            )
-        peaks = heatmap_peaks(scene.bev_heatmap.float(), self.queries_per_task, scene.lidar_grid, scene.point_cloud_range,
-                              scene.bev_cell, self.reference_z).to(points.dtype)  # (B, K, 3)
-        proposed = peaks.repeat(1, len(self.proposal_tasks), 1)  # (B, P*K, 3)
-        keep = points[:, self.proposed_in_located]
-        points = points.clone()
-        points[:, self.proposed_in_located] = torch.where(scene.lidar_present[:, None, None], proposed, keep)
-        return points
-
-    def local_windows(self, scene, projections=None) -> torch.Tensor:
+    def local_windows(self, scene) -> torch.Tensor:
         """Eq. 2 for the located queries of every sample, AND the tokens' validity: ``(B, Q_loc, N_l + N_c)``."""
-        bev, camera_centres, visible = self.project_references(scene) if projections is None else projections
+        bev, camera_centres, visible = self.project_references(scene)
         mask = local_mask(
             bev_centres=bev, lidar_coords=scene.lidar_coords, window_lidar=self.window_lidar,
             camera_centres=camera_centres, camera_visible=visible, camera_coords=scene.camera_coords,
@@ -289,31 +205,10 @@ class MoRoFormer(Bridge):
         """Eq. 2 for the routed queries: ``(B, Q_r, N_l + N_c)``."""
         return self.local_windows(scene)[:, self.routed_in_located]
 
-    def query_position_codes(self, scene, projections) -> torch.Tensor:
-        """``query_positions``: ``(B, Q, C)``, zero for queries without a point, else the code of pi_l(r_i) plus that of
-        pi_c(r_i) (a projection that does not exist, or lies behind the camera, adds nothing)."""
-        bev, camera_centres, visible = projections  # (B, Q_loc, 2) x2, (B, Q_loc)
-        batch, num_located = visible.shape
-        codes = []
-        for centres, grid, in_front in ((bev, scene.lidar_grid, None), (camera_centres, scene.camera_grid, visible)):
-            flat = centres.reshape(-1, 2)
-            ok = torch.isfinite(flat).all(-1)  # (B*Q_loc,)
-            if in_front is not None:
-                ok = ok & in_front.reshape(-1)
-            code = self.inputs.encode_positions(flat.nan_to_num(0.0).to(self.queries.dtype), grid)  # (B*Q_loc, C)
-            codes.append(code * ok[:, None].to(code.dtype))
-        located = (codes[0] + codes[1]).view(batch, num_located, self.dim)
-        full = located.new_zeros(batch, self.num_queries, self.dim)
-        full[:, self.located_query_index] = located
-        return full
-
     def expert_masks(self, scene, local: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """Key masks of the three experts: ``(B, N_l)``, ``(B, N_c)``, ``(B, N_l + N_c)`` validity, or with
-        ``expert_windows`` ``(B, Q, N_m)`` where each located query sees only its eq.-2 window ``local (B, Q_loc, N_l + N_c)``
-        of that expert's modality (tasks without points keep the whole sequence)."""
+        """Key masks of the three experts, ``(B, Q, N_m)``: each located query sees only its eq.-2 window
+        ``local (B, Q_loc, N_l + N_c)`` in that expert's modality; the other tasks see every valid token."""
         valids = (scene.lidar_valid, scene.camera_valid, scene.fused_valid)
-        if not self.expert_windows:
-            return valids
         n_l = scene.num_lidar
         masks = []
         for valid, window in zip(valids, (local[..., :n_l], local[..., n_l:], local)):
@@ -339,10 +234,7 @@ class MoRoFormer(Bridge):
         lidar, camera = self.inputs(scene)  # (B, N_l, C), (B, N_c, C)
         fused = torch.cat((lidar, camera), dim=1)  # (B, N_l + N_c, C)
         queries = self.grouped_queries()[None].expand(batch, -1, -1)  # (B, Q, C)
-        projections = self.project_references(scene)
-        if self.query_positions:
-            queries = queries + self.query_position_codes(scene, projections)
-        local = self.local_windows(scene, projections)  # (B, Q_loc, N_l + N_c)
+        local = self.local_windows(scene)  # (B, Q_loc, N_l + N_c)
 
         outputs = []
         for expert, context, valid in zip(self.experts, (lidar, camera, fused), self.expert_masks(scene, local)):
@@ -354,7 +246,7 @@ class MoRoFormer(Bridge):
 
         logits = self.route(scene, queries[:, self.routed_query_index], fused, local[:, self.routed_in_located])  # (B, Q_r, 3)
         available = expert_availability(scene.lidar_present, scene.camera_present)  # (B, 3)
-        choosable = logits.masked_fill(~available[:, None], float("-inf")) if self.mask_unavailable_experts else logits
+        choosable = logits.masked_fill(~available[:, None], float("-inf"))  # an absent modality's expert is never chosen
         choice = choosable.argmax(-1)  # (B, Q_r)
         assignment = self.fixed_assignment[None].expand(batch, -1).clone()
         assignment[:, self.routed_query_index] = choice  # (B, Q)
@@ -395,11 +287,7 @@ class MoRoFormer(Bridge):
     def sampled_branches(self, available: torch.Tensor) -> torch.Tensor:
         """``(B, 3, Q)`` bool branch membership of the ``"sampled"`` mode (global torch RNG)."""
         batch, experts = available.shape
-        if self.sampled_stacked_p is None:  # the four layouts with equal chance
-            pick = torch.randint(experts + 1, (batch,), device=available.device)  # 0..2 one expert, 3: all branches
-        else:  # stacked with probability sampled_stacked_p, else one expert uniformly
-            stacked = torch.rand(batch, device=available.device) < self.sampled_stacked_p
-            pick = torch.where(stacked, experts, torch.randint(experts, (batch,), device=available.device))
+        pick = torch.randint(experts + 1, (batch,), device=available.device)  # 0..2 one expert, 3: all branches
         usable = torch.cat((available, available.new_ones(batch, 1)), dim=1).gather(1, pick[:, None]).squeeze(1)
         pick = torch.where(usable, pick, experts)
         assignment = self.fixed_assignment[None].expand(batch, -1).clone()
@@ -416,13 +304,6 @@ class MoRoFormer(Bridge):
         compressed = self.compress(values, mask)  # (B, T, 3, S, C)
         token_mask = self.compress.token_mask(mask).reshape(batch, num_tasks * e * s)
         return compressed.reshape(batch, num_tasks * e * s, self.dim), token_mask
-
-    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
-        # checkpoints written before compression.py named the seeds ``compress_seeds``
-        old = state_dict.pop(prefix + "compress_seeds", None)
-        if old is not None:
-            state_dict.setdefault(prefix + "compress.seeds", old)
-        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def forward(self, scene) -> BridgeOutput:
         return self.output(self.route_and_decode(scene))
