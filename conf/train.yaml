@@ -29,6 +29,9 @@ freespace_head: null
 # Optional obstacle head on the LiDAR BEV cells (loss `obstacle`; needs the synthetic world's labels/), e.g. {name: cells}
 # (the chosen obstacle's cell) or {name: cells_roles} (and every listed obstacle's role).
 obstacle_head: null
+# A synthetic world preset (conf/preset/): build it and its OR-C2P in the default data folder when the training manifest
+# is missing there (wild_drive.data.embedded; null: never). Other data paths are never written.
+build_if_missing: null
 # Run the test split with the best checkpoint after fitting.
 test: true
 # Resume: a checkpoint path; `last`: this run directory's run (an error where it holds none); `auto`: as `last`, or a new

@@ -14,6 +14,7 @@ defaults:
   - override /phase: two_phase
 
 task_name: wild_drive_tiny
+build_if_missing: mini      # a fresh checkout builds the mini world and its OR-C2P in data/ (default paths only)
 model_dim: 128
 scene_slot_head: {name: attention_pool, positions: true}
 obstacle_head: {name: cells_roles}

@@ -31,6 +31,18 @@ def _run(args: list[str]) -> None:
     print(f"[demo] done in {time.perf_counter() - start:.0f} s", flush=True)
 
 
+def build_synthetic(data: Path, preset: str, seed: int, *, overwrite: bool = False) -> Path:
+    """The ``preset`` world in ``data/synth-<preset>`` and its OR-C2P in ``data/orc2p`` (returned), each by its real
+    command line, printed before it runs. Each command keeps an output of its own fingerprint and refuses (or, with
+    ``overwrite``, replaces) another; a failed one raises :class:`subprocess.CalledProcessError`."""
+    world, benchmark = data / f"synth-{preset}", data / "orc2p"
+    extra = ["overwrite=true"] if overwrite else []
+    _run([sys.executable, "-m", "wild_drive.synth", f"preset={preset}", f"out_dir={world}", f"seed={seed}", *extra])
+    # poses.txt: ORAD-3D ships KISS-ICP poses there; the synthetic world writes ground truth
+    _run([sys.executable, "-m", "wild_drive.build", f"root={world}", f"out_dir={benchmark}", "poses=file", *extra])
+    return benchmark
+
+
 def stale_world(world: Path, preset: str, seed: int) -> str | None:
     """Why a complete world in ``world`` is not the one ``preset`` and ``seed`` would write (None: it is).
 
@@ -124,11 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         if reason:
             parser.error(f"the world in {world} was written with other settings ({reason}); "
                          f"pass --overwrite to replace it and {benchmark} (built from it), or another --data-dir")
-    overwrite = ["overwrite=true"] if args.overwrite else []
-    try:  # each command keeps an output of its own fingerprint, and refuses (or replaces) another
-        _run([py, "-m", "wild_drive.synth", f"preset={args.preset}", f"out_dir={world}", f"seed={args.seed}", *overwrite])
-        # poses.txt: ORAD-3D ships KISS-ICP poses there; the synthetic world writes ground truth
-        _run([py, "-m", "wild_drive.build", f"root={world}", f"out_dir={benchmark}", "poses=file", *overwrite])
+    try:
+        build_synthetic(data, args.preset, args.seed, overwrite=args.overwrite)
         train = [py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
                  f"seed={args.seed}", "test=false", *args.overrides]
         encoders_dir, train_dir = run / "encoders", run / "train"

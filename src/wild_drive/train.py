@@ -13,8 +13,10 @@ from wild_drive.config import config_dir
 
 @hydra.main(version_base="1.3", config_path=config_dir(), config_name="train")
 def main(cfg: DictConfig) -> float | None:
+    from wild_drive.data.embedded import prepare_embedded_data
     from wild_drive.training.run import train_job
 
+    prepare_embedded_data(cfg)  # the embedded default's synthetic benchmark, where it is missing (never real data)
     metrics = train_job(cfg)
     # A sweeper optimising a metric reads the return value.
     return metrics.get(cfg.get("optimized_metric")) if cfg.get("optimized_metric") else None

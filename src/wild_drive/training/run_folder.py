@@ -27,7 +27,8 @@ class RunFolderError(StaleOutputError):
 
 
 # top-level keys that do not change what a run computes
-IGNORED = ("paths", "logger", "ckpt_path", "test", "task_name", "hydra", "optimized_metric", "encoders_from", "init_from")
+IGNORED = ("paths", "logger", "ckpt_path", "test", "task_name", "hydra", "optimized_metric", "encoders_from", "init_from",
+           "build_if_missing")
 IGNORED_DATA = ("manifest_dir", "num_workers", "cache_frames")
 
 
