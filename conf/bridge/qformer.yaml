@@ -4,4 +4,3 @@ dim: 256
 heads: 8
 num_queries: 320
 layers: 4
-cross_attention_freq: 1

@@ -4,4 +4,3 @@ dim: 64
 heads: 4
 num_queries: 30
 layers: 2
-cross_attention_freq: 1

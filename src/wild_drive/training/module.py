@@ -235,8 +235,8 @@ class WildDriveModule(L.LightningModule):
         groups = self.parameter_groups()
         params = [p for group in groups for p in group["params"]]
         cfg = self.optimizer_cfg
-        # fused AdamW: one kernel over all parameters (the optimiser step ~4x faster than the default on the CPU,
-        # measured on the tiny model whose 152k-row embedding dominates the update); not under mixed precision
+        # fused AdamW: one kernel over all parameters (the tiny model's 152k-row embedding dominates the update;
+        # docs/experiments.md); not under mixed precision
         # with gradient clipping, which Lightning refuses for an optimiser that unscales inside its step
         fused = all(p.is_floating_point() and p.device.type in ("cpu", "cuda") for p in params) and not (
             "mixed" in str(self.trainer.precision) and (self.trainer.gradient_clip_val or 0) > 0)

@@ -79,14 +79,13 @@ class CrossAttentionBlock(nn.Module):
 class DecoderLayer(nn.Module):
     """Query self-attention (optional ``(Q, Q)`` mask), cross-attention to the context, FFN (Q-Former layer)."""
 
-    def __init__(self, *, dim: int, heads: int, ffn_ratio: float = 4.0, dropout: float = 0.0, cross: bool = True) -> None:
+    def __init__(self, *, dim: int, heads: int, ffn_ratio: float = 4.0, dropout: float = 0.0) -> None:
         super().__init__()
         self.norm_self = nn.LayerNorm(dim)
         self.self_attn = Attention(dim=dim, heads=heads, dropout=dropout)
-        self.cross = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) if cross else None
-        self.ffn = None if cross else FeedForward(dim=dim, ratio=ffn_ratio, dropout=dropout)
+        self.cross = CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout)
 
-    def forward(self, query, context=None, mask=None, self_mask=None, query_pos=None):
+    def forward(self, query, context, mask=None, self_mask=None, query_pos=None):
         """``query_pos`` (optional ``(Q, C)`` or ``(B, Q, C)``): each query's embedding, added where it attends (its
         self-attention's queries and keys, its cross-attention's queries) in every layer, as DETR does, so queries
         that carry the same content still attend as themselves."""
@@ -94,9 +93,7 @@ class DecoderLayer(nn.Module):
         sm = None if self_mask is None else self_mask[None].expand(query.shape[0], -1, -1)
         placed = normed if query_pos is None else normed + query_pos
         query = query + self.self_attn(placed, placed, sm)
-        if self.cross is not None:
-            return self.cross(query, context, mask, query_pos)
-        return query + self.ffn(query)
+        return self.cross(query, context, mask, query_pos)
 
 
 def unit_coordinates(coords: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
@@ -131,8 +128,7 @@ class TokenInput(nn.Module):
         self.position = nn.Linear(4 * frequencies, dim)
         self.norm = nn.LayerNorm(dim)
         # small embeddings at init (ViT's 0.02): nn.Embedding's N(0, 1) and the Fourier projection otherwise
-        # swamp the content before the LayerNorm (measured at init on the mini world: across-sample share of the
-        # token variance 0.15-0.18 after this module with the defaults, 0.76-0.79 in the encoders' tokens)
+        # swamp the content before the LayerNorm (docs/experiments.md)
         nn.init.normal_(self.modality.weight, std=0.02)
         with torch.no_grad():
             self.position.weight.mul_(0.1)

@@ -1,8 +1,8 @@
 """``qformer``: BLIP-2-style Q-Former bridge, the uniform-query baseline of the ablation (Table III).
 
 Learned queries (one pool, no task groups, no routing) go through ``layers`` decoder layers: query
-self-attention, cross-attention to the fused tokens ``F'_lc`` every ``cross_attention_freq`` layers
-(LAVIS's ``cross_attention_freq``), FFN; then a linear to ``d_llm``. Absent modalities are masked.
+self-attention, cross-attention to the fused tokens ``F'_lc``, FFN; then a linear to ``d_llm``. Absent
+modalities are masked.
 """
 
 from __future__ import annotations
@@ -26,19 +26,15 @@ class QFormer(Bridge):
         heads: int = 8,
         num_queries: int = 320,
         layers: int = 4,
-        cross_attention_freq: int = 1,
         ffn_ratio: float = 4.0,
         dropout: float = 0.0,
     ) -> None:
         super().__init__()
-        if cross_attention_freq < 1:
-            raise ValueError(f"qformer: cross_attention_freq must be >= 1, got {cross_attention_freq}")
         self.num_queries = self.num_tokens = int(num_queries)
         self.queries = nn.Parameter(torch.randn(self.num_queries, dim) * 0.02)  # (Q, C)
         self.inputs = TokenInput(in_dim=in_dim, dim=dim)
         self.layers = nn.ModuleList(
-            DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout, cross=(i % cross_attention_freq == 0))
-            for i in range(layers)
+            DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(layers)
         )
         self.out_norm = nn.LayerNorm(dim)
         self.to_llm = nn.Linear(dim, d_llm)

@@ -43,8 +43,7 @@ class _ScatterMax(torch.autograd.Function):
     """``scatter_reduce(amax)`` whose backward is one gather and one comparison: the gradient of a group's max
     goes to the values equal to it. torch's own backward splits it evenly among ties (counting them with a
     second scatter); here each tie gets all of it. Ties are the post-ReLU zeros, where the ReLU passes no
-    gradient anyway, and exact duplicates of a point. On the tiny default's phase-1 step
-    (``benchmarks/bench_train_step.py --data-dir DATA``, 2-core CPU) the backward fell from 0.39 to 0.31 s."""
+    gradient anyway, and exact duplicates of a point (speed: docs/experiments.md)."""
 
     @staticmethod
     def forward(ctx, values, index, size):
@@ -168,9 +167,7 @@ class VoxelNetEncoder(LidarEncoder):
 
     def bev_cnn(self, bev: torch.Tensor) -> torch.Tensor:
         """The strided 2D CNN and projection, ``(B, C0, ny, nx) -> (B, D, H_l, W_l)`` in the input's dtype, under
-        bf16 autocast when ``bev_dtype`` resolves to bf16 (the tiny default's phase-1 step on a 2-core CPU with AMX,
-        ``benchmarks/bench_train_step.py --data-dir DATA --steps 12 lidar_encoder.bev_dtype=float32`` against
-        ``auto``: LiDAR encoder forward 0.109 -> 0.084 s, backward of the whole step 0.375 -> 0.289 s). In float32
+        bf16 autocast when ``bev_dtype`` resolves to bf16 (speed: docs/experiments.md). In float32
         it is float32 also inside a mixed-precision trainer's autocast (whose bf16 / fp16 input it casts up), so
         ``auto`` on hardware without fast bf16 trains in ``bf16-mixed`` too."""
         bf16 = resolve_compute_dtype(self.bev_dtype, bev.device, option="lidar_encoder.bev_dtype") is torch.bfloat16

@@ -18,14 +18,7 @@ in ``compute_dtype`` (``head_dtype``: bf16 where the hardware has it, see :func:
 sums accumulate in fp32 and everything per row is fp32. In bf16 the logits carry bf16 rounding, as they
 do under mixed-precision training with an autocast LM head, and a tile's sum is rounded to bf16 (2^-9
 relative, ~0.004 at most on a log-sum-exp). ``float32`` gives ``F.cross_entropy``'s value and gradients
-to float rounding (tested).
-
-Measured on a 2-core CPU with AMX, K=768 answer tokens (a batch of 16 captions), hidden 128
-(``python benchmarks/bench_head_loss.py``): forward + backward 0.94 s with the full logits and
-``F.cross_entropy``, 0.62 s tiled in float32, 0.37 s tiled in bfloat16; the ``wild_drive_tiny``
-phase-1 step fell from 1.6-2.0 s to 1.0-1.1 s, and 11 phase-1 epochs of ``make demo`` from 749 s to 528 s.
-The in-place bf16 passes over each tile (``--repeats 7``, run beside the version before them in the same
-hour): 0.34-0.36 s against 0.51-0.60 s with an fp32 copy of every tile.
+to float rounding (tested). Speed: ``python benchmarks/bench_head_loss.py``; figures in docs/experiments.md.
 """
 
 from __future__ import annotations
