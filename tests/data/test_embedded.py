@@ -41,7 +41,7 @@ def test_a_fresh_checkout_gets_the_synthetic_benchmark_built_and_says_where(tmp_
     shutil.copytree(tiny_world, data / "synth-tiny")
     cfg = train_config("+experiment=wild_drive_tiny", f"paths.root_dir={tmp_path}", "build_if_missing=tiny")
     built = prepare_embedded_data(cfg)
-    assert built == data / "orc2p"
+    assert built == (data / "orc2p").resolve()
     assert (data / "synth-tiny" / "world.json").is_file()
     from wild_drive.data.dataset import read_manifest
 
