@@ -18,8 +18,8 @@ Not in the paper: ``query_identity``, a learned embedding per query added wherev
 positions), so queries with the same content still attend as themselves (docs/experiments.md).
 
 ``routing`` (settable at any time): ``"all"`` (phase 1: every expert's output of every query, the branches stacked);
-``"sampled"`` (phase-1 training: per sample, the stacked layout or one available expert for every routed query, with
-equal chance, so the LLM also learns to read routed tokens before phase 2 freezes it); ``"hard"`` (phase 2 and
+``"sampled"`` (phase-1 training: per sample, the stacked layout or one available expert for every routed query, the four
+with equal chance, so the LLM also learns to read routed tokens before phase 2 freezes it); ``"hard"`` (phase 2 and
 inference: each query keeps its assigned expert's output; in training the straight-through mix
 ``sum_m (onehot_m + p_m - sg(p_m)) y_m``, so a downstream loss reaches the router).
 """
