@@ -147,8 +147,7 @@ class TokenInput(nn.Module):
         return self.norm(lidar), self.norm(camera)
 
 
-def projector(*, in_dim: int, out_dim: int, hidden: int | None = None) -> nn.Sequential:
-    """LLaVA's ``mlp2x_gelu``: Linear -> GELU -> Linear."""
-    hidden = out_dim if hidden is None else hidden
-    return nn.Sequential(nn.Linear(in_dim, hidden), nn.GELU(), nn.Linear(hidden, out_dim))
+def projector(*, in_dim: int, out_dim: int) -> nn.Sequential:
+    """LLaVA's ``mlp2x_gelu``: Linear -> GELU -> Linear, hidden width ``out_dim``."""
+    return nn.Sequential(nn.Linear(in_dim, out_dim), nn.GELU(), nn.Linear(out_dim, out_dim))
 

@@ -27,12 +27,12 @@ def pool_grid(tokens: torch.Tensor, grid: tuple[int, int], factor: int) -> torch
 
 @register("bridge", "mlp")
 class MLPProjector(Bridge):
-    def __init__(self, *, in_dim: int, d_llm: int, lidar_pool: int = 2, camera_pool: int = 2, hidden: int | None = None) -> None:
+    def __init__(self, *, in_dim: int, d_llm: int, lidar_pool: int = 2, camera_pool: int = 2) -> None:
         super().__init__()
         if lidar_pool < 1 or camera_pool < 1:
             raise ValueError(f"mlp: pool factors must be >= 1, got lidar_pool={lidar_pool}, camera_pool={camera_pool}")
         self.lidar_pool, self.camera_pool = int(lidar_pool), int(camera_pool)
-        self.mlp = projector(in_dim=in_dim, out_dim=d_llm, hidden=hidden)
+        self.mlp = projector(in_dim=in_dim, out_dim=d_llm)
 
     def forward(self, scene) -> BridgeOutput:
         lidar = pool_grid(scene.lidar_tokens, scene.lidar_grid, self.lidar_pool)      # (B, N_l', D)
