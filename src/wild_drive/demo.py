@@ -82,16 +82,16 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
 
 
 def kernels_note(device: str, bf16_fast: bool) -> str:
-    """What the demo's kernels will run on, and what that costs (the README's timings): ``device`` is the type of the
+    """What the demo's kernels will run on, and what that costs (the timings in docs/experiments.md): ``device`` is the type of the
     device Lightning's ``accelerator=auto`` picks (``cuda`` or ``cpu``), ``bf16_fast`` whether bf16 matmuls have
     hardware support there (``wild_drive.models.precision.bf16_is_fast``)."""
     if device != "cpu":
         return f"[demo] training on {device} (Lightning's accelerator=auto)"
     if bf16_fast:
         return ("[demo] this CPU has bf16 matmul hardware (AMX / AVX512-BF16): the LM head and the BEV CNN run in bf16 "
-                "(`auto`); the README's quick start says what the demo took on 2 cores")
+                "(`auto`); docs/experiments.md says what the demo took on 2 cores")
     return ("[demo] this CPU has no bf16 matmul hardware (AMX / AVX512-BF16), so every kernel runs in float32: "
-            "slower than the README's 2-core timings with bf16 (the old recipe took 36.3 against 19.3 min)")
+            "slower than the 2-core timings with bf16 in docs/experiments.md")
 
 
 def _kernels_note() -> str:
