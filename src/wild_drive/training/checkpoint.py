@@ -58,10 +58,12 @@ def load_checkpoint(path: str | Path, what: str = "checkpoint") -> dict[str, Any
 
 def module_from_checkpoint(path: str | Path):
     """``WildDriveModule`` rebuilt from the registry names and arguments a checkpoint stores, with its weights."""
+    from wild_drive.models.retired import without_retired
     from wild_drive.training.module import WildDriveModule
 
     checkpoint = load_checkpoint(path)
-    module = WildDriveModule(**checkpoint["hyper_parameters"])
+    hparams = checkpoint["hyper_parameters"]
+    module = WildDriveModule(**{**hparams, "components": without_retired(hparams["components"], f"checkpoint {path}")})
     try:
         module.load_state_dict(checkpoint["state_dict"], strict=True)
     except RuntimeError as exc:

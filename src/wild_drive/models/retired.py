@@ -1,0 +1,39 @@
+"""Component options that left with their code paths (docs/experiments.md, "Options that left"), each with the value
+every run had. A checkpoint stores its components' options: one of these at that value is dropped when the model is
+rebuilt, so such checkpoints still load; at another value the model it describes no longer exists, and the error says
+which option."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+RETIRED: dict[tuple[str, str], dict[str, Any]] = {
+    ("bridge", "moroformer"): {
+        "query_positions": False, "proposal_tasks": [], "group_embedding": True, "projector": "mlp",
+        "mask_unavailable_experts": True, "expert_windows": True, "sampled_stacked_p": None,
+    },
+    ("bridge", "qformer"): {"cross_attention_freq": 1},
+    ("bridge", "mlp"): {"hidden": None},
+}
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def without_retired(components: Mapping[str, Any], source: str = "checkpoint") -> dict[str, Any]:
+    """``components`` (kind -> ``{name, **options}``) without the retired options at their one value; a retired option
+    at another value is a ``ValueError`` naming ``source``, the component and the option."""
+    out = dict(components)
+    for (kind, name), retired in RETIRED.items():
+        options = out.get(kind)
+        if not isinstance(options, Mapping) or options.get("name") != name:
+            continue
+        kept = dict(options)
+        for key, value in retired.items():
+            if key in kept and _plain(kept.pop(key)) != value:
+                raise ValueError(f"{source}: {kind} {name!r} has {key}={options[key]!r}, an option that was removed "
+                                 f"(docs/experiments.md, 'Options that left'); only {key}={value!r} still loads")
+        out[kind] = kept
+    return out
