@@ -88,7 +88,7 @@ PLACEMENT = dict(first_event_m=[7.0, 7.0], partial_inset_m=[1.0, 1.0], beside_of
 
 
 def test_placement_options_put_the_events_where_asked(scene_factory):
-    """first_event_m, partial_inset_m and beside_offset_m (world options; docs/tiny-recipe.md measures a layout made with them)."""
+    """first_event_m, partial_inset_m and beside_offset_m (world options)."""
     roles = set()
     for seed in (5, 6, 7):
         seq, _ = scene_factory("cloudy", "daylight", seed=seed, block_probability=0.0, **PLACEMENT)

@@ -1,8 +1,7 @@
 """Whether a bridge's queries still differ: the within-task query collapse of decoded queries.
 
 A task's K learned queries are meant to read different parts of the scene. If their outputs move together
-from sample to sample, the task carries one query's worth of the scene: on the tiny runs (docs/tiny-recipe.md, "Its queries
-collapse") that view keeps global cues such as the weather and loses where an obstacle is.
+from sample to sample, the task carries one query's worth of the scene (docs/experiments.md).
 """
 
 from __future__ import annotations
