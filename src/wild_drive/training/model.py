@@ -42,6 +42,13 @@ def pool_scene(scene) -> torch.Tensor:
     return (tokens * valid[..., None]).sum(1) / valid.sum(1, keepdim=True).clamp(min=1.0)
 
 
+def in_dtype_of(module: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """``x`` in ``module``'s parameter dtype: an LLM kept in its snapshot's bf16 (``llm.dtype: auto``) hands its
+    planning state to a float32 planner (outside autocast, e.g. ``trainer.precision=32-true``)."""
+    param = next(module.parameters(), None)
+    return x if param is None or not param.is_floating_point() else x.to(param.dtype)
+
+
 BRIDGE_TOKENS = ("own", "shuffled")
 
 
@@ -143,7 +150,7 @@ class WildDrive(nn.Module):
         if bridged is not None:
             out = self.llm(bridged.tokens, bridged.mask, list(batch.caption))
             losses: dict[str, torch.Tensor] = {"text": out.loss}
-            context = out.plan_state  # (B, d_llm)
+            context = in_dtype_of(self.planner, out.plan_state)  # (B, d_llm)
         else:
             losses, context = {}, pool_scene(scene)  # (B, D): a classical planner on the pooled encoder tokens
         pred = self.planner(context)
@@ -214,4 +221,4 @@ class WildDrive(nn.Module):
             texts, plan_state = decoder(self.llm, read.tokens, read.mask, batch)
         else:
             texts, plan_state = self.llm.generate(read.tokens, read.mask, max_new_tokens=max_new_tokens)
-        return texts, self.planner(plan_state), bridged
+        return texts, self.planner(in_dtype_of(self.planner, plan_state)), bridged
