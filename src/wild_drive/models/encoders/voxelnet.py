@@ -1,4 +1,5 @@
-"""``voxelnet``: VoxelNet-style LiDAR encoder (paper III-A) that runs on a CPU.
+"""``voxelnet``: VoxelNet-style LiDAR encoder (paper III-A) that runs on a CPU (the tiny rows; the paper-size one,
+VoxelNet as its paper builds it, is ``voxelnet_3d``).
 
 points -> :func:`voxelize` -> VFE layers (point-wise linear + per-voxel max, VoxelNet's "VFE") ->
 middle block collapsing height (a learned height embedding + per-pillar max: a sparse, CPU-cheap
