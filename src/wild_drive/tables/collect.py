@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wild_drive.tables.spec import TRAINING, Row, Table
+from wild_drive.tables.spec import TRAINING, Column, Row, Table
 from wild_drive.tables.suite import evaluated, read_json
 
 
@@ -86,6 +86,15 @@ def row_report(runs: Path, seed: int, row: Row) -> tuple[dict[str, Any] | None, 
     return None, NOT_RUN
 
 
+def column_value(report: dict[str, Any], part: dict[str, Any], row: Row, column: Column) -> Any:
+    """``column``'s value for ``row``: at its path in the row's part of the report, or for a condition row
+    (``by_condition/C/V``) of a column with a ``condition_path``, there from the report's root."""
+    if column.condition_path and row.report.startswith("by_condition/"):
+        _, condition, value = row.report.split("/", 2)
+        return dig(report, column.condition_path.format(condition=condition, value=value))
+    return dig(part, column.path)
+
+
 def _number(value: Any) -> float | None:
     if isinstance(value, bool) or not isinstance(value, int | float) or math.isnan(float(value)):
         return None
@@ -97,16 +106,19 @@ def collect(runs: Path, table: Table, seeds: list[int]) -> list[Line]:
     the captions of a planner without an LLM, is left out of its cell)."""
     lines = []
     for row in table.rows:
-        parts, problems = {}, {}
+        parts, roots, problems = {}, {}, {}
+        from_root = row.report.startswith("by_condition/") and any(c.condition_path for c in table.columns)
         for seed in seeds:
             part, problem = row_report(runs, seed, row)
             if part is None:
                 problems[seed] = problem
             else:
                 parts[seed] = part
+                roots[seed] = read_json(Path(runs) / f"seed{seed}" / row.experiment / f"{row.evaluation}.json") if from_root else part
         cells = {}
         for column in table.columns:
-            values = [v * column.scale for v in (_number(dig(p, column.path)) for p in parts.values()) if v is not None]
+            found = (_number(column_value(roots[seed], part, row, column)) for seed, part in parts.items())
+            values = [v * column.scale for v in found if v is not None]
             cells[column.header] = Cell(statistics.fmean(values) if values else None,
                                         statistics.stdev(values) if len(values) > 1 else None, len(values))
         lines.append(Line(row, cells, sorted(parts), problems))

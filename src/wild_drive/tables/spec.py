@@ -42,6 +42,9 @@ class Column:
     path: str           # a path into the (row's part of the) report, "/" between keys
     scale: float = 1.0  # 100: a fraction shown in %
     digits: int = 1
+    # where a weather / illumination row (report ``by_condition/C/V``) finds the value instead, from the report's root,
+    # with ``{condition}`` and ``{value}`` filled in ("" the row's part and ``path``, as every other row)
+    condition_path: str = ""
 
 
 @dataclass(frozen=True)
@@ -67,8 +70,15 @@ STAGE_EXPERIMENT = "wild_drive_tiny"  # the encoder stage (phase=encoders) every
 PARAMS = Column("params (M)", "params/all/total", 1e-6, 2)
 SLOT_MEAN = Column("slot acc. %", "slot_accuracy/mean", 100)
 FDE10 = Column("FDE@10s (m)", "planning/fde_10s", 1, 2)
-ROUTING = (Column("LiDAR %", "routing_share/lidar", 100, 0), Column("camera %", "routing_share/camera", 100, 0),
-           Column("fusion %", "routing_share/fusion", 100, 0))
+EXPERTS = (("lidar", "LiDAR"), ("camera", "camera"), ("fusion", "fusion"))
+ROUTING = tuple(Column(f"{name} %", f"routing_share/{expert}", 100, 0) for expert, name in EXPERTS)
+ROUTED_TASKS = ("terrain", "obstacle", "suggestion")  # the tasks the MoRo-Former configs route (``routed_tasks``)
+# the share of each routed task's queries sent to each expert (the eval report's routing_share_by_task; a condition's
+# at routing_share_by_weather / _by_illumination)
+ROUTING_BY_TASK = tuple(
+    Column(f"{task} {name} %", f"routing_share_by_task/{task}/{expert}", 100, 0,
+           condition_path=f"routing_share_by_{{condition}}/{{value}}/{task}/{expert}")
+    for task in ROUTED_TASKS for expert, name in EXPERTS)
 
 CAPTIONING = Table(
     "captioning", "Captioning on the OR-C2P test split (the paper's comparison, CPU size)",
@@ -125,7 +135,7 @@ def _robustness_rows() -> tuple[Row, ...]:
 ROBUSTNESS = Table(
     "robustness", "Robustness: clean, each single-sensor failure, each corruption at severity 3 and 5, each condition",
     rows=_robustness_rows(),
-    columns=(SLOT_MEAN, FDE10, *ROUTING),
+    columns=(SLOT_MEAN, FDE10, *ROUTING, *ROUTING_BY_TASK),
     plot="slot acc. %",
 )
 
