@@ -159,5 +159,8 @@ def test_sparse_option_chooses_and_fails_clearly(monkeypatch):
     auto = conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse="auto")
     assert not auto.uses_spconv(torch.device("cpu")) and not auto.uses_spconv(torch.device("cuda"))
     monkeypatch.setattr(conv3d_middle, "spconv_module", lambda: object())
+    monkeypatch.setattr(conv3d_middle, "spconv_runs_on_cuda", lambda: False)  # PyPI's plain spconv: CPU only
+    assert not auto.uses_spconv(torch.device("cuda"))
+    monkeypatch.setattr(conv3d_middle, "spconv_runs_on_cuda", lambda: True)
     assert auto.uses_spconv(torch.device("cuda")) and not auto.uses_spconv(torch.device("cpu"))
     assert not conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse="false").uses_spconv(torch.device("cuda"))

@@ -6,8 +6,9 @@ input voxel falls in its kernel window (spconv's ``SparseConv3d`` semantics), ba
 and zero elsewhere. The sparse path runs that through ``spconv`` (an optional package, never a dependency); the dense
 path runs ``torch.nn.functional.conv3d`` on the full grid and masks with the propagated occupancy.
 
-``sparse``: ``auto`` uses spconv when it imports and the input is on a GPU (spconv 2.3's backward asks for a CUDA
-stream even on the CPU), ``true`` always (an error if spconv does not import), ``false`` never.
+``sparse``: ``auto`` uses spconv when the input is on a GPU and a CUDA build of spconv imports (``spconv-cu12x``;
+on the CPU spconv 2.3's backward asks for a CUDA stream and fails), ``true`` always (an error if spconv does not
+import, or is the CPU-only build with a GPU input), ``false`` never.
 """
 
 from __future__ import annotations
@@ -25,6 +26,14 @@ def spconv_module() -> Any | None:
         return importlib.import_module("spconv.pytorch")
     except Exception:  # a missing package and a broken build are the same fault here
         return None
+
+
+def spconv_runs_on_cuda() -> bool:
+    """Whether the installed spconv has CUDA kernels (PyPI's plain ``spconv`` is its CPU-only build)."""
+    try:
+        return not importlib.import_module("spconv.cppconstants").CPU_ONLY_BUILD
+    except Exception:
+        return False
 
 
 def _parse_sparse(sparse: Any) -> Any:
@@ -72,7 +81,7 @@ class Conv3dMiddle(nn.Module):
 
     def uses_spconv(self, device: torch.device) -> bool:
         if self.sparse == "auto":
-            return device.type == "cuda" and spconv_module() is not None
+            return device.type == "cuda" and spconv_module() is not None and spconv_runs_on_cuda()
         return bool(self.sparse)
 
     def forward(self, features: torch.Tensor, coords: torch.Tensor, batch: int, grid: tuple[int, int, int]) -> torch.Tensor:
@@ -103,6 +112,9 @@ class Conv3dMiddle(nn.Module):
         spconv = spconv_module()
         if spconv is None:
             raise ImportError("lidar_encoder.sparse: the 'spconv' package does not import")
+        if features.is_cuda and not spconv_runs_on_cuda():
+            raise RuntimeError("lidar_encoder.sparse=true with a GPU input needs a CUDA build of spconv (spconv-cu12x); "
+                               "the installed one is the CPU-only 'spconv'")
         nx, ny, nz = grid
         tensor = spconv.SparseConvTensor(features, coords.int(), [nz, ny, nx], batch)
         for conv, norm, sparse_conv in zip(self.convs, self.norms, self._spconv_layers(spconv)):
