@@ -140,13 +140,13 @@ def test_dense_middle_layers_are_zero_off_the_sparse_sites_and_convolve_on_them(
 
 @pytest.mark.skipif(conv3d_middle.spconv_module() is None, reason="spconv does not import here (an optional package)")
 @pytest.mark.parametrize("training", [True, False])
-def test_dense_and_sparse_middle_layers_agree(training):
+def test_dense_and_sparse_middle_layers_agree(training, one_thread):  # spconv's CPU path races with more threads
     torch.manual_seed(0)
     middle = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS, sparse=True).train(training)
-    features, coords = _random_voxels(2, (12, 10, 10), 60, 5)
-    dense = middle.forward_dense(features, coords, 2, (12, 10, 10))
-    sparse = middle.forward_sparse(features, coords, 2, (12, 10, 10))
-    assert dense.shape == sparse.shape == (2, 6, 2, 10, 12)
+    features, coords = _random_voxels(2, (40, 32, 10), 800, 5)
+    dense = middle.forward_dense(features, coords, 2, (40, 32, 10))
+    sparse = middle.forward_sparse(features, coords, 2, (40, 32, 10))
+    assert dense.shape == sparse.shape == (2, 6, 2, 32, 40)
     torch.testing.assert_close(sparse, dense, rtol=1e-4, atol=1e-5)
 
 
@@ -164,3 +164,6 @@ def test_sparse_option_chooses_and_fails_clearly(monkeypatch):
     monkeypatch.setattr(conv3d_middle, "spconv_runs_on_cuda", lambda: True)
     assert auto.uses_spconv(torch.device("cuda")) and not auto.uses_spconv(torch.device("cpu"))
     assert not conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse="false").uses_spconv(torch.device("cuda"))
+    forced = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS, sparse=True)
+    with pytest.raises(RuntimeError, match="sparse=true on a CPU input"):
+        forced(*_random_voxels(1, (12, 10, 10), 20, 5), 1, (12, 10, 10))

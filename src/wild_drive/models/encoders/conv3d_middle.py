@@ -6,9 +6,11 @@ input voxel falls in its kernel window (spconv's ``SparseConv3d`` semantics), ba
 and zero elsewhere. The sparse path runs that through ``spconv`` (an optional package, never a dependency); the dense
 path runs ``torch.nn.functional.conv3d`` on the full grid and masks with the propagated occupancy.
 
-``sparse``: ``auto`` uses spconv when the input is on a GPU and a CUDA build of spconv imports (``spconv-cu12x``;
-on the CPU spconv 2.3's backward asks for a CUDA stream and fails), ``true`` always (an error if spconv does not
-import, or is the CPU-only build with a GPU input), ``false`` never.
+``sparse``: ``auto`` uses spconv when the input is on a GPU and a CUDA build of spconv imports (``spconv-cu12x``),
+``true`` always (an error if spconv does not import, on a CPU input, or with the CPU-only build and a GPU input),
+``false`` never. On the CPU, spconv 2.3.8 (PyPI's ``spconv``) runs forward only (its backward asks for a CUDA stream)
+and, with two torch threads, gave wrong values at some sites in some runs (0-285 of 18,432 on a 96 x 96 x 10 grid);
+with one thread it matched the dense path (``tests/models/test_voxelnet_3d.py``).
 """
 
 from __future__ import annotations
@@ -86,6 +88,10 @@ class Conv3dMiddle(nn.Module):
 
     def forward(self, features: torch.Tensor, coords: torch.Tensor, batch: int, grid: tuple[int, int, int]) -> torch.Tensor:
         if self.uses_spconv(features.device):
+            if not features.is_cuda:
+                raise RuntimeError(
+                    "lidar_encoder.sparse=true on a CPU input: spconv 2.3's CPU path cannot train (its backward asks "
+                    "for a CUDA stream) and gives wrong sites with more than one torch thread; use sparse=auto or false")
             return self.forward_sparse(features, coords, batch, grid)
         return self.forward_dense(features, coords, batch, grid)
 
