@@ -14,8 +14,8 @@ from wild_drive.config import config_dir
 from wild_drive.models.encoders import conv3d_middle
 from wild_drive.models.encoders.voxelnet_3d import point_inputs
 
-# The paper's widths on a 6.4 x 6.4 m patch (32 x 32 x 10 voxels): the full 320 x 240 x 10 grid takes ~35 s a
-# forward on a 2-core CPU.
+# The paper's widths on a 6.4 x 6.4 m patch (32 x 32 x 10 voxels): the full 320 x 240 x 10 grid is too slow for a unit
+# test on a CPU (docs/voxelnet.md).
 SMALL_RANGE = [-3.2, 0.0, -3.0, 3.2, 6.4, 1.0]
 
 

@@ -4,8 +4,8 @@ random Qwen2 snapshot in ``WEIGHTS/Qwen2.5-{0.5B,3B}-Instruct`` (config.json wit
 head grouping, safetensors, tokenizer; the 3B one sharded with an index, as the release is) and a timm DINOv3 weight
 file in ``WEIGHTS/vit_small_patch16_dinov3.lvd1689m/model.safetensors``.
 
-VoxelNet keeps the paper's voxels and widths on a 12.8 x 6.4 m patch (``lidar_encoder.point_cloud_range``): its
-dense Conv3D middle layers on the full 64 x 48 m range take ~70 s a training step on a 2-core CPU."""
+VoxelNet keeps the paper's voxels and widths on a 12.8 x 6.4 m patch (``lidar_encoder.point_cloud_range``): on the
+full 64 x 48 m range its dense Conv3D middle layers are too slow for a CPU test (docs/voxelnet.md)."""
 
 from __future__ import annotations
 

@@ -9,8 +9,7 @@ path runs ``torch.nn.functional.conv3d`` on the full grid and masks with the pro
 ``sparse``: ``auto`` uses spconv when the input is on a GPU and a CUDA build of spconv imports (``spconv-cu12x``),
 ``true`` always (an error if spconv does not import, on a CPU input, or with the CPU-only build and a GPU input),
 ``false`` never. On the CPU, spconv 2.3.8 (PyPI's ``spconv``) runs forward only (its backward asks for a CUDA stream)
-and, with two torch threads, gave wrong values at some sites in some runs (0-285 of 18,432 on a 96 x 96 x 10 grid);
-with one thread it matched the dense path (``tests/models/test_voxelnet_3d.py``).
+and with two torch threads gave wrong values at some sites (``docs/voxelnet.md``, ``benchmarks/bench_conv3d_middle.py``).
 """
 
 from __future__ import annotations
