@@ -62,6 +62,9 @@ class FCMaxPool(nn.Module):
 
 @register("lidar_encoder", "voxelnet_3d")
 class VoxelNet3DEncoder(LidarEncoder):
+    """``points (B, N, 4)`` + ``points_mask (B, N)`` -> ``F_l (B, H_l, W_l, out_dim)``; ``middle_layers`` are
+    ``{width, stride, padding}`` (z, y, x) Conv3Ds, ``rpn_blocks`` ``{width, layers}`` (``conf/lidar_encoder/voxelnet.yaml``)."""
+
     def __init__(
         self,
         *,
@@ -72,8 +75,8 @@ class VoxelNet3DEncoder(LidarEncoder):
         max_voxels: int = 40000,
         vfe_widths: Sequence[int] = (32, 128),
         fc_width: int = 128,
-        middle_layers: Sequence[Mapping[str, Any]] = (),
-        rpn_blocks: Sequence[Mapping[str, Any]] = (),
+        middle_layers: Sequence[Mapping[str, Any]],
+        rpn_blocks: Sequence[Mapping[str, Any]],
         rpn_concat_width: int = 256,
         sparse: Any = "auto",
     ) -> None:
