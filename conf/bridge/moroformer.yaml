@@ -11,7 +11,7 @@ expert_layers: 2
 router_layers: 1
 compressed_tokens: 8            # per task and branch: 5 x 3 x 8 = 120 LLM tokens in both routing modes
 compression: attention          # learned seeds pool each branch's queries (none: every query a token)
-window_lidar: 5                 # l_l, BEV cells (1.28 m each with voxelnet.yaml)
+window_lidar: 5                 # l_l, BEV cells (1.6 m each with voxelnet.yaml)
 window_camera: 5                # l_c, camera cells (16 px each)
 reference_x: [-10.0, 10.0]      # fixed 8 x 8 reference grid in front of the vehicle, metres
 reference_y: [6.0, 36.0]

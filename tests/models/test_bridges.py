@@ -54,8 +54,8 @@ def test_tiny_bridge_shapes(key):
 @pytest.mark.parametrize("key", list(PAPER))
 def test_paper_bridge_shapes(key):
     cfg = PAPER[key]
-    # voxelnet.yaml's 38 x 50 BEV and DINOv3 on a 640 x 352 image (22 x 40 patches)
-    scene = random_scene(1, 256, lidar_grid=(38, 50), camera_grid=(22, 40), point_cloud_range=(-32, -16, -3, 32, 32.64, 1))
+    # voxelnet.yaml's 30 x 40 BEV (1.6 m cells over 48 x 64 m) and DINOv3 on a 640 x 352 image (22 x 40 patches)
+    scene = random_scene(1, 256, lidar_grid=(30, 40), camera_grid=(22, 40), point_cloud_range=(-32, -16, -3, 32, 32, 1))
     bridge = registry.build("bridge", cfg, in_dim=256, d_llm=896).eval()
     with torch.no_grad():
         out = bridge(scene)
