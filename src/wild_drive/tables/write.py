@@ -113,11 +113,12 @@ def plot(table: Table, lines: Sequence[Line], header: Sequence[str], path: Path)
     else:
         ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=7)
     ax.set_ylabel(table.plot)
-    ax.set_title(table.title, fontsize=9)
-    notes = "\n".join(textwrap.fill(note, 200) for note in header)
+    per_inch = fig.get_figwidth() * 72 / 0.75  # characters of a font size that fit across the figure: 72 / (0.75 size)
+    ax.set_title(textwrap.fill(table.title, int(per_inch / 9)), fontsize=9)
+    notes = "\n".join(textwrap.fill(note, int(per_inch / 5)) for note in header)
     fig.text(0.01, 0.005, notes, fontsize=5, va="bottom")
     fig.tight_layout(rect=(0, 0.025 * (notes.count("\n") + 1), 1, 1))
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")  # nothing cut at the edges
     plt.close(fig)
 
 
