@@ -37,11 +37,12 @@ def relative(path: Path, root: Path) -> str:
 
 
 def make_record(split: str, sequence: str, sample: dict, action: str, action_source: str, root: Path) -> dict:
-    from wild_drive.build import qa
+    return finish_record(partial_record(split, sequence, sample, root), action, action_source)
 
-    labels = {slot: sample["labels"][slot] for slot in SLOTS if slot != "action"} | {"action": action}
-    labels = {slot: labels[slot] for slot in SLOTS}
-    answers = {task: qa.render_answer(task, labels) for task in TASKS}
+
+def partial_record(split: str, sequence: str, sample: dict, root: Path) -> dict:
+    """A record less what the action decides (``labels.action``, ``answers``, ``caption``, ``action``,
+    ``action_source``, ``tags``): what one sequence's pass knows before the action vocabulary is fitted."""
     calib = sample["calib"]
     return {
         "split": split,
@@ -52,17 +53,33 @@ def make_record(split: str, sequence: str, sample: dict, action: str, action_sou
         "paths": {kind: relative(p, root) for kind, p in sorted(sample["frame"].paths.items())},
         "calib": {"cam_K": _round(calib.cam_K, 6), "cam_RT": _round(calib.cam_RT, 6),
                   "lidar_R": _round(calib.lidar_R, 6), "lidar_T": _round(calib.lidar_T, 6)},
+        "labels": {slot: sample["labels"][slot] for slot in SLOTS if slot != "action"},
+        "annotator_action": sample["labels"].get("action"),
+        "waypoints": _round(sample["waypoints"]),
+        "waypoint_mask": [bool(m) for m in sample["waypoint_mask"]],
+        "velocity": _round(sample["velocity"]),
+        "pose": _round(sample["pose"], 5),
+    }
+
+
+def finish_record(partial: dict, action: str, action_source: str) -> dict:
+    """The record of :func:`partial_record` with its action (fields in the manifest's order)."""
+    from wild_drive.build import qa
+
+    labels = partial["labels"] | {"action": action}
+    labels = {slot: labels[slot] for slot in SLOTS}
+    answers = {task: qa.render_answer(task, labels) for task in TASKS}
+    head = ("split", "sequence", "timestamp", "frame_index", "time_s", "paths", "calib")
+    return {
+        **{key: partial[key] for key in head},
         "labels": labels,
         "answers": answers,
         "caption": qa.default_spec().separator.join(answers[t] for t in TASKS),
         "action": action,
         "action_source": action_source,
-        "annotator_action": sample["labels"].get("action"),
+        "annotator_action": partial["annotator_action"],
         "tags": {"weather": labels["weather"], "illumination": labels["illumination"]},
-        "waypoints": _round(sample["waypoints"]),
-        "waypoint_mask": [bool(m) for m in sample["waypoint_mask"]],
-        "velocity": _round(sample["velocity"]),
-        "pose": _round(sample["pose"], 5),
+        **{key: partial[key] for key in ("waypoints", "waypoint_mask", "velocity", "pose")},
     }
 
 
