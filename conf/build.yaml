@@ -35,5 +35,6 @@ build:
   vocab_from: null              # metadata.json of a built benchmark: reuse its action centres (no refit)
   seed: ${seed}
   progress: true
+  workers: 1                    # processes running the sequences' passes (KISS-ICP is per sequence); any N writes the same files
 
 seed: 0
