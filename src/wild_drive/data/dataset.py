@@ -3,7 +3,8 @@
 Each record names its frame (``split``, ``sequence``, ``timestamp``); the camera image, the LiDAR
 points and the calibration are read through the ORAD-3D reader (``wild_drive.data.orad3d``), so
 real and synthetic roots share one path. The root is the ``root`` argument, else the ``root`` of
-the ``metadata.json`` beside the manifest (record paths are relative to it).
+the ``metadata.json`` beside the manifest (record paths are relative to it). The records stay in the file
+(:class:`~wild_drive.data.manifest_records.ManifestRecords`): memory does not grow with the manifest.
 
 With ``cache_frames`` each frame's decoded arrays (:class:`FrameArrays`) stay in memory after its first read; a
 sample always gets copies of them.
@@ -37,6 +38,7 @@ import torch
 import torch.nn.functional as F
 
 from wild_drive.batch import ACTIONS
+from wild_drive.data.manifest_records import ManifestRecords
 
 Transform = Callable[..., dict]
 
@@ -74,13 +76,14 @@ def manifest_root(path: str | Path) -> Path:
     return Path(data["root"])
 
 
-def check_root(root: Path, records: list[dict], manifest: Path) -> None:
+def check_root(root: Path, records: Iterable[dict], manifest: Path) -> None:
     """Every sequence folder the records name exists under ``root`` (a moved or deleted world is named here, not as
-    an empty sequence at the first read)."""
+    an empty sequence at the first read); ``records`` may be a :class:`ManifestRecords` (its ``sequences`` are used)."""
     if not root.is_dir():
         raise FileNotFoundError(f"{manifest}: its root {root} is not a directory (moved or deleted?): pass root= or "
                                 "rebuild the benchmark")
-    for split, sequence in sorted({(r["split"], r["sequence"]) for r in records}):
+    named = getattr(records, "sequences", None)
+    for split, sequence in sorted(named if named is not None else {(r["split"], r["sequence"]) for r in records}):
         if not (root / split / sequence).is_dir():
             raise FileNotFoundError(f"{manifest}: sequence {split}/{sequence} is not under its root {root} (moved or "
                                     "deleted?): pass root= or rebuild the benchmark")
@@ -163,7 +166,7 @@ class ORC2PDataset(torch.utils.data.Dataset):
         self._frames: dict[int, FrameArrays] = {}
         self.freespace = bool(freespace)  # read the gt_image masks (only a free-space head needs them)
         self.obstacle_location = bool(obstacle_location)  # read labels/<ts>.json (only an obstacle head needs it)
-        self.records = read_manifest(self.manifest_path)
+        self.records = ManifestRecords(self.manifest_path)  # read from the file when asked (memory: two int64 a record)
         self.root = Path(root) if root is not None else manifest_root(self.manifest_path)
         check_root(self.root, self.records, self.manifest_path)
         self.transforms = build_transforms(transforms)
