@@ -102,8 +102,7 @@ def main() -> None:
                                  text=True, check=True)
             m = json.loads(run.stdout.strip().splitlines()[-1])
             grown = m["rss_after_mb"] - m["rss_before_mb"]
-            print(f"{way:8s} resident {m['rss_after_mb']:.1f} MB, +{grown:.1f} MB for the records "
-                  f"({grown * 2**20 / max(m['records'], 1):.0f} bytes a record): {what}")
+            print(f"{way:8s} resident {m['rss_after_mb']:.1f} MB, +{grown:.1f} MB for {m['records']} records: {what}")
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+from array import array
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -33,7 +34,7 @@ class ManifestRecords(Sequence):
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"OR-C2P manifest {self.path} does not exist (build it with `python -m wild_drive.build`)")
-        starts, ends, sequences = [], [], set()
+        starts, ends, sequences = array("q"), array("q"), set()  # 8 bytes an entry, no int objects
         with self.path.open("rb") as fh:
             self._identity = _identity(self.path)
             offset = 0
@@ -49,7 +50,7 @@ class ManifestRecords(Sequence):
                 starts.append(begin)
                 ends.append(offset)
                 sequences.add((record["split"], record["sequence"]))
-        self._spans = np.stack([np.asarray(starts, dtype=np.int64), np.asarray(ends, dtype=np.int64)], axis=1)  # (N, 2)
+        self._spans = np.stack([np.frombuffer(starts, dtype=np.int64), np.frombuffer(ends, dtype=np.int64)], axis=1)  # (N, 2)
         self.sequences = frozenset(sequences)
         self._fh, self._pid = None, None
 
