@@ -104,7 +104,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     made_by = eval_fingerprint(cfg, options, data)
     datamodule = ORC2PDataModule(**data, seed=int(cfg.seed), corruption=corruption, test_split=cfg.split)
     trainer = instantiate(cfg.trainer, logger=False, callbacks=[], enable_checkpointing=False)
-    trainer.test(module, datamodule=datamodule)
+    trainer.test(module, datamodule=datamodule)  # under DDP each rank runs a shard; all hold every record after it
+    if not trainer.is_global_zero:  # one report, written once
+        return {}
     scorer = cfg.get("bertscore")
     report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons,
                        bertscore=OmegaConf.to_container(scorer, resolve=True) if scorer is not None else None)

@@ -307,6 +307,12 @@ class WildDriveModule(L.LightningModule):
     def on_test_epoch_start(self) -> None:
         self.test_records = []
 
+    def on_test_epoch_end(self) -> None:
+        from wild_drive.training.gather import gather_records
+
+        # under DDP every rank ends with all ranks' records, once each, in the one-process order
+        self.test_records = gather_records(self.test_records, len(self.trainer.test_dataloaders.dataset))
+
     # ---------------------------------------------------------------- exact resume
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         # plain tensors / lists / ints only, so Lightning's weights-only loading accepts them
