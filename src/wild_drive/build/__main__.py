@@ -1,4 +1,4 @@
-"""``python -m wild_drive.build root=DIR out_dir=DIR [poses=kiss_icp|file|auto] [keyframe_stride=N]``.
+"""``python -m wild_drive.build root=DIR out_dir=DIR [poses=kiss_icp|file|auto] [keyframe_stride=N] [build.workers=N]``.
 
 Reads an ORAD-3D root (real or synthetic) and writes OR-C2P: ``<out_dir>/<split>.jsonl``,
 ``metadata.json``, ``trajectory_set.npy`` (CoverNet) and ``anchors.npy`` (MultiPath). Configuration: ``conf/build.yaml``. Heavy imports
@@ -26,7 +26,8 @@ def main(cfg: DictConfig) -> None:
     counts = ", ".join(f"{split} {c['samples']}" for split, c in meta["counts"].items())
     timing = meta["timing"]
     print(f"OR-C2P written to {cfg.out_dir}: {counts} samples; {meta['frames_read']} frames in {timing['total_s']} s "
-          f"({timing['frames_per_s']} frames/s, odometry {timing['odometry_s']} s)")
+          f"({timing['frames_per_s']} frames/s over the {timing['frames_built']} built by {timing['workers']} worker(s), "
+          f"odometry {timing['odometry_s']} s)")
     if meta["ate"]:
         rmse = [a["ate_rmse_m"] for a in meta["ate"].values()]
         print(f"pose error against poses.txt: ATE RMSE mean {sum(rmse) / len(rmse):.3f} m, max {max(rmse):.3f} m "
