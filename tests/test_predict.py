@@ -86,3 +86,31 @@ def test_real_orfd_frames_without_lidar_run_camera_only(random_ckpt, orfd_sample
 def test_an_input_that_is_neither_split_nor_folder_nor_frame_is_named(random_ckpt, tmp_path):
     with pytest.raises(FileNotFoundError, match="nowhere"):
         predict(random_ckpt, tmp_path, f"input={tmp_path / 'nowhere'}")
+
+
+def test_two_processes_predict_whole_sequences_and_rank_zero_writes_all_in_order(random_ckpt, tiny_orc2p, tmp_path):
+    """``torchrun --nproc_per_node 2 -m wild_drive.predict``: each rank predicts whole sequences, rank 0 writes every
+    record in the input's order, the same as one process writes."""
+    import socket
+    import subprocess
+    import sys
+
+    common = [f"ckpt={random_ckpt}", "input=training", f"paths.data_dir={tiny_orc2p}", "figures=false", "gif=false",
+              "threads=1", "warmup=false"]
+    alone = predict(random_ckpt, tmp_path / "one", *common[1:])
+    assert len({r["sequence"] for r in alone}) == 2  # both training sequences: each rank gets one
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "two"
+    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr",
+                          "127.0.0.1", "--master_port", str(port), "-m", "wild_drive.predict", *common,
+                          f"out_dir={out}", f"hydra.run.dir={tmp_path / 'hydra'}"],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert f"{len(alone)} frames of orc2p training by 2 processes" in run.stdout
+    both = [json.loads(line) for line in (out / "predictions.jsonl").read_text().splitlines()]
+    assert [(r["sequence"], r["timestamp"]) for r in both] == [(r["sequence"], r["timestamp"]) for r in alone]
+    assert [r["slots"] for r in both] == [r["slots"] for r in alone]
+    for a, b in zip(alone, both):
+        assert torch.allclose(torch.tensor(a["trajs"]), torch.tensor(b["trajs"]), atol=1e-4)

@@ -1,5 +1,7 @@
 """``run_predict(cfg)``: a checkpoint on OR-C2P samples or raw ORAD-3D frames -> one JSON line, one PNG per frame and a
-GIF per sequence (``python -m wild_drive.predict``)."""
+GIF per sequence (``python -m wild_drive.predict``). Under a launcher (``torchrun --nproc_per_node N -m
+wild_drive.predict ...``) each process predicts whole sequences and rank 0 writes every record
+(:mod:`wild_drive.inference.shard`)."""
 
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ def run_predict(cfg) -> list[dict[str, Any]]:
     from wild_drive.inference.decoding import build_decoder, quantize_llm
     from wild_drive.inference.figure import draw, write_gif
     from wild_drive.inference.inputs import batches, read_inputs
+    from wild_drive.inference.shard import by_sequence, gather, rank_and_world, same_everywhere
     from wild_drive.inference.timing import stage_timer
     from wild_drive.plugins import discover
     from wild_drive.training.checkpoint import data_options, module_from_checkpoint
@@ -52,10 +55,12 @@ def run_predict(cfg) -> list[dict[str, Any]]:
                          sequence=cfg.get("sequence"), timestamp=cfg.get("timestamp"))
     if not inputs.samples:
         raise ValueError(f"predict input {cfg.input}: no frames")
+    rank, world = rank_and_world()
+    mine = by_sequence([str(s["sequence"]) for s in inputs.samples], rank, world)  # this process's frames
     model = module.model.eval()
     model.set_routing(module.routing["eval"])
     quantize_llm(model.llm, str(cfg.quantize))
-    out_dir = Path(cfg.out_dir)
+    out_dir = Path(same_everywhere(str(cfg.out_dir), world))
     out_dir.mkdir(parents=True, exist_ok=True)
     size = int(cfg.batch_size)
     max_points = trained.get("max_points")
@@ -66,27 +71,32 @@ def run_predict(cfg) -> list[dict[str, Any]]:
             if hasattr(decoder, "reset"):
                 decoder.reset()
         records, figures = [], {}
-        for chunk in batches(inputs.samples, size):
+        for indices in batches(mine, size):
+            chunk = [inputs.samples[k] for k in indices]
             batch = collate(chunk, max_points=max_points)
             with stage_timer(model) as seconds:
                 texts, pred, bridged = predict(batch)
             for i, base in enumerate(prediction_records(batch, texts, pred, bridged)):
                 record = frame_record(base, texts[i] if texts is not None else None, inputs.known, seconds, batch.size)
                 record.update({"decoding": str(cfg.decoding), "quantize": str(cfg.quantize)})
-                records.append(record)
+                records.append((indices[i], record))
                 if cfg.get("figures", True):
                     png = draw(record, chunk[i], out_dir / f"{record['sequence']}_{record['timestamp']}.png")
                     figures.setdefault(record["sequence"], []).append(png)
                 log.info("%s %s: %s (%.3f s)", record["sequence"], record["timestamp"],
                          texts[i] if texts is not None else "-", record["seconds"]["total"])
-    with (out_dir / "predictions.jsonl").open("w", encoding="utf-8") as fh:
-        for record in records:
-            fh.write(json.dumps(record) + "\n")
     if cfg.get("gif", True):
         for sequence, pngs in figures.items():
             if len(pngs) > 1:
                 write_gif(pngs, out_dir / f"{sequence}.gif")
     if hasattr(decoder, "acceptance"):
         log.info("speculative decoding: %s", decoder.acceptance())
-    print(f"{len(records)} frames of {inputs.kind} {inputs.name}: predictions and figures in {out_dir}")
+    records = gather(records, world, rank)  # every record on rank 0, in input order
+    if rank != 0:
+        return records
+    with (out_dir / "predictions.jsonl").open("w", encoding="utf-8") as fh:
+        for record in records:
+            fh.write(json.dumps(record) + "\n")
+    shards = f" by {world} processes" if world > 1 else ""
+    print(f"{len(records)} frames of {inputs.kind} {inputs.name}{shards}: predictions and figures in {out_dir}")
     return records
