@@ -4,6 +4,7 @@ the logged metrics are the ranks' mean, not rank 0's alone."""
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -23,7 +24,7 @@ def ddp_run(tiny_orc2p: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple
            "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
     overrides = ["+experiment=smoke", f"paths.data_dir={tiny_orc2p}", f"hydra.run.dir={run_dir}", "trainer=ddp",
                  "trainer.devices=2", "trainer.accelerator=cpu", "phase.phases=[1]",
-                 "trainer.limit_train_batches=2", "+trainer.num_sanity_val_steps=0",
+                 "trainer.limit_train_batches=2", "trainer.limit_test_batches=1.0", "+trainer.num_sanity_val_steps=0",
                  "+callbacks.probe._target_=_rank_probe.RankProbe", f"+callbacks.probe.out_dir={probe_dir}"]
     result = subprocess.run([sys.executable, "-m", "wild_drive.train", *overrides], capture_output=True, text=True,
                             env=env, timeout=300)
@@ -71,7 +72,11 @@ def test_logged_validation_loss_is_the_mean_over_both_ranks_batches(ddp_run):
     assert logged == pytest.approx(_mean(ranks[0]["val"] + ranks[1]["val"]), rel=1e-5)
 
 
-def test_the_test_split_is_left_to_one_device(ddp_run):
+def test_the_test_split_is_scored_whole_from_both_ranks_shards(ddp_run, tiny_orc2p):
     run_dir, _ = ddp_run
     assert (run_dir / "phase1" / "done.json").is_file()
-    assert not (run_dir / "phase1" / "test_metrics.json").exists()  # each rank would have scored its shard alone
+    frames = [json.loads(line) for line in (tiny_orc2p / "orc2p" / "testing.jsonl").read_text().splitlines()]
+    report = json.loads((run_dir / "phase1" / "test_metrics.json").read_text())
+    assert report["samples"] == len(frames)  # every frame once: neither one rank's shard nor the sampler's padding
+    records = [json.loads(line) for line in (run_dir / "phase1" / "test_records.jsonl").read_text().splitlines()]
+    assert [r["timestamp"] for r in records] == [f["timestamp"] for f in frames]  # the one-process order

@@ -174,14 +174,13 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
     trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=True)
     best = _best_checkpoint(trainer, phase_dir)
     metrics: dict[str, Any] = {f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
-    if cfg.get("test") and trainer.world_size > 1:  # each rank would hold its shard's records alone
-        log.info("test split skipped under %d processes: python -m wild_drive.eval ckpt=%s on one device", trainer.world_size, best)
-    elif cfg.get("test") and not trainer.fast_dev_run and not is_encoder_stage(cfg, phase):  # a stage has no captions
-        trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=True)
+    if cfg.get("test") and not trainer.fast_dev_run and not is_encoder_stage(cfg, phase):  # a stage has no captions
+        trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=True)  # under DDP: sharded, gathered
         report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
         report.update(model=model_label(module.hparams["components"]), params=model_parameters(module))
-        write_jsonl(phase_dir / "test_records.jsonl", module.test_records)
-        write_json(phase_dir / "test_metrics.json", report)
+        if trainer.is_global_zero:
+            write_jsonl(phase_dir / "test_records.jsonl", module.test_records)
+            write_json(phase_dir / "test_metrics.json", report)
         metrics.update({f"phase{phase}/test/{k}": v for k, v in _flatten(report).items()})
     return metrics, best
 
