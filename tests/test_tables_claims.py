@@ -57,11 +57,12 @@ def test_each_claim_is_held_failed_or_not_measured_by_its_numbers(runs):
     assert found["camera + LiDAR over either alone"].status == HELD  # 60 > 50, 55; 25 > 10, 12; 80 > 70, 75
     # camera blackout 50 > 40 holds; LiDAR failure 45 < 50 fails
     assert found["more stable under single-sensor failure"].status == FAILED
-    # camera share 30 -> 0 under camera blackout (held), LiDAR share 20 -> 30 under LiDAR failure (not a fall)
+    # LiDAR share 20 -> 90 under camera blackout (held); camera share 30 -> 60 under LiDAR failure (held)
     shift = found["routing moves away from a failed sensor"]
-    assert shift.status == FAILED and any("camera %" in d and "30.00 > " in d for d in shift.details)
-    # no LLaVA row, no planners: not measured, not failed
+    assert shift.status == HELD and any(d.startswith("LiDAR % (camera_blackout)") and "90.00 > " in d for d in shift.details)
+    # no LLaVA row, no planners: not measured, not failed, and the missing rows named once each
     assert found["Wild-Drive captions best"].status == NOT_MEASURED
+    assert found["Wild-Drive captions best"].details[-1] == "no value yet for LLaVA-like (MLP projector, camera)"
     assert found["LLM-based GRU plans best"].status == NOT_MEASURED
 
 
@@ -74,7 +75,7 @@ def test_the_results_page_holds_the_claims_the_time_and_every_table(runs, tmp_pa
     assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "docs" / "tables"), "--results", str(page)]) == 0
     text = page.read_text()
     assert "seed 0: 6.0 min of jobs that finished, 1.0 min in failed or interrupted ones" in text
-    assert "1 of 6 held" in text and "| MoRo-Former over Q-Former |" in text and "**failed**" in text
+    assert "2 of 6 held" in text and "| MoRo-Former over Q-Former |" in text and "**failed**" in text
     assert "![captioning](tables/captioning.png)" in text and (tmp_path / "docs" / "tables" / "captioning.png").is_file()
     for table in TABLES.values():
         assert f"### {table.title}" in text

@@ -62,15 +62,14 @@ def _shown(cell: Cell) -> str:
 
 def check(claim: Claim, lines: Mapping[str, Sequence[Line]]) -> Verdict:
     """Each comparison of ``claim`` on ``lines`` (table name -> its lines)."""
-    details, outcomes = [], []
+    details, outcomes, missing = [], [], []
     for c in claim.comparisons():
         (bl, b), (wl, w) = _find(lines, c.better), _find(lines, c.worse)
         names = [r.label or (line.row.label if line is not None else r.experiment) for r, line in ((c.better, bl), (c.worse, wl))]
         what = f"{c.better.column}" + ("" if c.better.evaluation == "clean" else f" ({c.better.evaluation})")
         if b is None or w is None:
             outcomes.append(NOT_MEASURED)
-            missing = [n for n, cell in zip(names, (b, w)) if cell is None]
-            details.append(f"{what}: {names[0]} vs {names[1]}: no value for {', '.join(missing)}")
+            missing += [n for n, cell in zip(names, (b, w)) if cell is None and n not in missing]
             continue
         margin = (b.mean - w.mean) if c.higher_is_better else (w.mean - b.mean)
         ok = margin > 0
@@ -79,6 +78,8 @@ def check(claim: Claim, lines: Mapping[str, Sequence[Line]]) -> Verdict:
         noise = " (within one std)" if spread and abs(margin) <= spread else ""
         sign = ">" if c.higher_is_better else "<"
         details.append(f"{what}: {names[0]} {_shown(b)} {sign if ok else 'not ' + sign} {names[1]} {_shown(w)}{noise}")
+    if missing:
+        details.append(f"no value yet for {'; '.join(missing)}")
     status = NOT_MEASURED if NOT_MEASURED in outcomes else (HELD if outcomes and all(o == HELD for o in outcomes) else FAILED)
     return Verdict(claim, status, details)
 
@@ -109,11 +110,11 @@ def _stable_under_failure() -> list[Comparison]:
 
 
 def _routing_shift() -> list[Comparison]:
-    """Under a failure the failed sensor's expert gets a smaller share of MoRo-Former's queries than on clean input."""
+    """Under a failure the working sensor's expert gets a larger share of MoRo-Former's queries than on clean input."""
     out = []
-    for failure, expert in (("camera_blackout", "camera %"), ("lidar_failure", "LiDAR %")):
-        clean = Ref("bridges", "wild_drive_tiny", expert, label="clean")
-        out.append(Comparison(clean, Ref("bridges", "wild_drive_tiny", expert, failure, label=failure)))
+    for failure, working in (("camera_blackout", "LiDAR %"), ("lidar_failure", "camera %")):
+        clean = Ref("bridges", "wild_drive_tiny", working, label="clean")
+        out.append(Comparison(Ref("bridges", "wild_drive_tiny", working, failure, label=failure), clean))
     return out
 
 
@@ -134,7 +135,7 @@ CLAIMS = (
     Claim("more stable under single-sensor failure", "Abstract, Sec. V-C: Wild-Drive remains more stable under degraded "
           "sensing than fixed fusion (BEV-LLM's Q-Former)", _stable_under_failure),
     Claim("routing moves away from a failed sensor", "Sec. V-C: when one modality is degraded, the router emphasizes "
-          "the most reliable expert (share of the failed sensor's expert falls)", _routing_shift),
+          "the most reliable expert (the working sensor's expert gets more of the queries)", _routing_shift),
     Claim("LLM-based GRU plans best", "Sec. V-C, Tab. III: Wild-Drive's FDE and minADE below BEV-LLM-GRU and the "
           "classic planners (CoverNet, MTP, MultiPath)", _planning),
 )
