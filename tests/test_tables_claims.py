@@ -60,10 +60,14 @@ def test_each_claim_is_held_failed_or_not_measured_by_its_numbers(runs):
     # LiDAR share 20 -> 90 under camera blackout (held); camera share 30 -> 60 under LiDAR failure (held)
     shift = found["routing moves away from a failed sensor"]
     assert shift.status == HELD and any(d.startswith("LiDAR % (camera_blackout)") and "90.00 > " in d for d in shift.details)
-    # no LLaVA row, no planners: not measured, not failed, and the missing rows named once each
-    assert found["Wild-Drive captions best"].status == NOT_MEASURED
-    assert found["Wild-Drive captions best"].details[-1] == "no value yet for LLaVA-like (MLP projector, camera)"
-    assert found["LLM-based GRU plans best"].status == NOT_MEASURED
+    # no planners: not measured; no LLaVA row, but B-4 20 < 25 against the Q-Former fails the claim all the same
+    captions = found["Wild-Drive captions best"]
+    assert captions.status == FAILED and captions.details[-1] == "no value yet for LLaVA-like (MLP projector, camera)"
+    # FDE@10s 5.0 against the Q-Former's 5.0: a tie is no win, so it fails before the planners have run
+    assert found["LLM-based GRU plans best"].status == FAILED
+    planning = found["LLM-based GRU plans best"].details
+    assert any(d.startswith("FDE@10s (m):") and "5.00 not < " in d for d in planning) and "MultiPath" in planning[-1]
+    assert {v.status for v in verdicts({})} == {NOT_MEASURED}  # nothing ran: no claim held or failed
 
 
 def test_the_results_page_holds_the_claims_the_time_and_every_table(runs, tmp_path):

@@ -1,7 +1,8 @@
 """The paper's claims, each checked against the tables' lines: held, failed, or not measured (a row not run or failed).
 
 A claim compares cells of the collected tables (:func:`wild_drive.tables.collect.collect`); each comparison is one
-"a better than b" on one column (higher or lower is better), and a claim holds when all its comparisons do. With
+"a better than b" on one column (higher or lower is better): a claim holds when all its comparisons do, fails when one
+fails, and is not measured while a row it needs has no value. With
 several seeds a comparison whose margin is within the larger standard deviation is said to be so.
 """
 
@@ -80,7 +81,8 @@ def check(claim: Claim, lines: Mapping[str, Sequence[Line]]) -> Verdict:
         details.append(f"{what}: {names[0]} {_shown(b)} {sign if ok else 'not ' + sign} {names[1]} {_shown(w)}{noise}")
     if missing:
         details.append(f"no value yet for {'; '.join(missing)}")
-    status = NOT_MEASURED if NOT_MEASURED in outcomes else (HELD if outcomes and all(o == HELD for o in outcomes) else FAILED)
+    # one comparison that fails fails the claim, whatever is still missing; a claim holds only when all are measured
+    status = FAILED if FAILED in outcomes or not outcomes else (NOT_MEASURED if NOT_MEASURED in outcomes else HELD)
     return Verdict(claim, status, details)
 
 
