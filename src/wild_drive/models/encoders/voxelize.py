@@ -25,6 +25,12 @@ class Voxels:
         return int(self.coords.shape[0])
 
 
+def check_grid(name: str, point_cloud_range, voxel_size) -> None:
+    """A voxel grid's options, checked where an encoder is built: 6 range values and 3 voxel sizes."""
+    if len(point_cloud_range) != 6 or len(voxel_size) != 3:
+        raise ValueError(f"{name}: point_cloud_range needs 6 values and voxel_size 3, got {point_cloud_range}, {voxel_size}")
+
+
 def grid_size(point_cloud_range, voxel_size) -> tuple[int, int, int]:
     """(nx, ny, nz) voxels in the range (rounded: the range should be a multiple of the voxel size)."""
     sizes = []

@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from wild_drive.models.encoders.base import LidarEncoder
-from wild_drive.models.encoders.voxelize import Voxels, grid_size, voxelize
+from wild_drive.models.encoders.voxelize import Voxels, check_grid, grid_size, voxelize
 from wild_drive.models.precision import resolve_compute_dtype
 from wild_drive.registry import register
 
@@ -88,10 +88,7 @@ class VoxelNetEncoder(LidarEncoder):
         bev_dtype: str = "auto",
     ) -> None:
         super().__init__()
-        if len(point_cloud_range) != 6 or len(voxel_size) != 3:
-            raise ValueError(
-                f"voxelnet: point_cloud_range needs 6 values and voxel_size 3, got {point_cloud_range}, {voxel_size}"
-            )
+        check_grid("voxelnet", point_cloud_range, voxel_size)
         if len(bev_widths) < 1:
             raise ValueError("voxelnet: bev_widths needs at least one entry (the full-resolution stage)")
         resolve_compute_dtype(bev_dtype, torch.device("cpu"), option="lidar_encoder.bev_dtype")  # fails here if unknown

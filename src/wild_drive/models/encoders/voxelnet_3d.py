@@ -25,7 +25,7 @@ from torch import nn
 
 from wild_drive.models.encoders.base import LidarEncoder
 from wild_drive.models.encoders.conv3d_middle import Conv3dMiddle
-from wild_drive.models.encoders.voxelize import Voxels, grid_size, voxelize
+from wild_drive.models.encoders.voxelize import Voxels, check_grid, grid_size, voxelize
 from wild_drive.models.encoders.voxelnet import VFELayer, scatter_max
 from wild_drive.registry import register
 
@@ -81,10 +81,7 @@ class VoxelNet3DEncoder(LidarEncoder):
         sparse: Any = "auto",
     ) -> None:
         super().__init__()
-        if len(point_cloud_range) != 6 or len(voxel_size) != 3:
-            raise ValueError(
-                f"voxelnet_3d: point_cloud_range needs 6 values and voxel_size 3, got {point_cloud_range}, {voxel_size}"
-            )
+        check_grid("voxelnet_3d", point_cloud_range, voxel_size)
         if abs(float(voxel_size[0]) - float(voxel_size[1])) > 1e-9:
             raise ValueError(f"voxelnet_3d: square BEV cells need voxel_size x == y, got {voxel_size}")
         if not rpn_blocks:
