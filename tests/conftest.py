@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -95,3 +96,14 @@ def _at_epoch(module, epoch: int):
 def at_epoch():
     """``at_epoch(module, epoch)``: a WildDriveModule whose ``current_epoch`` reads ``epoch`` (no fit loop)."""
     return _at_epoch
+
+
+def _write_json(path: Path, value) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(value))
+
+
+@pytest.fixture(scope="session")
+def write_json():
+    """``write_json(path, value)``: ``value`` as JSON at ``path``, its folders made (a hand-made runs folder)."""
+    return _write_json

@@ -24,20 +24,16 @@ def _report(bleu1: float, slots: float) -> dict:
             "params": {"all": {"total": 2_500_000, "trainable": 10}}, "planning": {"fde_10s": 3.0}}
 
 
-def _write(path, value) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(value))
-
 
 @pytest.fixture
-def runs(tmp_path):
+def runs(tmp_path, write_json):
     runs = tmp_path / "runs"
-    _write(runs / "seed0" / "wild_drive_tiny" / "clean.json", _report(60.0, 0.50))
-    _write(runs / "seed1" / "wild_drive_tiny" / "clean.json", _report(70.0, 0.70))
-    _write(runs / "seed0" / "qformer_tiny" / "clean.json", _report(50.0, 0.40))
-    _write(runs / "seed1" / "qformer_tiny" / "train" / "failed.json", {"error": "ValueError: no such bridge"})
+    write_json(runs / "seed0" / "wild_drive_tiny" / "clean.json", _report(60.0, 0.50))
+    write_json(runs / "seed1" / "wild_drive_tiny" / "clean.json", _report(70.0, 0.70))
+    write_json(runs / "seed0" / "qformer_tiny" / "clean.json", _report(50.0, 0.40))
+    write_json(runs / "seed1" / "qformer_tiny" / "train" / "failed.json", {"error": "ValueError: no such bridge"})
     for seed in (0, 1):
-        _write(runs / f"seed{seed}" / "llava_tiny" / "clean.failed.json", {"error": "exit status 1: out of memory"})
+        write_json(runs / f"seed{seed}" / "llava_tiny" / "clean.failed.json", {"error": "exit status 1: out of memory"})
     (runs / "seed1" / "lidar_only_tiny").mkdir(parents=True)
     (runs / "seed1" / "lidar_only_tiny" / "clean.json").write_text('{"samples": 4, "capt')  # half-written: not trusted
     return runs
@@ -88,6 +84,7 @@ def test_orc2p_statistics_come_from_the_builders_metadata(tmp_path):
     path = tmp_path / "metadata.json"
     path.write_text(json.dumps(metadata))
     table, lines = statistics_table(path)
+    assert table.title == "OR-C2P statistics (world)"  # the world's name, not the machine's path to it
     values = {line.row.label: {k: c.mean for k, c in line.cells.items()} for line in lines}
     assert values["training"] == {"sequences": 2, "frames": 6, "obstacle frames": 4, "weathers": 2, "illuminations": 1,
                                   "terrains": 2}
@@ -127,11 +124,11 @@ def test_each_experiment_trains_once_and_a_variant_after_its_base():
                                                        "wild_drive_tiny_route_loss": ["clean"]}
 
 
-def test_a_condition_without_test_frames_is_no_failure(runs):
+def test_a_condition_without_test_frames_is_no_failure(runs, write_json):
     from wild_drive.tables.spec import ROBUSTNESS
 
     report = {**_report(60.0, 0.5), "by_condition": {"weather": {"rainy": {"slot_accuracy": {"mean": 0.25}}}}}
-    _write(runs / "seed0" / "qformer_tiny" / "clean.json", report)
+    write_json(runs / "seed0" / "qformer_tiny" / "clean.json", report)
     lines = {(l.row.experiment, l.row.group): l for l in collect(runs, ROBUSTNESS, [0])}
     assert lines[("qformer_tiny", "weather: rainy")].cells["slot acc. %"].mean == 25.0
     assert lines[("qformer_tiny", "weather: sunny")].status == "no test frames with weather sunny"

@@ -22,23 +22,19 @@ def _report(slots: float, bleu4: float, bert_p: float, fde: float = 5.0, routing
     return report
 
 
-def _write(path, value) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(value))
-
 
 @pytest.fixture
-def runs(tmp_path):
+def runs(tmp_path, write_json):
     runs = tmp_path / "runs"
     seed = runs / "seed0"
-    _write(seed / "wild_drive_tiny" / "clean.json", _report(0.70, 20.0, 0.90, routing=(0.2, 0.3, 0.5)))
-    _write(seed / "qformer_tiny" / "clean.json", _report(0.60, 25.0, 0.80))  # higher B-4 than MoRo-Former
-    _write(seed / "camera_only_tiny" / "clean.json", _report(0.50, 10.0, 0.70))
-    _write(seed / "lidar_only_tiny" / "clean.json", _report(0.55, 12.0, 0.75))
-    _write(seed / "wild_drive_tiny" / "camera_blackout.json", _report(0.50, 1.0, 0.5, routing=(0.9, 0.0, 0.1)))
-    _write(seed / "qformer_tiny" / "camera_blackout.json", _report(0.40, 1.0, 0.5))
-    _write(seed / "wild_drive_tiny" / "lidar_failure.json", _report(0.45, 1.0, 0.5, routing=(0.3, 0.6, 0.1)))  # LiDAR share up
-    _write(seed / "qformer_tiny" / "lidar_failure.json", _report(0.50, 1.0, 0.5))
+    write_json(seed / "wild_drive_tiny" / "clean.json", _report(0.70, 20.0, 0.90, routing=(0.2, 0.3, 0.5)))
+    write_json(seed / "qformer_tiny" / "clean.json", _report(0.60, 25.0, 0.80))  # higher B-4 than MoRo-Former
+    write_json(seed / "camera_only_tiny" / "clean.json", _report(0.50, 10.0, 0.70))
+    write_json(seed / "lidar_only_tiny" / "clean.json", _report(0.55, 12.0, 0.75))
+    write_json(seed / "wild_drive_tiny" / "camera_blackout.json", _report(0.50, 1.0, 0.5, routing=(0.9, 0.0, 0.1)))
+    write_json(seed / "qformer_tiny" / "camera_blackout.json", _report(0.40, 1.0, 0.5))
+    write_json(seed / "wild_drive_tiny" / "lidar_failure.json", _report(0.45, 1.0, 0.5, routing=(0.3, 0.6, 0.1)))  # LiDAR share up
+    write_json(seed / "qformer_tiny" / "lidar_failure.json", _report(0.50, 1.0, 0.5))
     return runs
 
 

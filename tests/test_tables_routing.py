@@ -24,17 +24,13 @@ def _record(weather: str, illumination: str, counts_by_task: dict[str, list[int]
             "route_counts_by_task": counts_by_task}
 
 
-def _write(path, report) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(report))
-
 
 def test_the_routed_tasks_are_the_moroformer_configs():
     for name in ("moroformer", "moroformer_tiny"):
         assert tuple(OmegaConf.load(f"{config_dir()}/bridge/{name}.yaml").routed_tasks) == ROUTED_TASKS
 
 
-def test_routing_shares_per_task_are_columns_of_each_evaluation_and_condition_row(tmp_path):
+def test_routing_shares_per_task_are_columns_of_each_evaluation_and_condition_row(tmp_path, write_json):
     manifest = tmp_path / "training.jsonl"
     manifest.write_text(json.dumps({"labels": {slot: "a" for slot in SLOTS}}) + "\n")
     # [LiDAR, camera, fusion] queries of each routed task, per frame
@@ -43,10 +39,10 @@ def test_routing_shares_per_task_are_columns_of_each_evaluation_and_condition_ro
               ("sunny", "darkness", {"terrain": [0, 4, 0], "obstacle": [0, 0, 4], "suggestion": [2, 2, 0]})]
     runs = tmp_path / "runs"
     clean = summarize([_record(*f) for f in frames], train_manifest=manifest, horizons=[1.0])
-    _write(runs / "seed0" / "wild_drive_tiny" / "clean.json", clean)
+    write_json(runs / "seed0" / "wild_drive_tiny" / "clean.json", clean)
     dark = summarize([_record(*frames[0][:2], {"terrain": [0, 0, 4], "obstacle": [4, 0, 0], "suggestion": [1, 0, 3]})],
                      train_manifest=manifest, horizons=[1.0])
-    _write(runs / "seed0" / "wild_drive_tiny" / "camera_blackout.json", dark)
+    write_json(runs / "seed0" / "wild_drive_tiny" / "camera_blackout.json", dark)
 
     lines = {(line.row.experiment, line.row.group): line.cells for line in collect(runs, ROBUSTNESS, [0])}
     ours = lines[("wild_drive_tiny", "clean")]

@@ -67,8 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         Path(found[-1]["data_dir"]) / "orc2p" / "metadata.json" if found else None)
     if metadata is not None and metadata.is_file():
         table, lines = statistics_table(metadata)
-        write_table(table, lines, header[:1] + [f"From {metadata}."], out)
-        combined.append(to_markdown(table, lines, [f"From {metadata}."]))
+        source = f"From the builder's {metadata.parent.name}/{metadata.name}."
+        write_table(table, lines, header[:1] + [source], out)
+        combined.append(to_markdown(table, lines, [source]))
     for name in args.tables:
         table = TABLES[name]
         lines = collected[name] = collect(runs, table, seeds)
@@ -93,11 +94,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def time_lines(runs: Path) -> list[str]:
     """Each seed's summed job wall time from ``RUNS/timings.jsonl`` (finished jobs and failed ones apart)."""
+    from wild_drive.tables.suite import parse_json_object
+
     path, per_seed = runs / "timings.jsonl", {}
     if not path.is_file():
         return ["No timings.jsonl in the runs folder."]
     for text in path.read_text().splitlines():
-        record = read_json_line(text)
+        record = parse_json_object(text)
         if record is None or not str(record.get("job", "")).startswith("seed "):
             continue
         seed = str(record["job"]).split()[1]
@@ -105,16 +108,6 @@ def time_lines(runs: Path) -> list[str]:
         per_seed[seed] = [ok + record["seconds"], bad] if record.get("ok") else [ok, bad + record["seconds"]]
     return [f"seed {seed}: {ok / 60:.1f} min of jobs that finished" + (f", {bad / 60:.1f} min in failed or interrupted "
             "ones" if bad else "") for seed, (ok, bad) in sorted(per_seed.items())] or ["No job has run."]
-
-
-def read_json_line(text: str) -> dict | None:
-    import json
-
-    try:
-        value = json.loads(text)
-    except ValueError:
-        return None
-    return value if isinstance(value, dict) else None
 
 
 if __name__ == "__main__":

@@ -45,7 +45,8 @@ def statistics_table(metadata_path: Path) -> tuple[Table, list[Line]]:
     for c, slot in (("weathers", "weather"), ("illuminations", "illumination"), ("terrains", "terrain")):
         total[c] = len({v for split in metadata["label_distribution"].values() for v, n in split[slot].items() if n > 0})
     stats["all"] = total
-    table = Table("orc2p_statistics", f"OR-C2P statistics ({metadata.get('root', path.parent)})",
+    world = Path(str(metadata.get("root", path.parent))).name  # the world's folder name: no machine's path in a table
+    table = Table("orc2p_statistics", f"OR-C2P statistics ({world})",
                   rows=tuple(Row(split, "-", "-") for split in stats), columns=tuple(Column(c, c, 1, 0) for c in COLUMNS),
                   plot="frames")
     lines = [Line(row, {c: Cell(float(stats[row.label][c]), None, 1) for c in COLUMNS}, [], {}) for row in table.rows]

@@ -50,13 +50,21 @@ def git_revision(start: Path | None = None) -> str:
     return head + ("+dirty" if dirty else "")
 
 
+def parse_json_object(text: str) -> dict | None:
+    """The JSON object ``text`` holds, or None where it holds none (cut short, another value: not trusted)."""
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
+
+
 def read_json(path: Path) -> dict | None:
     """The JSON object in ``path``, or None where it is missing or unreadable (half-written: not trusted)."""
     try:
-        value = json.loads(Path(path).read_text())
-    except (OSError, ValueError):
+        return parse_json_object(Path(path).read_text())
+    except OSError:
         return None
-    return value if isinstance(value, dict) else None
 
 
 def trained(run_dir: Path) -> bool:
