@@ -59,10 +59,11 @@ def test_each_claim_is_held_failed_or_not_measured_by_its_numbers(runs):
     # no planners: not measured; no LLaVA row, but B-4 20 < 25 against the Q-Former fails the claim all the same
     captions = found["Wild-Drive captions best"]
     assert captions.status == FAILED and captions.details[-1] == "no value yet for LLaVA-like (MLP projector, camera)"
-    # FDE@10s 5.0 against the Q-Former's 5.0: a tie is no win, so it fails before the planners have run
-    assert found["LLM-based GRU plans best"].status == FAILED
-    planning = found["LLM-based GRU plans best"].details
-    assert any(d.startswith("FDE@10s (m):") and "5.00 not < " in d for d in planning) and "MultiPath" in planning[-1]
+    # FDE@10s 5.0 against the Q-Former's 5.0: a tie is no win
+    bev_llm = found["MoRo-Former's GRU over BEV-LLM-GRU"]
+    assert bev_llm.status == FAILED and any(d.startswith("FDE@10s (m):") and "5.00 not < " in d for d in bev_llm.details)
+    classic = found["LLM-based GRU over the classic planners"]  # the planners have not run
+    assert classic.status == NOT_MEASURED and "MultiPath" in classic.details[-1]
     assert {v.status for v in verdicts({})} == {NOT_MEASURED}  # nothing ran: no claim held or failed
 
 
@@ -75,7 +76,7 @@ def test_the_results_page_holds_the_claims_the_time_and_every_table(runs, tmp_pa
     assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "docs" / "tables"), "--results", str(page)]) == 0
     text = page.read_text()
     assert "seed 0: 6.0 min of jobs that finished, 1.0 min in failed or interrupted ones" in text
-    assert "2 of 6 held" in text and "| MoRo-Former over Q-Former |" in text and "**failed**" in text
+    assert "2 of 7 held" in text and "| MoRo-Former over Q-Former |" in text and "**failed**" in text
     assert "![captioning](tables/captioning.png)" in text and (tmp_path / "docs" / "tables" / "captioning.png").is_file()
     for table in TABLES.values():
         assert f"### {table.title}" in text

@@ -120,10 +120,13 @@ def _routing_shift() -> list[Comparison]:
     return out
 
 
-def _planning() -> list[Comparison]:
-    ours = "wild_drive_tiny"
-    return [Comparison(Ref("planning", ours, col), Ref("planning", other, col), higher_is_better=False)
-            for col in ("FDE@10s (m)", "minADE@5") for other in ("qformer_tiny", "covernet_tiny", "mtp_tiny", "multipath_tiny")]
+def _planning(others: Sequence[str]) -> Callable[[], list[Comparison]]:
+    """Wild-Drive's FDE@10s and minADE below each of ``others``' (experiments of the planning table)."""
+    def comparisons() -> list[Comparison]:
+        return [Comparison(Ref("planning", "wild_drive_tiny", col), Ref("planning", other, col), higher_is_better=False)
+                for col in ("FDE@10s (m)", "minADE@5") for other in others]
+
+    return comparisons
 
 
 CLAIMS = (
@@ -138,8 +141,10 @@ CLAIMS = (
           "sensing than fixed fusion (BEV-LLM's Q-Former)", _stable_under_failure),
     Claim("routing moves away from a failed sensor", "Sec. V-C: when one modality is degraded, the router emphasizes "
           "the most reliable expert (the working sensor's expert gets more of the queries)", _routing_shift),
-    Claim("LLM-based GRU plans best", "Sec. V-C, Tab. III: Wild-Drive's FDE and minADE below BEV-LLM-GRU and the "
-          "classic planners (CoverNet, MTP, MultiPath)", _planning),
+    Claim("LLM-based GRU over the classic planners", "Sec. V-C, Tab. III: Wild-Drive's FDE and minADE below "
+          "CoverNet, MTP and MultiPath (no LLM)", _planning(("covernet_tiny", "mtp_tiny", "multipath_tiny"))),
+    Claim("MoRo-Former's GRU over BEV-LLM-GRU", "Sec. V-C, Tab. III: Wild-Drive's FDE and minADE below BEV-LLM-GRU "
+          "(Q-Former, planning token, GRU)", _planning(("qformer_tiny",))),
 )
 
 
