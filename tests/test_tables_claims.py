@@ -71,11 +71,14 @@ def test_the_results_page_holds_the_claims_the_time_and_every_table(runs, tmp_pa
     (runs / "timings.jsonl").write_text("\n".join(json.dumps(r) for r in (
         {"job": "seed 0 encoder stage", "seconds": 120.0, "ok": True},
         {"job": "seed 0 qformer_tiny training", "seconds": 60.0, "ok": False},
-        {"job": "seed 0 qformer_tiny training", "seconds": 240.0, "ok": True})) + "\nnot json\n")
+        {"job": "seed 0 qformer_tiny training", "seconds": 240.0, "ok": True},
+        {"job": "seed 2 encoder stage", "seconds": 30.0, "ok": True})) + "\nnot json\n")
     page = tmp_path / "docs" / "results.md"
-    assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "docs" / "tables"), "--results", str(page)]) == 0
+    assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "docs" / "tables"), "--results", str(page),
+                         "--seeds", "0"]) == 0
     text = page.read_text()
     assert "seed 0: 6.0 min of jobs that finished, 1.0 min in failed or interrupted ones" in text
+    assert "seed 2" not in text  # a seed left out of --seeds is left out of the time too
     assert "2 of 7 held" in text and "| MoRo-Former over Q-Former |" in text and "**failed**" in text
     assert "![captioning](tables/captioning.png)" in text and (tmp_path / "docs" / "tables" / "captioning.png").is_file()
     for table in TABLES.values():

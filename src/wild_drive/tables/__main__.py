@@ -85,15 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.results:
         from wild_drive.tables.results import results_page
 
-        page = results_page(header, time_lines(runs), collected, combined, plots=[
+        page = results_page(header, time_lines(runs, seeds), collected, combined, plots=[
             Path(os.path.relpath(out / f"{name}.png", Path(args.results).resolve().parent)) for name in collected])
         Path(args.results).write_text(page)
         print(f"results -> {args.results}")
     return 0
 
 
-def time_lines(runs: Path) -> list[str]:
-    """Each seed's summed job wall time from ``RUNS/timings.jsonl`` (finished jobs and failed ones apart)."""
+def time_lines(runs: Path, seeds: list[int]) -> list[str]:
+    """Each of ``seeds``' summed job wall time from ``RUNS/timings.jsonl`` (finished jobs and failed ones apart)."""
     from wild_drive.tables.suite import parse_json_object
 
     path, per_seed = runs / "timings.jsonl", {}
@@ -104,10 +104,13 @@ def time_lines(runs: Path) -> list[str]:
         if record is None or not str(record.get("job", "")).startswith("seed "):
             continue
         seed = str(record["job"]).split()[1]
+        if not seed.isdigit() or int(seed) not in seeds:
+            continue
         ok, bad = per_seed.setdefault(seed, [0.0, 0.0])
         per_seed[seed] = [ok + record["seconds"], bad] if record.get("ok") else [ok, bad + record["seconds"]]
     return [f"seed {seed}: {ok / 60:.1f} min of jobs that finished" + (f", {bad / 60:.1f} min in failed or interrupted "
-            "ones" if bad else "") for seed, (ok, bad) in sorted(per_seed.items())] or ["No job has run."]
+            "ones" if bad else "") for seed, (ok, bad) in sorted(per_seed.items(), key=lambda item: int(item[0]))] or [
+        "No job of these seeds has run."]
 
 
 if __name__ == "__main__":
