@@ -63,7 +63,7 @@ def read_json(path: Path) -> dict | None:
     """The JSON object in ``path``, or None where it is missing or unreadable (half-written: not trusted)."""
     try:
         return parse_json_object(Path(path).read_text())
-    except OSError:
+    except (OSError, UnicodeDecodeError):  # missing, unreadable, or bytes that are no text
         return None
 
 
