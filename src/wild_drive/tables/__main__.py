@@ -103,13 +103,14 @@ def time_lines(runs: Path, seeds: list[int]) -> list[str]:
         record = parse_json_object(text)
         if record is None or not str(record.get("job", "")).startswith("seed "):
             continue
-        seed = str(record["job"]).split()[1]
-        if not seed.isdigit() or int(seed) not in seeds:
+        word = str(record["job"]).split()[1]
+        seed = int(word) if word.isdigit() else None
+        if seed not in seeds:
             continue
         ok, bad = per_seed.setdefault(seed, [0.0, 0.0])
         per_seed[seed] = [ok + record["seconds"], bad] if record.get("ok") else [ok, bad + record["seconds"]]
     return [f"seed {seed}: {ok / 60:.1f} min of jobs that finished" + (f", {bad / 60:.1f} min in failed or interrupted "
-            "ones" if bad else "") for seed, (ok, bad) in sorted(per_seed.items(), key=lambda item: int(item[0]))] or [
+            "ones" if bad else "") for seed, (ok, bad) in sorted(per_seed.items())] or [
         "No job of these seeds has run."]
 
 
