@@ -13,7 +13,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 
 REPO = Path(__file__).resolve().parents[1]
-ORFD_SAMPLE = REPO.parent / "shared" / "data" / "orfd-sample" / "y0613_1242"
+ORFD_SAMPLE = REPO / "tests" / "data" / "orfd-sample" / "y0613_1242"  # real frames, committed (its README.md says which)
 
 
 @pytest.fixture(scope="session")
@@ -40,9 +40,10 @@ def tiny_orc2p(tiny_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
 
 @pytest.fixture(scope="session")
 def orfd_sample() -> Path:
-    """The six real ORFD frames shipped in ``../shared`` (camera, calibration, dense depth)."""
+    """The ORFD sequence folder of two real frames committed in ``tests/data/orfd-sample`` (camera, calibration; dense
+    depth of the first)."""
     if not ORFD_SAMPLE.is_dir():
-        pytest.fail(f"the real ORFD sample is missing at {ORFD_SAMPLE} (it ships in ../shared)")
+        pytest.fail(f"the real ORFD sample is missing at {ORFD_SAMPLE} (it is committed there: an incomplete checkout?)")
     return ORFD_SAMPLE
 
 

@@ -81,8 +81,8 @@ def test_real_orfd_frames_have_no_location(orfd_sample, tmp_path):
 
     sequence = Sequence(orfd_sample, "testing")
     frames = [sequence.frame(ts) for ts in sequence.timestamps]
-    assert len(frames) == 6
-    assert [ORC2PDataset.obstacle_targets(frame) for frame in frames] == [(None, None)] * 6
+    assert len(frames) == 2  # the two committed frames
+    assert [ORC2PDataset.obstacle_targets(frame) for frame in frames] == [(None, None)] * 2
 
 
 def test_the_obstacles_ahead_become_rows_of_x_y_and_role_code():

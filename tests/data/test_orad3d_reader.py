@@ -13,22 +13,17 @@ from wild_drive.data.orad3d import (
     TimestampError, write_bin,
 )
 
-# ../shared beside the repository (CI lays it there too); the orfd_sample fixture fails when it is missing.
-SAMPLE = Path(__file__).resolve().parents[3] / "shared" / "data" / "orfd-sample" / "y0613_1242"
-needs_sample = pytest.mark.usefixtures("orfd_sample")
-
 
 @pytest.fixture
 def seq_dir(tmp_path, orfd_sample) -> Path:
-    """A one-frame sequence in a fresh root: the real frame's calib + image, plus a LiDAR file (the sample missing is
-    a failure, through ``orfd_sample``: CI has it)."""
-    assert orfd_sample == SAMPLE
+    """A two-frame sequence in a fresh root: the real frames' calib + image (``orfd_sample``, committed in
+    ``tests/data/orfd-sample``), plus a LiDAR file each."""
     seq = tmp_path / "training" / "y0613_1242"
     for sub in ("calib", "image_data"):
         (seq / sub).mkdir(parents=True)
     for ts in ("1623721491895", "1623721491991"):
-        shutil.copy(SAMPLE / "calib" / f"{ts}.txt", seq / "calib")
-        shutil.copy(SAMPLE / "image_data" / f"{ts}.png", seq / "image_data")
+        shutil.copy(orfd_sample / "calib" / f"{ts}.txt", seq / "calib")
+        shutil.copy(orfd_sample / "image_data" / f"{ts}.png", seq / "image_data")
     (seq / "lidar_data").mkdir()
     pts = np.random.default_rng(0).normal(0, 5, (100, 5)).astype(np.float32)
     for ts in ("1623721491895", "1623721491991"):
@@ -41,13 +36,11 @@ def _frame(seq_dir: Path, ts: int = 1623721491895):
     return ORAD3D(seq_dir.parents[1]).sequences("training")[0].frame(ts)
 
 
-@needs_sample
-def test_real_calibration_and_depth_round_trip():
-    ds_root = SAMPLE.parent
-    # The sample folder is a sequence, not a root: wrap it through a symlinked split.
+def test_real_calibration_and_depth_round_trip(orfd_sample):
+    # The sample folder is a sequence, not a root: read it as one.
     from wild_drive.data.orad3d.dataset import Sequence
 
-    seq = Sequence(SAMPLE, "training")
+    seq = Sequence(orfd_sample, "training")
     frame = seq.frame(seq.timestamps[0])
     calib = frame.calib
     assert calib.cam_K[0, 0] == pytest.approx(1487.752825) and calib.cam_K[1, 2] == pytest.approx(376.483801)
@@ -72,7 +65,6 @@ def test_real_calibration_and_depth_round_trip():
     assert (vehicle[:, 1] > 0).all()
     road = vehicle[(vehicle[:, 1] < 12) & (np.abs(vehicle[:, 0]) < 2)]
     assert -2.0 < np.median(road[:, 2]) < -1.4
-    assert ds_root.is_dir()
 
 
 def test_good_sequence_reads(seq_dir):

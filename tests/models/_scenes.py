@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import torch
 
 from wild_drive.models.scene import scene_features
 
-ORFD_CALIB = Path(__file__).resolve().parents[3] / "shared" / "data" / "orfd-sample" / "y0613_1242" / "calib"
-# The ORFD sample's calibration (calib/1623721491895.txt), also parsed from the file in test_masks.py.
+# The ORFD sample's calibration (tests/data/orfd-sample/y0613_1242/calib/1623721491895.txt), also parsed from the file
+# in test_masks.py.
 ORFD_K = [[1487.752825, 0.0, 625.011716], [0.0, 1471.063437, 376.483801], [0.0, 0.0, 1.0]]
 ORFD_RT = [
     [0.9990242442017794, -0.03870134489718302, -0.02127828471028577, 0.0019129833672195673],

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from _scenes import ORFD_CALIB, random_scene
+from _scenes import random_scene
 from wild_drive.models.bridges.layers import Attention
 from wild_drive.models.bridges.masks import local_mask, reference_grid, window_mask
 from wild_drive.models.bridges.moroformer import MoRoFormer
@@ -107,10 +107,9 @@ def read_calib(path: Path) -> dict[str, torch.Tensor]:
     return {"cam_K": values["cam_K"].view(3, 3), "cam_RT": values["cam_RT"].view(4, 4)}
 
 
-@pytest.mark.skipif(not ORFD_CALIB.is_dir(), reason="ORFD sample not available")
 @pytest.mark.parametrize("width, height", [(1280, 720), (256, 144)])
-def test_orfd_calibration_projects_reference_points_into_the_camera_grid(width, height):
-    calib = read_calib(sorted(ORFD_CALIB.glob("*.txt"))[0])
+def test_orfd_calibration_projects_reference_points_into_the_camera_grid(width, height, orfd_sample):
+    calib = read_calib(sorted((orfd_sample / "calib").glob("*.txt"))[0])
     k = calib["cam_K"].clone()
     k[0] *= width / 1280
     k[1] *= height / 720
