@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-fast bench clean
+.PHONY: setup demo test test-fast figures bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,13 @@ test: $(STAMP)
 # Everything but the slow end-to-end runs (CI runs them all).
 test-fast: $(STAMP)
 	WANDB_MODE=offline $(PY) -m pytest -m "not slow"
+
+# The docs' prediction pictures (docs/images/, the README's among them) redrawn from a checkpoint: CKPT is a .ckpt file
+# or a training run's folder (its final checkpoint); the default is the demo's run.
+CKPT ?= logs/demo/train
+DATA_DIR ?= data
+figures: $(STAMP)
+	WANDB_MODE=offline $(PY) -m wild_drive.figures --ckpt '$(CKPT)' --data-dir '$(DATA_DIR)' --out docs/images
 
 clean:
 	rm -rf $(VENV) logs outputs multirun .pytest_cache

@@ -83,6 +83,20 @@ def test_real_orfd_frames_without_lidar_run_camera_only(random_ckpt, orfd_sample
     check_figures(records, tmp_path)
 
 
+def test_figures_redraws_each_docs_picture_from_a_checkpoint(random_ckpt, tiny_orc2p, tmp_path, capsys):
+    """``make figures CKPT=...``: predict's figure of each picture's frame, under the picture's name."""
+    from PIL import Image
+
+    from wild_drive.figures import FIGURES, main
+
+    assert main(["--ckpt", str(random_ckpt), "--data-dir", str(tiny_orc2p), "--out", str(tmp_path / "images")]) == 0
+    assert sorted(p.name for p in (tmp_path / "images").iterdir()) == sorted(FIGURES)
+    for name in FIGURES:
+        with Image.open(tmp_path / "images" / name) as image:
+            assert image.size[0] > 800 and image.size[1] > 300
+    assert "wild_drive.predict" in capsys.readouterr().out  # the command it ran, printed
+
+
 def test_an_input_that_is_neither_split_nor_folder_nor_frame_is_named(random_ckpt, tmp_path):
     with pytest.raises(FileNotFoundError, match="nowhere"):
         predict(random_ckpt, tmp_path, f"input={tmp_path / 'nowhere'}")

@@ -1,9 +1,11 @@
 """The figure of one prediction, in the style of the paper's qualitative figure.
 
-Left: the camera image with the predicted trajectory projected (red; the other modes faint) and the ground truth
-(green) where known. Middle: a bird's-eye view of the LiDAR points (coloured by height) with the labelled obstacles and
-the same trajectories. Right: the caption's slots (the truth beside a wrong one), the routing per task and the
-stage timings. :func:`write_gif` strings a sequence's figures together.
+Left: the camera image with the predicted trajectory projected (red; the other modes thin and faint) and the ground
+truth (green) where known. Middle: a bird's-eye view of the LiDAR points (coloured by height) with the labelled
+obstacles and the same trajectories. Right: the caption's slots (the truth beside a wrong one), the routing per task
+and the stage timings. In both views the truth is drawn first and widest and the chosen mode last, narrower, so where
+they agree the red line runs inside a green band instead of vanishing under it (:func:`draw_paths`).
+:func:`write_gif` strings a sequence's figures together.
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ import numpy as np
 
 DEFAULT_GROUND_Z = -1.7  # vehicle-frame ground height where the points do not say (ORAD-3D's LiDAR above the ground)
 BEV_RANGE = (-20.0, 20.0, -5.0, 45.0)  # x min / max, y min / max, metres
+# line widths (points) per view: the truth wider than the chosen mode, so both show where they agree
+CAMERA_WIDTHS = {"truth": 6.0, "chosen": 2.5, "other": 1.0}
+BEV_WIDTHS = {"truth": 5.0, "chosen": 2.0, "other": 0.8}
 
 
 def ground_height(points: np.ndarray) -> float:
@@ -44,8 +49,32 @@ def project(path_xy: np.ndarray, ground_z: float, cam_K: np.ndarray, cam_RT: np.
     return uv
 
 
+def draw_paths(ax, modes: list[np.ndarray], scores, truth: np.ndarray | None, widths: dict[str, float]) -> None:
+    """Plot (K, 2) polylines on ``ax``: the truth (green) first, the other modes thin and faint from the lowest score
+    up, the chosen mode (the highest score, red) last, on top of them all."""
+    if truth is not None:
+        ax.plot(truth[:, 0], truth[:, 1], color="lime", lw=widths["truth"], solid_capstyle="round")
+    order = np.argsort(scores)  # lowest first: the chosen mode is drawn last
+    for mode in order[:-1]:
+        ax.plot(modes[mode][:, 0], modes[mode][:, 1], color="red", lw=widths["other"], alpha=0.35)
+    chosen = modes[order[-1]]
+    ax.plot(chosen[:, 0], chosen[:, 1], color="red", lw=widths["chosen"])
+
+
 def draw(record: dict, sample: dict, path: str | Path) -> Path:
     """Write the figure of one prediction record (``predict``'s JSON line) and its input sample to ``path``."""
+    fig = prediction_figure(record, sample)
+    import matplotlib.pyplot as plt  # after prediction_figure chose the Agg backend
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, bbox_inches="tight", facecolor="white")
+    plt.close(fig)
+    return path
+
+
+def prediction_figure(record: dict, sample: dict):
+    """The figure of one prediction record and its input sample (a matplotlib Figure: camera, BEV, caption axes)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -55,8 +84,10 @@ def draw(record: dict, sample: dict, path: str | Path) -> Path:
     points = sample["points"].numpy()
     cam_K, cam_RT = sample["cam_K"].numpy(), sample["cam_RT"].numpy()
     trajs = np.asarray(record["trajs"])  # (M, T, 2)
-    order = np.argsort(record["mode_scores"])[::-1]
+    scores = record["mode_scores"]
     truth = np.asarray(record["waypoints"])[np.asarray(record["waypoint_mask"], dtype=bool)] if record["known"] else None
+    truth_path = dense_path(truth) if truth is not None and len(truth) else None  # (K, 2) metres
+    mode_paths = [dense_path(t) for t in trajs]
     ground = ground_height(points)
 
     fig = plt.figure(figsize=(16, 5.2), dpi=100)
@@ -64,12 +95,8 @@ def draw(record: dict, sample: dict, path: str | Path) -> Path:
     ax = fig.add_subplot(grid[0])
     ax.imshow(image if record["camera_present"] else np.zeros_like(image))
     height, width = image.shape[:2]
-    for rank, mode in enumerate(order):
-        uv = project(dense_path(trajs[mode]), ground, cam_K, cam_RT)
-        ax.plot(uv[:, 0], uv[:, 1], color="red", lw=3 if rank == 0 else 1, alpha=1.0 if rank == 0 else 0.35)
-    if truth is not None and len(truth):
-        uv = project(dense_path(truth), ground, cam_K, cam_RT)
-        ax.plot(uv[:, 0], uv[:, 1], color="lime", lw=3)
+    draw_paths(ax, [project(p, ground, cam_K, cam_RT) for p in mode_paths], scores,
+               None if truth_path is None else project(truth_path, ground, cam_K, cam_RT), CAMERA_WIDTHS)
     ax.set_xlim(0, width)
     ax.set_ylim(height, 0)
     ax.set_axis_off()
@@ -88,12 +115,7 @@ def draw(record: dict, sample: dict, path: str | Path) -> Path:
         roles = roles[roles[:, 2] != 0]
         bev.scatter(roles[:, 0], roles[:, 1], marker="s", s=60, facecolors="none", edgecolors="orange", lw=1.5,
                     label="obstacles")
-    for rank, mode in enumerate(order):
-        line = dense_path(trajs[mode])
-        bev.plot(line[:, 0], line[:, 1], color="red", lw=2.5 if rank == 0 else 0.8, alpha=1.0 if rank == 0 else 0.35)
-    if truth is not None and len(truth):
-        line = dense_path(truth)
-        bev.plot(line[:, 0], line[:, 1], color="lime", lw=2.5)
+    draw_paths(bev, mode_paths, scores, truth_path, BEV_WIDTHS)
     bev.plot([0], [0], marker="^", color="white", markeredgecolor="black", markersize=9)
     bev.set_xlim(*BEV_RANGE[:2])
     bev.set_ylim(*BEV_RANGE[2:])
@@ -106,11 +128,7 @@ def draw(record: dict, sample: dict, path: str | Path) -> Path:
     text.set_axis_off()
     text.text(0, 1, caption_block(record), va="top", ha="left", family="monospace", fontsize=8.5,
               transform=text.transAxes)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, bbox_inches="tight", facecolor="white")
-    plt.close(fig)
-    return path
+    return fig
 
 
 def caption_block(record: dict) -> str:
