@@ -13,7 +13,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 
 REPO = Path(__file__).resolve().parents[1]
-ORFD_SAMPLE = REPO / "tests" / "data" / "orfd-sample" / "y0613_1242"  # real frames, committed (its README.md says which)
+ORFD_SAMPLE = REPO / "tests" / "data" / "orfd-sample" / "y0613_1242"  # real frames, committed (README.md there)
 
 
 @pytest.fixture(scope="session")
@@ -43,7 +43,7 @@ def orfd_sample() -> Path:
     """The ORFD sequence folder of two real frames committed in ``tests/data/orfd-sample`` (camera, calibration; dense
     depth of the first)."""
     if not ORFD_SAMPLE.is_dir():
-        pytest.fail(f"the real ORFD sample is missing at {ORFD_SAMPLE} (it is committed there: an incomplete checkout?)")
+        pytest.fail(f"the real ORFD sample is missing at {ORFD_SAMPLE} (it is committed there: a partial checkout?)")
     return ORFD_SAMPLE
 
 
