@@ -8,8 +8,9 @@ steps on the training split's slot answers (the auxiliary slot head's ``L_slots`
 - ``qformer_tiny``, ``moroformer_tiny`` (or any ``conf/bridge`` name): a fresh bridge, the slot head on its tokens.
 
 It prints per-slot accuracy on the training split (how well each reader fits) and on the test split (how well it
-generalises), beside the majority class. MoRo-Former trains in the recipe's phase-1 layouts (``sampled``) and is read
-as a phase-2 router reads clean input (every routed query to the fusion expert).
+generalises), beside the majority class. MoRo-Former trains in phase 1's layout (``--train-routing``: ``all``, every
+expert stacked, as the paper's phase 1) and is read twice: stacked (``NAME/stacked``, as a phase-1 checkpoint is
+evaluated) and as a phase-2 router reads clean input (``NAME``: every routed query to the fusion expert).
 
     .venv/bin/python benchmarks/bridge_fit.py --ckpt RUN/phase1/checkpoints/last.ckpt --data-dir data [--steps 600]
 """
@@ -20,8 +21,9 @@ import argparse
 import time
 
 
-def reader_logits(name: str, cfg, width: int):
-    """``(parameters, logits(scene), finish())`` of a fresh reader: the probe or a bridge plus the slot head."""
+def reader_logits(name: str, cfg, width: int, train_routing: str = "all"):
+    """``(parameters, head, logits(scene), readings)`` of a fresh reader: the probe or a bridge plus the slot head;
+    ``readings`` lists ``(suffix, set_up())`` pairs, each a way the trained reader is read."""
     from omegaconf import OmegaConf
 
     from wild_drive import registry
@@ -30,7 +32,7 @@ def reader_logits(name: str, cfg, width: int):
     if name == "probe":
         head = registry.build("slot_head", {**OmegaConf.to_container(cfg.scene_slot_head), "positions": True}, in_dim=width)
         return list(head.parameters()), head, lambda scene: head(scene.fused_tokens, scene.fused_valid, None,
-                                                                  scene.token_positions()), lambda: None
+                                                                  scene.token_positions()), [("", lambda: None)]
     from hydra import compose, initialize_config_dir
 
     from wild_drive.config import config_dir
@@ -42,18 +44,20 @@ def reader_logits(name: str, cfg, width: int):
     head = registry.build("slot_head", cfg.slot_head, in_dim=width)
     routed = hasattr(bridge, "router_parameters")
     if routed:
-        bridge.routing = "sampled"
+        bridge.routing = train_routing
 
     def logits(scene):
         out = bridge(scene)
         return head(out.tokens, out.mask, out.token_task)
 
-    def finish():
+    def stacked():
         bridge.eval()
-        if routed:
-            always_fusion(bridge)
+        bridge.routing = "all"
 
-    return [*bridge.parameters(), *head.parameters()], head, logits, finish
+    readings = [("", bridge.eval)]
+    if routed:
+        readings = [("/stacked", stacked), ("", lambda: always_fusion(bridge))]
+    return [*bridge.parameters(), *head.parameters()], head, logits, readings
 
 
 def train_reader(params, head, logits, batches, steps: int, lr: float, report_every: int = 0) -> float:
@@ -83,6 +87,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--train-routing", default="all", choices=("all", "sampled"),
+                        help="MoRo-Former's layout while it trains (all: the paper's phase 1)")
     args = parser.parse_args()
 
     import torch
@@ -105,24 +111,26 @@ def main() -> None:
     scores: dict[str, dict[str, dict[str, float]]] = {}
     for name in args.readers:
         torch.manual_seed(args.seed)
-        params, head, logits, finish = reader_logits(name, cfg, int(cfg.model_dim))
+        params, head, logits, readings = reader_logits(name, cfg, int(cfg.model_dim), args.train_routing)
         start = time.perf_counter()
         loss = train_reader(params, head, logits, train, args.steps, args.lr)
-        finish()
-        scores[name] = {}
-        with torch.no_grad():
-            for split, batches in splits.items():
-                predicted = [p for scene, _ in batches for p in head.predict_from_logits(logits(scene))]
-                scores[name][split] = slot_accuracy(predicted, [l for _, labels in batches for l in labels])
+        for suffix, set_up in readings:
+            set_up()
+            scores[name + suffix] = {}
+            with torch.no_grad():
+                for split, batches in splits.items():
+                    predicted = [p for scene, _ in batches for p in head.predict_from_logits(logits(scene))]
+                    scores[name + suffix][split] = slot_accuracy(predicted, [l for _, labels in batches for l in labels])
         print(f"{name}: {args.steps} steps in {time.perf_counter() - start:.0f} s, final slot CE {loss:.3f}", flush=True)
     for split, batches in splits.items():
         truth = [l for _, labels in batches for l in labels]
         base = slot_accuracy([majority] * len(truth), truth)
         names = list(scores)
         print(f"\n{split} split, slot accuracy % ({len(truth)} samples; majority of the training split):")
-        print(f"  {'slot':20s} {'majority':>9s} " + " ".join(f"{n:>16s}" for n in names))
+        width = max(16, *(len(n) for n in names))
+        print(f"  {'slot':20s} {'majority':>9s} " + " ".join(f"{n:>{width}s}" for n in names))
         for slot in (*SLOTS, "mean"):
-            print(f"  {slot:20s} {100 * base[slot]:9.1f} " + " ".join(f"{100 * scores[n][split][slot]:16.1f}" for n in names))
+            print(f"  {slot:20s} {100 * base[slot]:9.1f} " + " ".join(f"{100 * scores[n][split][slot]:{width}.1f}" for n in names))
 
 
 if __name__ == "__main__":

@@ -28,7 +28,6 @@ phase:
   phase1_encoder_epochs: 12
   phase1_freeze_encoders: true
   phase1_restart_schedule: true
-  phase1_modality_drop: true  # the caption path sees LiDAR-only and camera-only frames too (p = 1/3 each)
   settings:
     phase1:
       optimizer: {lr: 1.0e-3, weight_decay: 0.01, warmup_steps: 20}  # from scratch: higher than LoRA's rate

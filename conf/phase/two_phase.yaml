@@ -1,8 +1,8 @@
 # Phase 1 (all experts, stacked; L_text + L_waypoint) then phase 2 (router only, sensor drop; L_route).
 phases: [1, 2]
-# MoRo-Former's routing in phase-1 training steps: "sampled" (stacked or single-expert layouts, so the
-# frozen LLM of phase 2 can read routed tokens) or "all" (the paper's literal phase 1).
-phase1_train_routing: sampled
+# MoRo-Former's routing in phase-1 training steps: "all" (the paper: every expert, stacked) or "sampled" (stacked or
+# single-expert layouts; not in the paper)
+phase1_train_routing: all
 # phase-1 epochs trained stacked ("all") after the encoder warm-up, before phase1_train_routing takes over (0: none)
 phase1_stacked_epochs: 0
 # phase-1 epochs at the start in which only the heads on the encoder tokens (scene_slot_head, freespace_head, obstacle_head) train

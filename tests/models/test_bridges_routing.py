@@ -152,13 +152,16 @@ def _noisy_batch(noisy: str, batch: int, dim: int, embed: torch.Tensor):
     return replace(scene, lidar_tokens=lidar, camera_tokens=camera), target
 
 
+@pytest.mark.parametrize("windowed, bound", [(False, 0.15), (True, 0.05)])
 @pytest.mark.parametrize("noisy, noisy_expert", [("camera", CAMERA_EXPERT), ("lidar", LIDAR_EXPERT)])
-def test_router_learns_to_leave_the_noise_expert(noisy, noisy_expert):
+def test_router_learns_to_leave_the_noise_expert(noisy, noisy_expert, windowed, bound):
     """Phase 1 ("all"): experts learn to read the target from the tokens; phase 2 ("hard", router only,
-    straight-through): a router that starts by sending every query to the noise-only expert moves them off it."""
+    straight-through): a router that starts by sending every query to the noise-only expert moves them off it
+    (the experts over every token as the paper builds them, and the windowed-experts departure)."""
     torch.manual_seed(0)
     dim, batch = 16, 8
-    bridge = tiny_bridge(tasks=TASKS3, routed_tasks=TASKS3, compressed_tokens=1, routing="all").train()
+    bridge = tiny_bridge(tasks=TASKS3, routed_tasks=TASKS3, compressed_tokens=1, routing="all",
+                         expert_windows=windowed).train()
     head = torch.nn.Linear(32, 4)
     embed = torch.randn(4, dim)
     optimizer = torch.optim.Adam([*bridge.parameters(), *head.parameters()], lr=3e-3)
@@ -190,7 +193,7 @@ def test_router_learns_to_leave_the_noise_expert(noisy, noisy_expert):
         optimizer.step()
         shares.append((routed.assignment == noisy_expert).float().mean().item())
     assert shares[0] == 1.0
-    assert sum(shares[-20:]) / 20 < 0.05, shares[-20:]
+    assert sum(shares[-20:]) / 20 < bound, shares[-20:]
 
 
 def test_sampled_routing_lays_out_stacked_or_single_expert_samples():
@@ -217,14 +220,6 @@ def test_sampled_routing_lays_out_stacked_or_single_expert_samples():
     assert lidar_picked, "the LiDAR expert is sampled when the LiDAR is present"
 
 
-class WholeSequenceExperts(MoRoFormer):
-    """The experts' cross-attention over every valid token (only the router windowed): the ablation of the
-    locality-aware experts (docs/experiments.md, "a task's queries decoded one pooled view")."""
-
-    def expert_masks(self, scene, local):
-        return scene.lidar_valid, scene.camera_valid, scene.fused_valid
-
-
 @pytest.mark.parametrize("windowed", [False, True])
 def test_expert_windows_keep_routed_queries_inside_their_window(windowed):
     """A LiDAR token outside every routed query's eq.-2 window reaches the routed queries' LiDAR-expert
@@ -233,7 +228,7 @@ def test_expert_windows_keep_routed_queries_inside_their_window(windowed):
     tasks = ("weather", "terrain")
     kwargs = dict(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2,
                   window_lidar=3, window_camera=5, tasks=tasks, routed_tasks=("terrain",))
-    bridge = (MoRoFormer if windowed else WholeSequenceExperts)(**kwargs).eval()
+    bridge = MoRoFormer(**kwargs, expert_windows=windowed).eval()
     scene = random_scene(1, 16, lidar_grid=(12, 12))
     local = bridge.router_mask(scene)[0, :, : scene.num_lidar]  # (Q_r, N_l)
     outside = (~local.any(0)).nonzero().squeeze(1)
@@ -263,8 +258,9 @@ def test_located_fixed_task_keeps_the_router_to_the_routed_queries_and_can_be_wi
     router still scores only the routed queries, over the same eq.-2 windows as without it."""
     torch.manual_seed(0)
     tasks = ("weather", "drivable", "terrain")
-    plain = tiny_bridge(tasks=tasks, routed_tasks=("terrain",)).eval()
-    located = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain")).eval()
+    plain = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), expert_windows=True).eval()
+    located = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"),
+                          expert_windows=True).eval()
     located.load_state_dict(plain.state_dict())
     scene = random_scene(2, 16, lidar_grid=(12, 12))
     assert torch.equal(plain.router_mask(scene), located.router_mask(scene))

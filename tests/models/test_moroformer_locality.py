@@ -70,8 +70,10 @@ def local_cell_batch(bridge: MoRoFormer, size: int, generator: torch.Generator, 
 
 
 def train_and_read(bridge_class=MoRoFormer, steps: int = 300, **options) -> dict[tuple[bool, bool], float]:
-    """Train the bridge and a linear reader on its tokens; accuracy over the K answers per modality setting."""
+    """Train the bridge and a linear reader on its tokens; accuracy over the K answers per modality setting.
+    The departures the locality rests on are on unless ``options`` say otherwise: windowed experts and query identity."""
     torch.manual_seed(0)
+    options = {"expert_windows": True, "query_identity": True, **options}
     bridge = bridge_class(in_dim=WIDTH, d_llm=32, dim=32, heads=2, tasks=("obstacle",), queries_per_task=K,
                           routed_tasks=("obstacle",), expert_layers=1, compressed_tokens=K, compression="none",
                           window_lidar=5, window_camera=5, reference_y=(10.0, 30.0), routing="all", **options)
@@ -108,13 +110,6 @@ def test_queries_collapsed_into_one_place_and_vector_do_not():
     assert max(accuracy.values()) < 0.5, accuracy  # chance is 0.25; measured 0.24 / 0.26 / 0.25
 
 
-class WholeSequenceExperts(MoRoFormer):
-    """Every expert's cross-attention over the whole sequence (only the router windowed)."""
-
-    def expert_masks(self, scene, local):
-        return scene.lidar_valid, scene.camera_valid, scene.fused_valid
-
-
 def test_without_the_windows_the_queries_do_not_tell_the_cells_apart():
-    accuracy = train_and_read(WholeSequenceExperts)
+    accuracy = train_and_read(expert_windows=False)
     assert max(accuracy.values()) < 0.8, accuracy  # measured 0.23 / 0.26 / 0.25

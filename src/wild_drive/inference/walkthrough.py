@@ -51,11 +51,10 @@ def bridge_view(bridge, scene, index: int = 0) -> BridgeView:
     available = routed.available[index]  # (3,)
     logits = routed.route_logits[index].float().masked_fill(~available, float("-inf"))  # (Q_r, 3), as the router chooses
     task_of_query = bridge.task_of_query.tolist()
-    assignment = routed.assignment[index]  # (Q,)
-    shares = {}
-    for t, task in enumerate(bridge.tasks):
-        chosen = assignment[bridge.task_of_query == t]
-        shares[task] = (torch.bincount(chosen, minlength=len(EXPERT_NAMES)).float() / chosen.numel()).tolist()
+    # (3, Q) each query's branches under hard routing (a task in every branch counts in each of its present ones)
+    member = (bridge.membership(routed.assignment) & routed.available[:, :, None])[index].float()
+    per_query = member / member.sum(0, keepdim=True).clamp(min=1.0)
+    shares = {task: per_query[:, bridge.task_of_query == t].mean(1).tolist() for t, task in enumerate(bridge.tasks)}
     extent = None
     if scene.point_cloud_range is not None:
         x_min, y_min = float(scene.point_cloud_range[0]), float(scene.point_cloud_range[1])

@@ -115,7 +115,8 @@ ABLATION = Table(
     plot="slot acc. %",
 )
 
-ROBUST_MODELS = (("Q-Former", "qformer_tiny"), ("MoRo-Former (availability)", "wild_drive_tiny"),
+ROBUST_MODELS = (("Q-Former", "qformer_tiny"), ("Q-Former (phase-1 sensor drop)", "qformer_tiny_sensor_drop"),
+                 ("MoRo-Former (availability)", "wild_drive_tiny"),
                  ("MoRo-Former (route_target=loss)", "wild_drive_tiny_route_loss"))
 
 
@@ -148,7 +149,27 @@ BRIDGES = Table(
     plot="slot acc. %",
 )
 
-TABLES = {t.name: t for t in (CAPTIONING, PLANNING, ABLATION, ROBUSTNESS, BRIDGES)}
+# MoRo-Former as the paper builds it (wild_drive_tiny) and each departure from it (docs/architecture.md)
+VARIANT_MODELS = (("paper (literal)", "wild_drive_tiny"), ("windowed experts", "wild_drive_tiny_expert_windows"),
+                  ("within-task self-attention", "wild_drive_tiny_task_self_attention"),
+                  ("query identity", "wild_drive_tiny_query_identity"),
+                  ("no compression", "wild_drive_tiny_no_compression"),
+                  ("sampled phase-1 layouts", "wild_drive_tiny_sampled_phase1"),
+                  ("phase-1 sensor drop", "wild_drive_tiny_sensor_drop"),
+                  ("route_target=loss", "wild_drive_tiny_route_loss"),
+                  ("routing trained end to end (FusionXDrive)", "wild_drive_tiny_e2e_routing"),
+                  ("all of them (the prior recipe)", "wild_drive_tiny_prior"))
+
+VARIANTS = Table(
+    "variants", "MoRo-Former variants on the same encoders: the paper's build and each departure, hard-routed",
+    rows=tuple(Row(label, experiment, evaluation, group=evaluation) for label, experiment in VARIANT_MODELS
+               for evaluation in ("clean", *FAILURES)),
+    columns=(*(Column(slot, f"slot_accuracy/{slot}", 100) for slot in SLOTS), SLOT_MEAN,
+             Column("B-4", "captioning/bleu4"), FDE10, *ROUTING),
+    plot="slot acc. %",
+)
+
+TABLES = {t.name: t for t in (CAPTIONING, PLANNING, ABLATION, ROBUSTNESS, BRIDGES, VARIANTS)}
 
 
 def table(name: str) -> Table:

@@ -22,6 +22,7 @@ from torch import nn
 
 from wild_drive import registry
 from wild_drive.batch import Batch
+from wild_drive.models.bridges.moroformer import switch_balance_loss
 
 
 @dataclass
@@ -169,6 +170,8 @@ class WildDrive(nn.Module):
             losses["slots"] = self.slot_head.loss(bridged.tokens, bridged.mask, batch.labels, bridged.token_task)
         elif self.slot_head is not None:
             losses["slots"] = self.slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels, None, positions)
+        if bridged is not None and self.routed and self.bridge.routing == "gumbel" and self.training:
+            losses["route_balance"] = switch_balance_loss(bridged.route_logits, bridged.route_assignment)
         losses.update(self.encoder_head_losses(scene, batch, positions))
         return losses
 

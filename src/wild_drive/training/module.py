@@ -67,7 +67,7 @@ class WildDriveModule(L.LightningModule):
         loss_weights: dict[str, float] | None = None,
         optimizer: dict[str, Any] | None = None,
         max_new_tokens: int = 96,
-        phase1_train_routing: str = "sampled",
+        phase1_train_routing: str = "all",
         phase1_stacked_epochs: int = 0,
         phase1_encoder_epochs: int = 0,
         phase1_freeze_encoders: bool = False,
@@ -88,14 +88,15 @@ class WildDriveModule(L.LightningModule):
         if route_target not in ROUTE_TARGETS:
             raise ValueError(f"route_target must be one of {ROUTE_TARGETS}, got {route_target!r}")
         self.route_target = route_target  # phase 2's L_route target (wild_drive.training.route_targets)
-        defaults = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0, "obstacle": 1.0}
+        defaults = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0, "obstacle": 1.0,
+                    "route_balance": 0.01}  # FusionXDrive's weight of the load-balancing loss (gumbel routing only)
         self.loss_weights = {**defaults, **(loss_weights or {})}
         self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, "lr_scale": None, **(optimizer or {})}
         self.max_new_tokens = max_new_tokens
-        # Phase 1 evaluates with every expert stacked ("all"); its training steps default to
-        # MoRo-Former's "sampled" layouts so the LLM also learns to read routed tokens (see the
-        # bridge's docstring); "all" is the paper's literal phase 1. Phase 2 and inference: "hard".
-        self.routing = {"train": phase1_train_routing if phase == 1 else "hard", "eval": "all" if phase == 1 else "hard"}
+        # Phase 1 trains and evaluates with every expert stacked ("all", the paper; "sampled" layouts are a variant);
+        # phase 2 and inference route hard. Routing trained end to end in phase 1 ("gumbel") evaluates hard-routed.
+        stacked_eval = phase == 1 and phase1_train_routing != "gumbel"
+        self.routing = {"train": phase1_train_routing if phase == 1 else "hard", "eval": "all" if stacked_eval else "hard"}
         # the first epochs of phase 1 may train stacked ("all") before the sampled layouts start
         self.phase1_stacked_epochs = int(phase1_stacked_epochs) if phase == 1 else 0
         # and before them an encoder warm-up: only the heads on the encoder tokens train the encoders

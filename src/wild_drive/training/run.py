@@ -85,7 +85,7 @@ def build_phase(cfg: DictConfig, phase: int):
         loss_weights=OmegaConf.to_container(settings.loss_weights, resolve=True),
         optimizer=OmegaConf.to_container(settings.optimizer, resolve=True),
         max_new_tokens=int(cfg.get("max_new_tokens", 96)),
-        phase1_train_routing=str(cfg.phase.get("phase1_train_routing", "sampled")),
+        phase1_train_routing=str(cfg.phase.get("phase1_train_routing", "all")),
         phase1_stacked_epochs=int(cfg.phase.get("phase1_stacked_epochs", 0)),
         phase1_encoder_epochs=warmup,
         phase1_freeze_encoders=given or bool(cfg.phase.get("phase1_freeze_encoders", False)),

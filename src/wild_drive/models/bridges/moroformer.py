@@ -6,22 +6,25 @@
   sample's calibration; ``M_i`` is the window around both projections.
 - Eq. 3: the router (masked cross-attention inside ``M_i``, then an MLP on that and four availability flags) gives
   ``p_i = [p_l, p_c, p_lc]`` for the routed tasks; ``m_i = argmax p_i`` over the experts whose input is present.
-  The other tasks use ``fixed_expert``.
-- Eq. 4: three query decoders (self-attention within a task, cross-attention, FFN) over ``F'_l``, ``F'_c`` and
-  ``F'_lc``. Every expert decodes every query; a located query's cross-attention stays inside its window ``M_i``
-  (each expert in its own modality's part: the paper's locality-aware masked attention).
+  The other tasks use ``fixed_expert`` (``all``: every expert's branch, stacked as in phase 1).
+- Eq. 4: three query decoders (self-attention over all queries, cross-attention, FFN) over ``F'_l``, ``F'_c`` and
+  ``F'_lc``; every expert decodes every query over every valid token of its modality set ("CrossAttn(Q_D^m, F'_m)").
 - Eq. 5: per task and branch the branch's queries are compressed to S tokens (:mod:`.compression`), giving
   ``[S_D^l ; S_D^c ; S_D^lc]`` task after task (``T * 3 * S`` tokens), then an MLP to ``d_llm``. A branch with no
   query, or whose modality is absent, gives tokens with mask False.
 
-Not in the paper: ``query_identity``, a learned embedding per query added wherever it attends (DETR's query
-positions), so queries with the same content still attend as themselves (docs/experiments.md).
+Departures from the paper, each an option with its own row (docs/architecture.md, "MoRo-Former variants"):
+``expert_windows`` (the experts' cross-attention of a located query kept inside its eq.-2 window, not only the
+router's), ``self_attention="task"`` (queries attend to their own task's queries only), ``query_identity`` (a learned
+embedding per query added wherever it attends, DETR's query positions), ``compression="none"`` (every query a token).
 
 ``routing`` (settable at any time): ``"all"`` (phase 1: every expert's output of every query, the branches stacked);
 ``"sampled"`` (phase-1 training: per sample, the stacked layout or one available expert for every routed query, the four
 with equal chance, so the LLM also learns to read routed tokens before phase 2 freezes it); ``"hard"`` (phase 2 and
 inference: each query keeps its assigned expert's output; in training the straight-through mix
-``sum_m (onehot_m + p_m - sg(p_m)) y_m``, so a downstream loss reaches the router).
+``sum_m (onehot_m + p_m - sg(p_m)) y_m``, so a downstream loss reaches the router); ``"gumbel"`` (not in the paper:
+FusionXDrive's routing trained end to end in phase 1, a hard Gumbel-softmax sample of ``p_i`` in training, with
+:func:`switch_balance_loss`; argmax as ``"hard"`` in evaluation).
 """
 
 from __future__ import annotations
@@ -42,7 +45,8 @@ from wild_drive.registry import register
 
 EXPERTS = ("lidar", "camera", "fusion")
 LIDAR_EXPERT, CAMERA_EXPERT, FUSION_EXPERT = 0, 1, 2
-ROUTING_MODES = ("all", "hard", "sampled")
+ROUTING_MODES = ("all", "hard", "sampled", "gumbel")
+SELF_ATTENTION = ("all", "task")  # every query attends to every query (the paper), or to its own task's only
 
 
 def expert_availability(lidar_present: torch.Tensor, camera_present: torch.Tensor) -> torch.Tensor:
@@ -64,11 +68,21 @@ def route_targets(lidar_present: torch.Tensor, camera_present: torch.Tensor) -> 
     return target
 
 
+def switch_balance_loss(route_logits: torch.Tensor, route_assignment: torch.Tensor) -> torch.Tensor:
+    """The Switch Transformer's load-balancing loss over the routed queries: ``E * sum_e f_e P_e`` with ``f_e`` the share
+    of queries assigned to expert e and ``P_e`` the mean router probability of e (1.0 when balanced, up to E when one
+    expert takes every query with certainty). ``route_logits (B, Q_r, E)``, ``route_assignment (B, Q_r)``."""
+    experts = route_logits.shape[-1]
+    share = F.one_hot(route_assignment, experts).float().flatten(0, 1).mean(0)  # (E,)
+    prob = route_logits.float().softmax(-1).flatten(0, 1).mean(0)  # (E,)
+    return experts * (share * prob).sum()
+
+
 @dataclass
 class RoutedQueries:
     expert_outputs: torch.Tensor  # (B, 3, Q, C) every expert's decoding of every query
     route_logits: torch.Tensor    # (B, Q_r, 3) routed queries only
-    assignment: torch.Tensor      # (B, Q) long expert per query (router's argmax or the task's fixed expert)
+    assignment: torch.Tensor      # (B, Q) long expert per query (router's argmax or the task's fixed expert; -1: all)
     aggregated: torch.Tensor      # (B, Q, C) each query's assigned expert output (straight-through in hard training)
     branch_inputs: torch.Tensor   # (B, 3, Q, C) what each branch compresses
     branch_mask: torch.Tensor     # (B, 3, Q) bool, which queries each branch compresses
@@ -100,7 +114,9 @@ class MoRoFormer(Bridge):
         reference_z: float = -1.7,
         reference_half_angle: float | None = 20.0,
         routing: str = "all",
-        query_identity: bool = True,
+        expert_windows: bool = False,
+        self_attention: str = "all",
+        query_identity: bool = False,
         ffn_ratio: float = 4.0,
         dropout: float = 0.0,
     ) -> None:
@@ -109,8 +125,12 @@ class MoRoFormer(Bridge):
         unknown = sorted(set(routed_tasks) - set(self.tasks))
         if unknown:
             raise ValueError(f"moroformer: routed_tasks {unknown} are not among tasks {self.tasks}")
-        if fixed_expert not in EXPERTS:
-            raise ValueError(f"moroformer: fixed_expert (of the tasks not routed) must be one of {EXPERTS}, got {fixed_expert!r}")
+        if fixed_expert not in (*EXPERTS, "all"):
+            raise ValueError(f"moroformer: fixed_expert (of the tasks not routed) must be one of {(*EXPERTS, 'all')}, "
+                             f"got {fixed_expert!r}")
+        if self_attention not in SELF_ATTENTION:
+            raise ValueError(f"moroformer: self_attention must be one of {SELF_ATTENTION}, got {self_attention!r}")
+        self.expert_windows, self.self_attention = bool(expert_windows), self_attention
         self.routed_tasks = tuple(t for t in self.tasks if t in routed_tasks)
         located = self.routed_tasks if located_tasks is None else tuple(located_tasks)
         unlocated = sorted(set(self.routed_tasks) - set(located))
@@ -151,18 +171,28 @@ class MoRoFormer(Bridge):
         task_of_query = torch.arange(num_tasks).repeat_interleave(k)  # (Q,)
         routed = torch.tensor([self.tasks[t] in self.routed_tasks for t in task_of_query.tolist()])
         located_q = torch.tensor([self.tasks[t] in self.located_tasks for t in task_of_query.tolist()])
+        # -1: routed (the router decides) or in every branch (fixed_expert "all")
         fixed_assignment = torch.tensor([
-            -1 if self.tasks[t] in self.routed_tasks else EXPERTS.index(fixed_expert) for t in task_of_query.tolist()
+            -1 if self.tasks[t] in self.routed_tasks or fixed_expert == "all" else EXPERTS.index(fixed_expert)
+            for t in task_of_query.tolist()
         ])
+        fixed_membership = torch.zeros(len(EXPERTS), self.num_queries, dtype=torch.bool)  # (3, Q)
+        not_routed = ~routed
+        if fixed_expert == "all":
+            fixed_membership[:, not_routed] = True
+        else:
+            fixed_membership[EXPERTS.index(fixed_expert), not_routed] = True
         grid = reference_grid(k, x_range=reference_x, y_range=reference_y, z=reference_z, half_angle_deg=reference_half_angle)  # (K, 3)
         self.register_buffer("task_of_query", task_of_query, persistent=False)
         self.register_buffer("routed_query_index", routed.nonzero().squeeze(1), persistent=False)  # (Q_r,)
         self.register_buffer("fixed_assignment", fixed_assignment, persistent=False)
+        self.register_buffer("fixed_membership", fixed_membership, persistent=False)
         self.register_buffer("located_query_index", located_q.nonzero().squeeze(1), persistent=False)  # (Q_loc,)
         # where each routed query sits among the located ones
         self.register_buffer("routed_in_located", routed[located_q].nonzero().squeeze(1), persistent=False)  # (Q_r,)
         self.register_buffer("reference_points", grid.repeat(len(self.located_tasks), 1), persistent=False)  # (Q_loc, 3)
-        self.register_buffer("self_mask", task_of_query[:, None] == task_of_query[None, :], persistent=False)  # (Q, Q)
+        within_task = task_of_query[:, None] == task_of_query[None, :]  # (Q, Q)
+        self.register_buffer("self_mask", within_task if self_attention == "task" else None, persistent=False)
         token_task = torch.tensor([TASKS.index(t) if t in TASKS else -1 for t in self.tasks])
         self.register_buffer("token_task", token_task.repeat_interleave(len(EXPERTS) * self.compressed_tokens), persistent=False)  # (N,)
         self.register_buffer("route_task", token_task[task_of_query[routed]], persistent=False)  # (Q_r,)
@@ -206,9 +236,12 @@ class MoRoFormer(Bridge):
         return self.local_windows(scene)[:, self.routed_in_located]
 
     def expert_masks(self, scene, local: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """Key masks of the three experts, ``(B, Q, N_m)``: each located query sees only its eq.-2 window
-        ``local (B, Q_loc, N_l + N_c)`` in that expert's modality; the other tasks see every valid token."""
+        """Key masks of the three experts: every valid token of ``F'_l``, ``F'_c``, ``F'_lc`` (``(B, N_m)``, eq. 4);
+        with ``expert_windows`` ``(B, Q, N_m)``, each located query only its eq.-2 window ``local (B, Q_loc, N_l + N_c)``
+        in that expert's modality (the other tasks every valid token)."""
         valids = (scene.lidar_valid, scene.camera_valid, scene.fused_valid)
+        if not self.expert_windows:
+            return valids
         n_l = scene.num_lidar
         masks = []
         for valid, window in zip(valids, (local[..., :n_l], local[..., n_l:], local)):
@@ -247,41 +280,57 @@ class MoRoFormer(Bridge):
         logits = self.route(scene, queries[:, self.routed_query_index], fused, local[:, self.routed_in_located])  # (B, Q_r, 3)
         available = expert_availability(scene.lidar_present, scene.camera_present)  # (B, 3)
         choosable = logits.masked_fill(~available[:, None], float("-inf"))  # an absent modality's expert is never chosen
+        sampling = self.routing == "gumbel" and self.training and torch.is_grad_enabled()
+        if sampling:  # Gumbel-max: a sample of p_i (FusionXDrive's end-to-end routing; argmax at inference)
+            gumbel = -torch.empty_like(choosable).exponential_().log()
+            choosable = choosable + gumbel
         choice = choosable.argmax(-1)  # (B, Q_r)
         assignment = self.fixed_assignment[None].expand(batch, -1).clone()
         assignment[:, self.routed_query_index] = choice  # (B, Q)
-        onehot = F.one_hot(assignment, len(EXPERTS)).to(expert_outputs.dtype).permute(0, 2, 1)  # (B, 3, Q)
-        aggregated = (expert_outputs * onehot[..., None]).sum(1)  # (B, Q, C)
+        weights = self.membership(assignment).to(expert_outputs.dtype)  # (B, 3, Q)
+        if self.routing in ("hard", "gumbel") and self.training and torch.is_grad_enabled():
+            # straight-through: value = the assigned expert's output, gradient = softmax-weighted mix,
+            # so dL/dp_m compares every expert's output at the query's slot
+            probs = choosable.softmax(-1).nan_to_num(0.0).permute(0, 2, 1)  # (B, 3, Q_r)
+            weights = weights.clone()
+            weights[:, :, self.routed_query_index] = weights[:, :, self.routed_query_index] + probs - probs.detach()
+        aggregated = (expert_outputs * weights[..., None]).sum(1)  # (B, Q, C); a task in every branch: their sum
 
         if self.routing == "all":
+            branch_mask = torch.ones_like(weights, dtype=torch.bool)
             branch_inputs = expert_outputs
-            branch_mask = torch.ones_like(onehot, dtype=torch.bool)
         elif self.routing == "sampled":
             branch_mask = self.sampled_branches(available)  # (B, 3, Q)
             branch_inputs = expert_outputs * branch_mask[..., None].to(expert_outputs.dtype)
-        else:
-            if self.training and torch.is_grad_enabled():
-                # straight-through: value = the assigned expert's output, gradient = softmax-weighted mix,
-                # so dL/dp_m compares every expert's output at the query's slot
-                probs = choosable.softmax(-1).nan_to_num(0.0).permute(0, 2, 1)  # (B, 3, Q_r)
-                gate = onehot.clone()
-                gate[:, :, self.routed_query_index] = gate[:, :, self.routed_query_index] + probs - probs.detach()
-                aggregated = (expert_outputs * gate[..., None]).sum(1)  # (B, Q, C), same value as before
-            branch_inputs = aggregated[:, None] * onehot[..., None]  # (B, 3, Q, C), each query in its expert's branch
-            branch_mask = onehot.bool()
+        else:  # hard, gumbel
+            branch_mask = self.membership(assignment)
+            branch_inputs = self.hard_branches(expert_outputs, aggregated, weights)
         branch_mask = branch_mask & available[:, :, None]
         return RoutedQueries(expert_outputs, logits, assignment, aggregated, branch_inputs, branch_mask, available)
+
+    def membership(self, assignment: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, Q)`` bool branches of a hard ``assignment (B, Q)``: a query's expert's, or for -1 (a task not
+        routed, ``fixed_expert="all"``) every branch."""
+        chosen = F.one_hot(assignment.clamp(min=0), len(EXPERTS)).permute(0, 2, 1).bool()  # (B, 3, Q)
+        return torch.where((assignment >= 0)[:, None], chosen, self.fixed_membership[None])
+
+    def hard_branches(self, expert_outputs: torch.Tensor, aggregated: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, Q, C)`` what each branch compresses under hard routing: a routed query's aggregated output in its
+        expert's branch (the straight-through value), a query not routed its branches' own outputs."""
+        routed = self.routed_query_index
+        inputs = expert_outputs * weights.detach()[..., None]  # (B, 3, Q, C)
+        inputs[:, :, routed] = aggregated[:, None, routed] * weights.detach()[:, :, routed, None]
+        return inputs
 
     def with_expert(self, routed: RoutedQueries, expert: int) -> BridgeOutput:
         """The LLM's tokens with every routed query hard-assigned to ``expert`` (the fixed tasks keep theirs), from
         decoded queries (:meth:`route_and_decode`): what the LLM reads if the router chose that expert everywhere."""
         assignment = routed.assignment.clone()
         assignment[:, self.routed_query_index] = expert  # (B, Q)
-        onehot = F.one_hot(assignment, len(EXPERTS)).to(routed.expert_outputs.dtype).permute(0, 2, 1)  # (B, 3, Q)
-        chosen = (routed.expert_outputs * onehot[..., None]).sum(1)  # (B, Q, C)
-        forced = RoutedQueries(routed.expert_outputs, routed.route_logits, assignment, chosen,
-                               chosen[:, None] * onehot[..., None], onehot.bool() & routed.available[:, :, None],
-                               routed.available)
+        member = self.membership(assignment)  # (B, 3, Q)
+        branch_inputs = routed.expert_outputs * member[..., None].to(routed.expert_outputs.dtype)  # (B, 3, Q, C)
+        forced = RoutedQueries(routed.expert_outputs, routed.route_logits, assignment, branch_inputs.sum(1),
+                               branch_inputs, member & routed.available[:, :, None], routed.available)
         return self.output(forced)
 
     def sampled_branches(self, available: torch.Tensor) -> torch.Tensor:
@@ -292,7 +341,7 @@ class MoRoFormer(Bridge):
         pick = torch.where(usable, pick, experts)
         assignment = self.fixed_assignment[None].expand(batch, -1).clone()
         assignment[:, self.routed_query_index] = pick.clamp(max=experts - 1)[:, None]
-        single = F.one_hot(assignment, experts).permute(0, 2, 1).bool()  # (B, 3, Q)
+        single = self.membership(assignment)  # (B, 3, Q)
         return torch.where((pick == experts)[:, None, None], torch.ones_like(single), single)
 
     def compress_branches(self, routed: RoutedQueries) -> tuple[torch.Tensor, torch.Tensor]:
