@@ -99,3 +99,17 @@ def test_layout_rejects_bad_arguments():
         build_layout(before=BEFORE[:2], after=AFTER, prefix_mask=PREFIX_MASK, pad_id=PAD)
     with pytest.raises(ValueError, match="does not fit"):
         splice(torch.zeros(3, 10, 4), torch.zeros(3, 2, 4), torch.zeros(3, 3, dtype=torch.long))
+
+
+def test_masked_bridge_tokens_keep_their_slots_positions_with_bridge_positions_slots():
+    """With ``slots`` the prompt after the bridge sits where it sits with every bridge token present; with
+    ``attended`` it moves up by the number masked."""
+    full, partial = torch.ones(1, 4, dtype=torch.bool), torch.tensor([[True, False, True, False]])
+    kwargs = dict(before=[[1, 2]], after=[[3, 4, 5]], pad_id=0)
+    reference = build_layout(prefix_mask=full, **kwargs)
+    slots = build_layout(prefix_mask=partial, bridge_positions="slots", **kwargs)
+    attended = build_layout(prefix_mask=partial, **kwargs)
+    after = slice(2 + 4, 2 + 4 + 3)
+    assert slots.position_ids[0, after].tolist() == reference.position_ids[0, after].tolist() == [6, 7, 8]
+    assert attended.position_ids[0, after].tolist() == [4, 5, 6]
+    assert torch.equal(slots.attention_mask, attended.attention_mask)  # still not attended

@@ -72,7 +72,9 @@ def reference_decode(llm, prefix, mask):
     return texts, torch.stack(states)
 
 
-def test_structured_decoding_matches_an_uncached_constrained_reference(tiny_llm, one_thread):
+@pytest.mark.parametrize("positions", ["attended", "slots"])
+def test_structured_decoding_matches_an_uncached_constrained_reference(tiny_llm, one_thread, positions, monkeypatch):
+    monkeypatch.setattr(tiny_llm, "bridge_positions", positions)  # masked bridge tokens: no position, or their slot's
     torch.manual_seed(1)
     prefix = torch.randn(4, 5, tiny_llm.hidden_size)
     mask = torch.tensor([[1, 1, 1, 1, 1], [1, 0, 1, 1, 0], [0, 0, 1, 1, 1], [1, 1, 1, 1, 1]], dtype=torch.bool)

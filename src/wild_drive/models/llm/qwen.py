@@ -24,7 +24,7 @@ from wild_drive.models.llm.prompt import (
     prompt_token_ids,
     question_list,
 )
-from wild_drive.models.llm.splice import build_layout, label_positions, splice
+from wild_drive.models.llm.splice import BRIDGE_POSITIONS, build_layout, label_positions, splice
 
 log = logging.getLogger(__name__)
 
@@ -55,8 +55,12 @@ class QwenBackbone(LLMBackbone):
         gradient_checkpointing: bool = False,
         head_dtype: str = "auto",
         head_skip_below: float = 0.0,
+        bridge_positions: str = "attended",
     ) -> None:
         super().__init__()
+        if bridge_positions not in BRIDGE_POSITIONS:
+            raise ValueError(f"llm.bridge_positions must be one of {BRIDGE_POSITIONS}, got {bridge_positions!r}")
+        self.bridge_positions = bridge_positions
         resolve_head_dtype(head_dtype, torch.device("cpu"))  # an unknown name fails here, not at the first step
         if not head_skip_below >= 0:
             raise ValueError(f"llm.head_skip_below must be >= 0, got {head_skip_below}")
@@ -175,6 +179,7 @@ class QwenBackbone(LLMBackbone):
         layout = build_layout(
             before=before, after=after, prefix_mask=prefix_mask, answers=answer_ids,
             plan_id=self.plan_token_id if plan else None, pad_id=self.pad_token_id, padding_side=self.padding_side,
+            bridge_positions=self.bridge_positions,
         )
         input_ids = layout.input_ids.to(device)
         embeds = splice(self.embed(input_ids), prefix_embeds, layout.prefix_positions)  # (B, L, hidden)
@@ -191,7 +196,8 @@ class QwenBackbone(LLMBackbone):
         before, after = self._prefix_parts(prefix_embeds, prefix_mask)
         device = prefix_embeds.device
         layout = build_layout(
-            before=before, after=after, prefix_mask=prefix_mask, pad_id=self.pad_token_id, padding_side=padding_side
+            before=before, after=after, prefix_mask=prefix_mask, pad_id=self.pad_token_id, padding_side=padding_side,
+            bridge_positions=self.bridge_positions,
         )
         from transformers import DynamicCache
 

@@ -123,6 +123,7 @@ class PretrainedQwen(QwenBackbone):
         gradient_checkpointing: bool = False,
         head_dtype: str = "auto",
         head_skip_below: float = 0.0,
+        bridge_positions: str = "attended",
     ) -> None:
         if init == "pretrained":
             model, tokenizer = self._load(weights_dir, hf_cache_dir, dtype, load_in_4bit)
@@ -149,7 +150,7 @@ class PretrainedQwen(QwenBackbone):
             model=model, tokenizer=tokenizer, pretrained=init == "pretrained", lora=lora, questions=questions,
             system_prompt=system_prompt, instruction=instruction, padding_side=padding_side,
             gradient_checkpointing=gradient_checkpointing, head_dtype=head_dtype,
-            head_skip_below=head_skip_below,
+            head_skip_below=head_skip_below, bridge_positions=bridge_positions,
         )
 
     def _load(
@@ -204,6 +205,7 @@ class Qwen2Tiny(QwenBackbone):
         padding_side: str = "right",
         head_dtype: str = "auto",
         head_skip_below: float = 0.0,
+        bridge_positions: str = "attended",
     ) -> None:
         from wild_drive.models.llm.qwen_tokenizer import build_qwen2_5_tokenizer
 
@@ -220,4 +222,5 @@ class Qwen2Tiny(QwenBackbone):
             model=_random_model(config, dtype, seed), tokenizer=build_qwen2_5_tokenizer(cache_dir), pretrained=False,
             lora=lora, questions=questions, system_prompt=system_prompt, instruction=instruction,
             padding_side=padding_side, head_dtype=head_dtype, head_skip_below=head_skip_below,
+            bridge_positions=bridge_positions,
         )

@@ -2,8 +2,11 @@
 
 Each sample is ``before + [N prefix slots] + after (+ answer) (+ plan)``; samples differ in length
 (prompts or answers of different lengths), so rows are padded on the left or the right. Positions
-are counted over attended tokens only (``cumsum(mask) - 1``), so padding and masked-out bridge
-tokens change nothing for the real tokens: left and right padding give the same hidden states.
+are counted over attended tokens only (``cumsum(mask) - 1``), so padding changes nothing for the real
+tokens: left and right padding give the same hidden states. A masked-out bridge token is not attended; it
+takes no position either (``bridge_positions="attended"``) or keeps its slot's (``"slots"``), so that the
+prompt after the bridge sits where it sat with every bridge token present (a hard-routed MoRo-Former masks the
+branches its queries left).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from dataclasses import dataclass
 import torch
 
 IGNORE_INDEX = -100
+BRIDGE_POSITIONS = ("attended", "slots")  # what a masked bridge token counts in the positions: nothing, or its slot
 
 
 @dataclass
@@ -41,6 +45,7 @@ def build_layout(
     plan_id: int | None = None,
     pad_id: int,
     padding_side: str = "right",
+    bridge_positions: str = "attended",
 ) -> SpliceLayout:
     """Lay out ``before + prefix(N) + after + answer + [plan_id]`` per row, padded to the longest row.
 
@@ -86,7 +91,7 @@ def build_layout(
     return SpliceLayout(
         input_ids=input_ids,
         attention_mask=attention_mask,
-        position_ids=position_ids_from_mask(attention_mask),
+        position_ids=position_ids_from_mask(real if bridge_positions == "slots" else attention_mask),
         labels=labels,
         prefix_positions=prefix_positions,
         plan_index=last_index.clone() if plan_id is not None else None,

@@ -41,6 +41,7 @@ class _Rows:
 
     cache: Any
     mask: torch.Tensor             # (B, L) bool over every cached column
+    slots: torch.Tensor            # (B, L) bool, masked bridge tokens that keep a position (bridge_positions="slots")
     states: list[State]
     pending: list[list[int]]       # tokens each row feeds next (the last chosen token and the forced run after it)
     values: list[dict[str, str]]
@@ -121,6 +122,7 @@ class StructuredDecoder:
         start_tokens, start_state = grammar.start()
         rows = _Rows(
             cache=cache, mask=torch.ones(batch, len(llm.prompt_before), dtype=torch.bool, device=device),
+            slots=torch.zeros(batch, len(llm.prompt_before), dtype=torch.bool, device=device),
             states=[start_state] * batch, pending=[list(start_tokens) for _ in range(batch)],
             values=[{} for _ in range(batch)], plan_state=prefix_embeds.new_zeros(batch, llm.hidden_size).float(),
             done=[False] * batch, drafts=drafts, checks=[[] for _ in range(batch)], accepted=[0] * batch,
@@ -131,7 +133,10 @@ class StructuredDecoder:
         after = torch.tensor(llm.prompt_after, device=device)[None].expand(batch, -1)  # (B, A)
         lead = torch.cat((prefix_embeds.to(embed_dtype), llm.embed(after)), dim=1)  # (B, N + A, hidden)
         lead_mask = torch.cat((prefix_mask.bool(), torch.ones_like(after, dtype=torch.bool)), dim=1)
-        hidden, columns = self._feed(llm, rows, lead, lead_mask)  # (B, W, hidden), (B,) first column of pending
+        lead_slots = torch.zeros_like(lead_mask)
+        if getattr(llm, "bridge_positions", "attended") == "slots":
+            lead_slots[:, : prefix_mask.shape[1]] = ~prefix_mask.bool()
+        hidden, columns = self._feed(llm, rows, lead, lead_mask, lead_slots)  # (B, W, hidden), (B,) first pending column
         self._decide(llm, grammar, rows, hidden, columns)
         passes = 1
         while not all(rows.done):
@@ -142,7 +147,8 @@ class StructuredDecoder:
         return Decoded(texts, rows.plan_state.to(prefix_embeds.dtype), rows.values, passes,
                        rows.accepted if any(d is not None for d in drafts) else [])
 
-    def _feed(self, llm: Any, rows: _Rows, lead: torch.Tensor | None = None, lead_mask: torch.Tensor | None = None):
+    def _feed(self, llm: Any, rows: _Rows, lead: torch.Tensor | None = None, lead_mask: torch.Tensor | None = None,
+              lead_slots: torch.Tensor | None = None):
         """One decoder call on every row's pending tokens (after ``lead`` embeddings, first pass only); returns the
         ``(B, W, hidden)`` hidden states of the pending tokens and ``(B,)`` their first column in the cache mask."""
         batch, device = rows.mask.shape[0], rows.mask.device
@@ -154,12 +160,15 @@ class StructuredDecoder:
             real[b, : len(tokens)] = True
         ids, real = ids.to(device), real.to(device)
         embeds = llm.embed(ids)  # (B, W, hidden)
-        lead_width = 0
+        lead_width, slots = 0, torch.zeros_like(real)
         if lead is not None:
             embeds, real, lead_width = torch.cat((lead, embeds), dim=1), torch.cat((lead_mask, real), dim=1), lead.shape[1]
+            slots = torch.cat((lead_slots, slots), dim=1)
         start = rows.mask.shape[1]
         rows.mask = torch.cat((rows.mask, real), dim=1)
-        positions = (rows.mask.long().cumsum(-1) - 1).clamp(min=0)[:, start:]  # (B, W') attended tokens before
+        rows.slots = torch.cat((rows.slots, slots), dim=1)
+        counted = rows.mask | rows.slots  # attended tokens, and masked bridge tokens that keep their slot
+        positions = (counted.long().cumsum(-1) - 1).clamp(min=0)[:, start:]  # (B, W') tokens counted before
         out = llm._decode(embeds, rows.mask, positions, rows.cache)
         rows.pending = [[] for _ in range(batch)]
         columns = torch.full((batch,), start + lead_width, dtype=torch.long)
