@@ -29,3 +29,5 @@ head_dtype: auto
 # answer tokens whose loss is below this get no gradient (their part of the head's second pass is skipped;
 # models/llm/head_loss.py); 0: every token's exact gradient
 head_skip_below: 0.0
+# a masked bridge token (a hard-routed MoRo-Former branch left empty) keeps its slot's position: slots | attended
+bridge_positions: slots

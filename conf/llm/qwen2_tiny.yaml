@@ -21,3 +21,5 @@ padding_side: right
 head_dtype: auto
 # answer tokens whose loss is below this get no gradient (models/llm/head_loss.py; 0: every token's).
 head_skip_below: 0.01
+# a masked bridge token (a hard-routed MoRo-Former branch left empty) keeps its slot's position: slots | attended
+bridge_positions: slots
