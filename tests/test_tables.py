@@ -120,8 +120,8 @@ def test_each_experiment_trains_once_and_a_variant_after_its_base():
     assert list(needed).index("wild_drive_tiny") < list(needed).index("wild_drive_tiny_route_loss")
     assert needed["covernet_tiny"] == ["clean"] and len(needed["wild_drive_tiny"]) == len(set(needed["wild_drive_tiny"]))
     assert "camera_blackout" in needed["qformer_tiny"] and "haze_s5" in needed["wild_drive_tiny_route_loss"]
-    assert jobs([TABLES["robustness"]], ["clean"]) == {"qformer_tiny": ["clean"], "wild_drive_tiny": ["clean"],
-                                                       "wild_drive_tiny_route_loss": ["clean"]}
+    assert jobs([TABLES["robustness"]], ["clean"]) == {"qformer_tiny": ["clean"], "qformer_tiny_sensor_drop": ["clean"],
+                                                       "wild_drive_tiny": ["clean"], "wild_drive_tiny_route_loss": ["clean"]}
 
 
 def test_a_condition_without_test_frames_is_no_failure(runs, write_json):

@@ -44,17 +44,19 @@ def test_phase_two_needs_a_router(components):
 
 def test_routing_per_phase_and_stage(components):
     phase1, phase2 = WildDriveModule(components=components, phase=1), WildDriveModule(components=components, phase=2)
-    assert phase1.routing == {"train": "sampled", "eval": "all"}
+    assert phase1.routing == {"train": "all", "eval": "all"}  # the paper's phase 1: every expert stacked
     assert phase2.routing == {"train": "hard", "eval": "hard"}
-    literal = WildDriveModule(components=components, phase=1, phase1_train_routing="all")
-    assert literal.routing["train"] == "all"
+    sampled = WildDriveModule(components=components, phase=1, phase1_train_routing="sampled")
+    assert sampled.routing == {"train": "sampled", "eval": "all"}
+    end_to_end = WildDriveModule(components=components, phase=1, phase1_train_routing="gumbel")
+    assert end_to_end.routing == {"train": "gumbel", "eval": "hard"}  # a router trained in phase 1 is read routed
 
 
 def test_phase_one_may_start_stacked_then_sample(components):
     """phase1_stacked_epochs: "all" in the first epochs, then the configured training routing; phase 2 ignores it."""
     import lightning as L
 
-    module = WildDriveModule(components=components, phase=1, phase1_stacked_epochs=2)
+    module = WildDriveModule(components=components, phase=1, phase1_stacked_epochs=2, phase1_train_routing="sampled")
     trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
     module.trainer = trainer
     seen = []
