@@ -14,7 +14,7 @@ import pytest
 from wild_drive.tables.collect import collect
 from wild_drive.tables.spec import CAPTIONING, TABLES, jobs
 from wild_drive.tables.statistics import statistics_table
-from wild_drive.tables.suite import Interrupted, run_job
+from wild_drive.tables.protocol import Interrupted, run_job
 from wild_drive.tables.write import latex_escape, write_table
 
 

@@ -1,7 +1,9 @@
 """``python -m wild_drive.tables --runs logs/tables --out docs/tables``: each table (and the OR-C2P statistics) from a
-runs folder of ``python -m wild_drive.tables.suite``, as CSV, Markdown, LaTeX and a plot, plus ``tables.md`` (all of
-them in one file); ``--results docs/results.md`` also writes the results page: the runs' time, the paper's claims
-checked against the tables (:mod:`wild_drive.tables.claims`), and the tables."""
+runs folder of ``python -m wild_drive.tables.suite`` or of table multiruns (``python -m wild_drive.train --multirun
++table=NAME``: the same layout, and each job's ``.hydra/``), as CSV, Markdown, LaTeX and a plot, plus ``tables.md`` (all
+of them in one file); ``--results docs/results.md`` also writes the results page: the runs' time, the paper's claims
+checked against the tables (:mod:`wild_drive.tables.claims`), and the tables. A folder whose pieces come from
+different code revisions or data fingerprints is refused (``--allow-mixed``: written, with each revision named)."""
 
 from __future__ import annotations
 
@@ -16,14 +18,14 @@ from pathlib import Path
 from wild_drive.tables.spec import TABLES
 
 
-def _seeds(runs: Path, invocations: list[dict]) -> list[int]:
-    if invocations:
-        return sorted({int(s) for i in invocations for s in i.get("seeds", [])})
+def _seeds(runs: Path, invocations: list[dict], jobs=()) -> list[int]:
+    if invocations or jobs:
+        return sorted({int(s) for i in invocations for s in i.get("seeds", [])} | {job.seed for job in jobs})
     return sorted(int(m.group(1)) for p in runs.glob("seed*") if (m := re.fullmatch(r"seed(\d+)", p.name)))
 
 
-def header_lines(command: str, invocations: list[dict], seeds: list[int]) -> list[str]:
-    from wild_drive.tables.suite import git_revision
+def header_lines(command: str, invocations: list[dict], seeds: list[int], multiruns: list[str] = ()) -> list[str]:
+    from wild_drive.tables.protocol import git_revision
 
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
     notes = [f"Written by `{command}` (git {git_revision()}) on {now}."]
@@ -33,25 +35,39 @@ def header_lines(command: str, invocations: list[dict], seeds: list[int]) -> lis
         if key not in seen:
             seen.append(key)
             notes.append(f"Runs: `{i.get('command')}` (git {i.get('git')}, started {i.get('started')}, {i.get('machine')}).")
-    if not invocations:
-        notes.append("Runs: no suite.jsonl in the runs folder (the command that made them is unknown).")
+    notes += [f"Runs: `{m}` (Hydra multirun, each job's .hydra/)." for m in multiruns]
+    if not invocations and not multiruns:
+        notes.append("Runs: no suite.jsonl and no multirun job in the runs folder (the command that made them is unknown).")
     notes.append(f"Seeds {', '.join(map(str, seeds)) or '-'}: mean ± sample standard deviation over the seeds that ran "
                  "each row (no ± with one).")
     return notes
 
 
+def _data_dir(invocations: list[dict], jobs) -> Path | None:
+    """The builder's metadata.json of the runs: the last suite invocation's data folder, else a multirun job's
+    ``paths.data_dir=`` override (None: not known; ``--metadata`` names it)."""
+    if invocations:
+        return Path(invocations[-1]["data_dir"]) / "orc2p" / "metadata.json"
+    given = [o.split("=", 1)[1] for job in jobs for o in job.overrides if o.startswith("paths.data_dir=")]
+    return Path(given[-1]) / "orc2p" / "metadata.json" if given else None
+
+
 def main(argv: list[str] | None = None) -> int:
-    from wild_drive.tables.collect import collect, invocations, scorers
+    from wild_drive.tables.collect import (MixedRunsError, check_provenance, collect, invocations, multirun_commands,
+                                           multirun_jobs, provenance, scorers)
     from wild_drive.tables.statistics import statistics_table
     from wild_drive.tables.write import to_markdown, write_table
 
     parser = argparse.ArgumentParser(prog="python -m wild_drive.tables", description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", default="logs/tables", help="a runs folder of python -m wild_drive.tables.suite")
+    parser.add_argument("--runs", default="logs/tables", help="a runs folder of the suite or of table multiruns")
     parser.add_argument("--out", default="docs/tables")
     parser.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
-    parser.add_argument("--seeds", type=int, nargs="+", help="default: those the suite ran (RUNS/suite.jsonl)")
+    parser.add_argument("--seeds", type=int, nargs="+",
+                        help="default: those the suite (RUNS/suite.jsonl) and the multirun jobs ran")
     parser.add_argument("--results", help="also write the results page here (e.g. docs/results.md)")
     parser.add_argument("--metadata", help="the builder's metadata.json (default: DATA_DIR/orc2p/metadata.json of the runs)")
+    parser.add_argument("--allow-mixed", action="store_true",
+                        help="write tables from pieces of different code revisions or data (each named in the header)")
     args = parser.parse_args(argv)
     runs, out = Path(args.runs).resolve(), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -59,12 +75,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"python -m wild_drive.tables: runs folder {runs} does not exist", file=sys.stderr)
         return 2
     command = shlex.join(["python", "-m", "wild_drive.tables", *(sys.argv[1:] if argv is None else argv)])
-    found = invocations(runs)
-    seeds = args.seeds or _seeds(runs, found)
-    header = header_lines(command, found, seeds)
+    found, jobs = invocations(runs), multirun_jobs(runs)
+    seeds = args.seeds or _seeds(runs, found, jobs)
+    made_by = provenance(runs, [TABLES[name] for name in args.tables], seeds)
+    try:
+        check_provenance(runs, made_by)
+    except MixedRunsError as mixed:
+        if not args.allow_mixed:
+            print(f"python -m wild_drive.tables: {mixed}", file=sys.stderr)
+            return 2
+    header = header_lines(command, found, seeds, multirun_commands(jobs))
+    header.append("Made by " + "; ".join(f"{what} {', '.join(values) or 'unrecorded'}" for what, values in made_by.items())
+                  + ".")
     combined, collected = [], {}
-    metadata = Path(args.metadata) if args.metadata else (
-        Path(found[-1]["data_dir"]) / "orc2p" / "metadata.json" if found else None)
+    metadata = Path(args.metadata) if args.metadata else _data_dir(found, jobs)
     if metadata is not None and metadata.is_file():
         table, lines = statistics_table(metadata)
         source = f"From the builder's {metadata.parent.name}/{metadata.name}."
@@ -94,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def time_lines(runs: Path, seeds: list[int]) -> list[str]:
     """Each of ``seeds``' summed job wall time from ``RUNS/timings.jsonl`` (finished jobs and failed ones apart)."""
-    from wild_drive.tables.suite import parse_json_object
+    from wild_drive.tables.protocol import parse_json_object
 
     path, per_seed = runs / "timings.jsonl", {}
     if not path.is_file():

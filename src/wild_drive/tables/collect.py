@@ -1,5 +1,7 @@
-"""A runs folder (``wild_drive.tables.suite``'s layout) -> each table's lines: per row the mean and standard deviation
-over the seeds that have it, and for the seeds that do not, why (a failed job, or a job not run yet)."""
+"""A runs folder (:mod:`wild_drive.tables.protocol`'s layout, made by the suite or by table multiruns) -> each table's
+lines: per row the mean and standard deviation over the seeds that have it, and for the seeds that do not, why (a failed
+job, or a job not run yet); which multirun jobs the folder holds (their ``.hydra/``); and the code revisions and data
+fingerprints its pieces come from, so that a folder mixing them is refused."""
 
 from __future__ import annotations
 
@@ -10,8 +12,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from omegaconf import OmegaConf
+
 from wild_drive.tables.spec import TRAINING, Column, Row, Table
-from wild_drive.tables.suite import evaluated, read_json
+from wild_drive.tables.protocol import evaluated, read_json
 
 
 NOT_RUN = "not run"
@@ -150,3 +154,95 @@ def invocations(runs: Path) -> list[dict[str, Any]]:
             except ValueError as error:
                 raise ValueError(f"{path}: line {number} is not JSON ({error})") from error
     return found
+
+
+@dataclass(frozen=True)
+class Job:
+    """One job of a table multirun, as its Hydra folder's ``.hydra/`` records it."""
+    folder: Path
+    table: str
+    experiment: str
+    seed: int
+    overrides: tuple[str, ...]  # its command-line overrides (the swept values included)
+
+
+def multirun_jobs(runs: Path) -> list[Job]:
+    """The table multirun jobs under ``runs``: each Hydra job folder whose ``.hydra/config.yaml`` has a ``table``."""
+    found = []
+    for config_file in sorted(Path(runs).glob("**/.hydra/config.yaml")):
+        try:
+            config = OmegaConf.load(config_file)
+            overrides = [str(o) for o in OmegaConf.load(config_file.with_name("overrides.yaml"))]
+        except (OSError, ValueError) as error:
+            raise ValueError(f"{config_file.parent}: unreadable Hydra record ({error})") from error
+        if not OmegaConf.is_dict(config.get("table")) or "name" not in config.table:
+            continue  # a multirun job of another kind (an ablation over bridges, ...)
+        experiment = next((o.split("=", 1)[1] for o in overrides if o.lstrip("+").startswith("experiment=")), None)
+        if experiment is None:
+            raise ValueError(f"{config_file.parent}: a table job without +experiment=... in its overrides.yaml")
+        found.append(Job(config_file.parent.parent, str(config.table.name), experiment, int(config.seed),
+                         tuple(overrides)))
+    return found
+
+
+def multirun_commands(jobs: list[Job]) -> list[str]:
+    """Per table, the multirun command its jobs came from: their shared overrides, the seeds and experiments swept."""
+    commands = []
+    for name in dict.fromkeys(job.table for job in jobs):
+        mine = [job for job in jobs if job.table == name]
+        swept = ("+experiment=", "experiment=", "seed=")
+        rest = [o for o in mine[0].overrides if not o.startswith(swept)]
+        seeds = ",".join(str(s) for s in sorted({job.seed for job in mine}))
+        experiments = ",".join(dict.fromkeys(job.experiment for job in mine))
+        commands.append(" ".join(["python -m wild_drive.train --multirun", *rest, f"seed={seeds}",
+                                  f"(jobs of +experiment={experiments})"]))
+    return commands
+
+
+def provenance(runs: Path, tables: list[Table], seeds: list[int]) -> dict[str, dict[str, list[str]]]:
+    """``{"code revision": {value: [pieces]}, "data fingerprint": {...}}`` over the pieces behind ``tables``' rows for
+    ``seeds``: each evaluation report's ``fingerprint`` and each training's and stage's ``fingerprint.json`` (the
+    code's digest, :func:`wild_drive.fingerprint.code_revision`, and the benchmark's)."""
+    runs = Path(runs)
+    files = {}
+    for seed in seeds:
+        root = runs / f"seed{seed}"
+        files[root / "encoders" / "fingerprint.json"] = None
+        for table in tables:
+            for row in table.rows:
+                after = TRAINING.get(row.experiment)
+                for experiment in (row.experiment, *([after.after] if after and after.after else [])):
+                    files[root / experiment / "train" / "fingerprint.json"] = None
+                files[root / row.experiment / f"{row.evaluation}.json"] = None
+    found: dict[str, dict[str, list[str]]] = {"code revision": {}, "data fingerprint": {}}
+    for path in files:
+        record = read_json(path)
+        if record is None:
+            continue
+        made_by = record.get("fingerprint", record) if path.name != "fingerprint.json" else record
+        if not isinstance(made_by, dict) or "code" not in made_by:
+            continue
+        name = str(path.relative_to(runs))
+        found["code revision"].setdefault(str(made_by.get("code")), []).append(name)
+        data = (made_by.get("inputs") or {}).get("manifests")
+        found["data fingerprint"].setdefault(str(data), []).append(name)
+    return found
+
+
+class MixedRunsError(ValueError):
+    """A runs folder whose pieces come from different code revisions or data fingerprints."""
+
+
+def check_provenance(runs: Path, found: dict[str, dict[str, list[str]]]) -> None:
+    """Refuse (``MixedRunsError``, naming the folder and pieces of each kind) a folder with more than one code revision
+    or data fingerprint in ``found`` (:func:`provenance`)."""
+    problems = []
+    for what, values in found.items():
+        if len(values) > 1:
+            kinds = "; ".join(f"{value}: {', '.join(names[:3])}" + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+                              for value, names in values.items())
+            problems.append(f"{len(values)} {what}s ({kinds})")
+        # one value (or none recorded): nothing to refuse
+    if problems:
+        raise MixedRunsError(f"{runs}: its jobs come from {' and '.join(problems)}; a table mixes no runs of different "
+                             "code or data (rerun the stale ones, or pass --allow-mixed to write it anyway)")
