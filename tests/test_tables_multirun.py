@@ -9,6 +9,7 @@ import csv
 import io
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -37,13 +38,14 @@ def _sweep(*overrides: str):
 
 
 def test_each_table_config_sweeps_the_experiments_of_its_rows():
-    assert sorted(p.stem for p in (CONF / "table").glob("*.yaml")) == sorted(TABLES)
-    for name, table in TABLES.items():
+    assert sorted(p.stem for p in (CONF / "table").glob("*.yaml")) == sorted([*TABLES, "all"])
+    for name, tables in [*((n, [t]) for n, t in TABLES.items()), ("all", list(TABLES.values()))]:
         cfg, swept = _sweep(f"+table={name}")
-        experiments = {row.experiment for row in table.rows}
+        experiments = {row.experiment for table in tables for row in table.rows}
         bases = {TRAINING[e].after for e in experiments if e in TRAINING and TRAINING[e].after}
         assert cfg.table.name == name and sorted(swept) == sorted(experiments | bases), name
-        assert all((CONF / "experiment" / f"{e}.yaml").is_file() for e in swept)
+        assert len(swept) == len(set(swept)) and all((CONF / "experiment" / f"{e}.yaml").is_file() for e in swept)
+    assert len(_sweep("+table=all")[1]) == 9  # the 9 experiments docs/tables.md lists
     _, clean_only = _sweep("+table=bridges", "table.evaluations=[shuffled_bridge]")
     assert sorted(clean_only) == ["qformer_tiny", "wild_drive_tiny", "wild_drive_tiny_route_loss"]
     _, robust = _sweep("+table=robustness", "table.evaluations=[haze_s3]")
@@ -106,10 +108,21 @@ def test_the_collector_reads_multirun_jobs_and_refuses_mixed_code_or_data(tmp_pa
     assert "data fingerprint m1, m2" in (tmp_path / "out3" / "captioning.md").read_text()
 
 
-def _multirun(*overrides: str, env=ENV, timeout=900) -> subprocess.CompletedProcess:
+def _multirun(*overrides: str, env=ENV, timeout=1800) -> subprocess.CompletedProcess:
+    """The multirun in a session of its own: whatever it started (workers, submitit's local jobs) ends with it."""
     command = [sys.executable, "-m", "wild_drive.train", "--multirun", *TRAIN,
                "table.eval_overrides=[" + ",".join(f'"{o}"' for o in EVAL) + "]", *overrides]  # the last of a key wins
-    return subprocess.run(command, capture_output=True, text=True, env=env, timeout=timeout)
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                               start_new_session=True)
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    finally:
+        try:
+            os.killpg(process.pid, signal.SIGKILL)  # its group: the jobs a failed or timed-out sweep left running
+        except ProcessLookupError:
+            pass
+        process.wait()
+    return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
 
 
 def _timings(runs: Path) -> list[tuple[str, bool]]:

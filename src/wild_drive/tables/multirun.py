@@ -1,7 +1,8 @@
 """A table as a Hydra multirun: ``python -m wild_drive.train --multirun +table=NAME seed=0,1,2``.
 
 ``conf/table/NAME.yaml`` sweeps ``+experiment`` over the table's row experiments (:func:`table_experiments`, from
-:mod:`wild_drive.tables.spec`), so each job is one experiment of one seed, with any launcher. A job
+:mod:`wild_drive.tables.spec`; ``+table=all``: every table's, the suite), so each job is one experiment of one seed, with
+any launcher. A job
 (:func:`table_job`) runs that experiment's pieces of the protocol (:mod:`wild_drive.tables.protocol`) in the sweep
 folder, in the suite's layout: the seed's encoder stage and a variant's base made by the first job that needs them,
 the experiment's training, then its evaluations. Its own Hydra folder keeps ``.hydra/`` (what the collector reads) and
@@ -15,17 +16,23 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 RESOLVER = "table_experiments"
+ALL = "all"  # +table=all: every table (the suite's default)
 # the job's own overrides that are not the trainings': the table, the swept experiment, what the protocol sets itself
 OWN_KEYS = ("table", "experiment", "seed", "paths.data_dir", "paths.output_dir", "ckpt_path", "test")
+
+
+def needed(name: str, evaluations=None) -> dict[str, list[str]]:
+    """Experiment -> its evaluations for table ``name`` (``all``: every table), those in ``evaluations`` (None: all)."""
+    from wild_drive.tables.spec import TABLES, jobs, table
+
+    tables = list(TABLES.values()) if name == ALL else [table(str(name))]
+    return jobs(tables, list(evaluations) if evaluations is not None else None)
 
 
 def table_experiments(name: str, evaluations=None) -> str:
     """The sweep over table ``name``'s experiments (``a,b,c``, a variant's base included), those with a row in
     ``evaluations`` (None: every evaluation)."""
-    from wild_drive.tables.spec import jobs, table
-
-    wanted = list(evaluations) if evaluations is not None else None
-    return ",".join(jobs([table(str(name))], wanted))
+    return ",".join(needed(str(name), evaluations))
 
 
 def register_resolver() -> None:
@@ -59,23 +66,22 @@ def table_job(cfg: DictConfig) -> list[str]:
     from hydra.core.hydra_config import HydraConfig
 
     from wild_drive.tables.protocol import Settings, run_experiment
-    from wild_drive.tables.spec import jobs, table
 
     hydra = HydraConfig.get()
     experiment = hydra.runtime.choices.get("experiment")
     name = str(cfg.table.name)
     evaluations = OmegaConf.to_container(cfg.table.evaluations) if cfg.table.get("evaluations") is not None else None
-    needed = jobs([table(name)], evaluations)
-    if experiment not in needed:
+    pieces = needed(name, evaluations)
+    if experiment not in pieces:
         raise ValueError(f"+table={name}: +experiment={experiment} is not one of its rows' experiments "
-                         f"({', '.join(needed)})")
+                         f"({', '.join(pieces)})")
     runs, seed = Path(str(hydra.sweep.dir)).resolve(), int(cfg.seed)
     runs.mkdir(parents=True, exist_ok=True)
     settings = Settings(data=Path(str(cfg.paths.data_dir)).resolve(), timings=runs / "timings.jsonl",
                         train_overrides=tuple(training_overrides(list(hydra.overrides.task))),
                         eval_overrides=tuple(str(o) for o in cfg.table.eval_overrides), started=sweep_started(runs))
-    failed = run_experiment(runs / f"seed{seed}", seed, experiment, needed[experiment], settings)
+    failed = run_experiment(runs / f"seed{seed}", seed, experiment, pieces[experiment], settings)
     if failed:
         raise RuntimeError(f"{'; '.join(failed)} did not finish (failed.json in {runs / f'seed{seed}'}); run the same "
                            "command again to retry")
-    return [f"seed {seed} {experiment} {e}" for e in needed[experiment]]
+    return [f"seed {seed} {experiment} {e}" for e in pieces[experiment]]
