@@ -21,7 +21,7 @@ def main(cfg: DictConfig) -> float | None:
     from wild_drive.data.embedded import prepare_embedded_data
     from wild_drive.training.run import train_job
 
-    if cfg.get("table") is not None:  # a job of a table multirun: its row's pieces (the data must exist)
+    if cfg.get("table") is not None:  # a job of a table multirun: its row's pieces
         from wild_drive.tables.multirun import table_job
 
         table_job(cfg)

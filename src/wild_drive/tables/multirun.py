@@ -11,6 +11,7 @@ its log. Heavy imports happen inside the functions: the resolver runs whenever t
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
@@ -54,8 +55,6 @@ def training_overrides(task_overrides: list[str]) -> list[str]:
 def sweep_started(runs: Path) -> float:
     """When the sweep started (its ``multirun.yaml``, written first), else now: a piece failed since then is not
     retried by this sweep's other jobs."""
-    import time
-
     marker = Path(runs) / "multirun.yaml"
     return marker.stat().st_mtime if marker.is_file() else time.time()
 
@@ -65,18 +64,24 @@ def table_job(cfg: DictConfig) -> list[str]:
     failed (each leaves its ``failed.json``), so that Hydra's launcher reports the job as failed."""
     from hydra.core.hydra_config import HydraConfig
 
-    from wild_drive.tables.protocol import Settings, run_experiment
+    from wild_drive.data.embedded import prepare_embedded_data
+    from wild_drive.tables.protocol import Settings, locked, run_experiment
 
     hydra = HydraConfig.get()
     experiment = hydra.runtime.choices.get("experiment")
     name = str(cfg.table.name)
     evaluations = OmegaConf.to_container(cfg.table.evaluations) if cfg.table.get("evaluations") is not None else None
     pieces = needed(name, evaluations)
+    if experiment is None:
+        raise ValueError(f"+table={name} is a multirun (python -m wild_drive.train --multirun +table={name} seed=0): "
+                         "each of its jobs gets a row's +experiment=...")
     if experiment not in pieces:
         raise ValueError(f"+table={name}: +experiment={experiment} is not one of its rows' experiments "
                          f"({', '.join(pieces)})")
     runs, seed = Path(str(hydra.sweep.dir)).resolve(), int(cfg.seed)
     runs.mkdir(parents=True, exist_ok=True)
+    with locked(runs / "data"):  # a fresh checkout: the first job builds the embedded benchmark, the others wait
+        prepare_embedded_data(cfg)
     settings = Settings(data=Path(str(cfg.paths.data_dir)).resolve(), timings=runs / "timings.jsonl",
                         train_overrides=tuple(training_overrides(list(hydra.overrides.task))),
                         eval_overrides=tuple(str(o) for o in cfg.table.eval_overrides), started=sweep_started(runs))
