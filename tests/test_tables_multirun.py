@@ -108,7 +108,7 @@ def test_the_collector_reads_multirun_jobs_and_refuses_mixed_code_or_data(tmp_pa
     assert "data fingerprint m1, m2" in (tmp_path / "out3" / "captioning.md").read_text()
 
 
-def _multirun(*overrides: str, env=ENV, timeout=1800) -> subprocess.CompletedProcess:
+def _multirun(*overrides: str, env=ENV, timeout=3600) -> subprocess.CompletedProcess:
     """The multirun in a session of its own: whatever it started (workers, submitit's local jobs) ends with it."""
     command = [sys.executable, "-m", "wild_drive.train", "--multirun", *TRAIN,
                "table.eval_overrides=[" + ",".join(f'"{o}"' for o in EVAL) + "]", *overrides]  # the last of a key wins

@@ -1,12 +1,12 @@
 """A table as a Hydra multirun: ``python -m wild_drive.train --multirun +table=NAME seed=0,1,2``.
 
 ``conf/table/NAME.yaml`` sweeps ``+experiment`` over the table's row experiments (:func:`table_experiments`, from
-:mod:`wild_drive.tables.spec`; ``+table=all``: every table's, the suite), so each job is one experiment of one seed, with
-any launcher. A job
-(:func:`table_job`) runs that experiment's pieces of the protocol (:mod:`wild_drive.tables.protocol`) in the sweep
-folder, in the suite's layout: the seed's encoder stage and a variant's base made by the first job that needs them,
-the experiment's training, then its evaluations. Its own Hydra folder keeps ``.hydra/`` (what the collector reads) and
-its log. Heavy imports happen inside the functions: the resolver runs whenever the train app composes a config.
+:mod:`wild_drive.tables.spec`; ``+table=all``: every table's, the suite), so each job is one experiment of one seed,
+with any launcher. A job (:func:`table_job`) runs that experiment's pieces of the protocol
+(:mod:`wild_drive.tables.protocol`) in the sweep folder, in the suite's layout: the seed's encoder stage and a variant's
+base made by the first job that needs them, the experiment's training, then its evaluations. Its own Hydra folder keeps
+``.hydra/`` (what the collector reads) and its log. Heavy imports happen inside the functions: the resolver runs
+whenever the train app composes a config.
 """
 
 from __future__ import annotations
