@@ -14,6 +14,8 @@ dtypes: [fp32, bf16]         # bf16: autocast (the unquantised model only)
 batch_sizes: [1, 8, 32]      # throughput rows: structured decoding, LLM stage
 repeats: 2
 budget_s: 900                # per size: what would start after it is listed as skipped
+gemm_size: 2048              # the bound: n x n x n products timed at the start of the run, per dtype
+gemm_seconds: 1.0            # per dtype: the best call of those it takes
 threads: null
 device: null                 # null: cuda where there is one, else cpu
 cache_dir: ${paths.cache_dir}

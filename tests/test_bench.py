@@ -18,7 +18,8 @@ def test_bench_prints_llm_and_pipeline_rows_at_the_tiny_size(pytestconfig, one_t
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
         cfg = compose("bench", overrides=[
             "sizes=[tiny]", "variants=[structured,speculative_hit]", "pipeline_variants=[structured]", "quantize=[none]",
-            "dtypes=[fp32]", "batch_sizes=[1,2]", "repeats=1", "device=cpu", "output_file=null",
+            "dtypes=[fp32]", "batch_sizes=[1,2]", "repeats=1", "device=cpu", "output_file=null", "gemm_size=256",
+            "gemm_seconds=0.1",
             f"cache_dir={pytestconfig.cache.mkdir('wild_drive_qwen_tokenizer')}",
         ])
     rows = run_bench(cfg)
@@ -27,4 +28,10 @@ def test_bench_prints_llm_and_pipeline_rows_at_the_tiny_size(pytestconfig, one_t
     assert llm[("structured", 2)]["samples_per_s"] > 0
     (pipeline,) = [r for r in rows if r["table"] == "pipeline"]
     assert all(pipeline[stage] >= 0 for stage in STAGES) and pipeline["total"] > 0
-    assert "machine:" in capsys.readouterr().out
+    flops = pipeline["gflop"]
+    assert all(flops[stage] > 0 for stage in ("camera_encoder", "lidar_encoder", "bridge", "llm_prefill", "llm_decode"))
+    assert sum(flops[stage] for stage in STAGES) <= flops["total"] * (1 + 1e-9)  # the stages lie inside the call
+    assert all(pipeline["bound"][stage] > 0 for stage in ("camera_encoder", "llm_prefill", "total"))
+    assert all(r["gflop"] > 0 and r["bound"] > 0 for r in llm.values())
+    out = capsys.readouterr().out
+    assert "machine:" in out and "GEMM bound" in out and "reached" in out

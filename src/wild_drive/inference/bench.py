@@ -11,6 +11,10 @@ are the architecture's cost, not a trained model's. Two tables:
 * **Whole pipeline** at batch 1 on a native-size image and a full LiDAR sweep (synthetic), by stage, for HF
   ``generate`` and the fastest variant.
 
+The bound (``inference/flops.py``): the machine's GEMM rate, measured at the start of the run (fp32, bf16 where the
+hardware has it, int8 on the CPU), and every row's FLOPs counted from the shapes (once per variant and batch, on its
+first row), so each stage prints its GFLOP, its seconds and the fraction of its dtype's GEMM rate it reached.
+
 Every variant of a size runs in the same process on the same model, so their ratios are fair; what did not fit the
 time budget is listed as skipped.
 """
@@ -26,6 +30,9 @@ import warnings
 from typing import Any
 
 import torch
+
+from wild_drive.inference.flops import bound_dtype, bound_fraction, count_flops, flop_counter, gemm_rates
+from wild_drive.inference.timing import STAGES, stage_meter, stage_timer
 
 log = logging.getLogger(__name__)
 
@@ -195,22 +202,50 @@ def machine_line() -> str:
             f"CPU capability {torch.backends.cpu.get_cpu_capability()}")
 
 
+def print_stage_bounds(row: dict[str, Any], rates: dict[str, float]) -> None:
+    """One line per stage of a pipeline row: GFLOP, seconds, the bound's dtype and rate, the fraction reached."""
+    for stage in (*STAGES, "total"):
+        dtype = row["bound_dtype"][stage]
+        rate = rates.get(dtype, rates["fp32"])
+        print(f"    {stage:15s} {row['gflop'][stage]:10.3f} GFLOP {row[stage]:9.4f} s  bound {dtype} "
+              f"{rate / 1e12:.3f} TFLOP/s  reached {row['bound'][stage]:7.1%}")
+
+
+def pipeline_bounds(flops: dict[str, float], seconds: dict[str, float], rates: dict[str, float], dtype: str,
+                    quant: str) -> dict[str, Any]:
+    """A pipeline row's ``gflop``, ``bound_dtype`` and ``bound`` (fraction) entries, per stage and total."""
+    dtypes = {stage: bound_dtype(dtype, quant, stage) for stage in STAGES}
+    dtypes["total"] = dtype if quant == "none" else "fp32"
+    return {"gflop": {k: v / 1e9 for k, v in flops.items()}, "bound_dtype": dtypes,
+            "bound": {k: bound_fraction(flops[k], seconds[k], rates, dtypes[k]) for k in flops}}
+
+
 def run_bench(cfg) -> list[dict[str, Any]]:
     """Print the tables; return their rows (also written as JSON lines to ``cfg.output_file`` when set)."""
     from wild_drive.inference.decoding import quantize_llm
-    from wild_drive.inference.timing import STAGES, stage_timer
 
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
     device = torch.device(cfg.device if cfg.get("device") else ("cuda" if torch.cuda.is_available() else "cpu"))
     print(machine_line())
     print(f"device {device}; times: median of {cfg.repeats} calls after a warm-up, seconds per sample")
+    rates = gemm_rates(device, size=int(cfg.gemm_size), seconds=float(cfg.gemm_seconds))
+    print(f"GEMM bound ({cfg.gemm_size}^3 products, this run): "
+          + ", ".join(f"{dtype} {rate / 1e12:.3f} TFLOP/s" for dtype, rate in rates.items())
+          + ("" if "bf16" in rates else " (no bf16 hardware: bf16 rows are bounded by fp32's rate)"))
     rows: list[dict[str, Any]] = []
     skipped: list[str] = []
+    flops_of: dict[tuple[Any, ...], Any] = {}  # (size, table, variant, batch) -> FLOPs: counted on the first row
 
     def emit(row: dict[str, Any]) -> None:
         rows.append(row)
-        print(" | ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()), flush=True)
+        print(" | ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()
+                         if not isinstance(v, dict)), flush=True)
+
+    def counted(key: tuple[Any, ...], fn) -> Any:
+        if key not in flops_of:
+            flops_of[key] = count_flops(fn)[0]
+        return flops_of[key]
 
     for size in cfg.sizes:
         started = time.perf_counter()
@@ -238,11 +273,14 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                         if over():
                             skipped.append(f"{size} {quant} {dtype} {name} (budget)")
                             continue
-                        seconds, _ = timed(lambda: decoder(llm, bridged.tokens, bridged.mask, one), int(cfg.repeats))
+                        call = lambda: decoder(llm, bridged.tokens, bridged.mask, one)  # noqa: E731
+                        seconds, _ = timed(call, int(cfg.repeats))
+                        flops = counted((size, "llm", name, 1), call)
                         baseline = seconds if name == "hf_generate" else baseline
                         emit({"table": "llm", "size": size, "quantize": quant, "dtype": dtype, "variant": name,
                               "batch": 1, "s_per_sample": seconds,
-                              "speedup_vs_hf": baseline / seconds if baseline else float("nan")})
+                              "speedup_vs_hf": baseline / seconds if baseline else float("nan"), "gflop": flops / 1e9,
+                              "bound": bound_fraction(flops, seconds, rates, bound_dtype(dtype, quant, "llm"))})
                     for batch_size in cfg.batch_sizes:
                         if batch_size == 1:
                             continue
@@ -253,10 +291,13 @@ def run_bench(cfg) -> list[dict[str, Any]]:
 
                         tokens = bridged.tokens.expand(batch_size, -1, -1).contiguous()
                         mask = bridged.mask.expand(batch_size, -1).contiguous()
-                        seconds, _ = timed(lambda: StructuredDecoder()(llm, tokens, mask), int(cfg.repeats))
+                        call = lambda: StructuredDecoder()(llm, tokens, mask)  # noqa: E731
+                        seconds, _ = timed(call, int(cfg.repeats))
+                        flops = counted((size, "llm", "structured", batch_size), call)
                         emit({"table": "llm", "size": size, "quantize": quant, "dtype": dtype, "variant": "structured",
                               "batch": batch_size, "s_per_sample": seconds / batch_size,
-                              "samples_per_s": batch_size / seconds})
+                              "samples_per_s": batch_size / seconds, "gflop": flops / batch_size / 1e9,
+                              "bound": bound_fraction(flops, seconds, rates, bound_dtype(dtype, quant, "llm"))})
                     for name, decoder in decoders(llm, bridged, tuple(cfg.pipeline_variants)).items():
                         if over():
                             skipped.append(f"{size} {quant} {dtype} pipeline {name} (budget)")
@@ -268,8 +309,16 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                                 model.predict(one, decoder=decoder)
                             for key, value in secs.items():
                                 stages.setdefault(key, []).append(value)
-                        emit({"table": "pipeline", "size": size, "quantize": quant, "dtype": dtype, "variant": name,
-                              **{k: statistics.median(stages[k]) for k in (*STAGES, "total")}})
+                        seconds = {k: statistics.median(stages[k]) for k in (*STAGES, "total")}
+                        key = (size, "pipeline", name, 1)
+                        if key not in flops_of:
+                            with flop_counter() as counter, stage_meter(model, counter.get_total_flops) as flops:
+                                model.predict(one, decoder=decoder)
+                            flops_of[key] = dict(flops)
+                        row = {"table": "pipeline", "size": size, "quantize": quant, "dtype": dtype, "variant": name,
+                               **seconds, **pipeline_bounds(flops_of[key], seconds, rates, dtype, quant)}
+                        emit(row)
+                        print_stage_bounds(row, rates)
         del model, llm, bridged
     if skipped:
         print("skipped: " + "; ".join(skipped))
