@@ -1,14 +1,19 @@
-"""VoxelNet's Conv3D middle layers (``conf/lidar_encoder/voxelnet.yaml``), dense against spconv, on the CPU: seconds per
-forward and, per run, the output sites where spconv's result differs from the dense one.
+"""VoxelNet's Conv3D middle layers (``conf/lidar_encoder/voxelnet.yaml``) on the CPU, every path against the dense
+reference: seconds per forward and the largest difference from dense; per layer, the active sites and the rulebook's
+pairs as a fraction of the dense grid's products (what ``sparse_conv3d.DENSE_ABOVE`` compares).
 
-    .venv/bin/python benchmarks/bench_conv3d_middle.py [--threads 1 2] [--runs 4] [--voxels 30000] [--grid NX NY NZ]
+    .venv/bin/python benchmarks/bench_conv3d_middle.py [--threads 1 2] [--runs 3] [--voxels 30000] [--grid NX NY NZ]
+        [--cloud POINTS]
 
-spconv is optional (``pip install spconv``: its CPU-only build); without it only the dense path is timed.
+``--cloud N``: the voxels of ``bench_voxelnet.py``'s synthetic sweep of N points (with the encoder's VFE features)
+instead of ``--voxels`` random sites. spconv is optional (``pip install spconv``: its CPU-only build); without it,
+dense and gather_scatter are timed.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -17,6 +22,7 @@ from omegaconf import OmegaConf
 
 from wild_drive.config import config_dir
 from wild_drive.models.encoders.conv3d_middle import Conv3dMiddle, spconv_module
+from wild_drive.models.encoders.sparse_conv3d import window_counts
 from wild_drive.models.encoders.voxelize import grid_size
 
 
@@ -29,35 +35,61 @@ def random_voxels(grid: tuple[int, int, int], count: int, dim: int, seed: int = 
     return torch.randn(count, dim, generator=g), coords
 
 
+def cloud_voxels(points: int):
+    """The VFE features and coords of ``bench_voxelnet.synthetic_cloud(points)`` through the voxelnet config."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_voxelnet import encoder_from_config, synthetic_cloud
+
+    encoder = encoder_from_config("voxelnet", 128)
+    with torch.no_grad():
+        voxels = encoder.voxelize(*synthetic_cloud(points))
+        return encoder.voxel_features(voxels), voxels.coords.long()
+
+
+def layer_report(middle: Conv3dMiddle, coords: torch.Tensor, grid: tuple[int, int, int]) -> str:
+    nx, ny, nz = grid
+    shape, parts = (nz, ny, nx), []
+    for stride, padding in zip(middle.strides, middle.paddings):
+        counts = window_counts(coords, shape, 1, kernel=(3, 3, 3), stride=stride, padding=padding)
+        parts.append(f"{int((counts > 0).sum())} sites, pairs {float(counts.sum()) / (counts.numel() * 27):.0%}")
+        coords, shape = (counts > 0).nonzero(), tuple(counts.shape[1:])
+    return "; ".join(parts)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch intra-op thread counts to try")
-    parser.add_argument("--runs", type=int, default=4, help="sparse forwards per thread count")
-    parser.add_argument("--voxels", type=int, default=30000, help="occupied voxels")
+    parser.add_argument("--runs", type=int, default=3, help="forwards per path and thread count (the best is printed)")
+    parser.add_argument("--voxels", type=int, default=30000, help="occupied voxels at random sites")
+    parser.add_argument("--cloud", type=int, default=0, help="the voxels of a synthetic sweep of this many points")
     parser.add_argument("--grid", type=int, nargs=3, default=None, help="NX NY NZ (default: voxelnet.yaml's)")
     args = parser.parse_args()
     cfg = OmegaConf.load(Path(config_dir()) / "lidar_encoder" / "voxelnet.yaml")
     grid = tuple(args.grid) if args.grid else grid_size(cfg.point_cloud_range, cfg.voxel_size)
     torch.manual_seed(0)
-    middle = Conv3dMiddle(in_dim=int(cfg.fc_width), layers=list(cfg.middle_layers), sparse=False).eval()
-    features, coords = random_voxels(grid, args.voxels, int(cfg.fc_width))
-    has_spconv = spconv_module() is not None
-    print(f"grid={grid} voxels={args.voxels} spconv={'yes' if has_spconv else 'not installed'}")
+    middle = Conv3dMiddle(in_dim=int(cfg.fc_width), layers=list(cfg.middle_layers), sparse="dense").eval()
+    if args.cloud:
+        features, coords = cloud_voxels(args.cloud)
+    else:
+        features, coords = random_voxels(grid, args.voxels, int(cfg.fc_width))
+    paths = {"dense": middle.forward_dense, "gather_scatter": middle.forward_gather_scatter}
+    if spconv_module() is not None:
+        paths["spconv"] = middle.forward_sparse
+    source = f"a {args.cloud}-point sweep" if args.cloud else "random sites"
+    print(f"grid={grid} voxels={len(coords)} ({source}); paths {list(paths)}")
+    print(f"layers: {layer_report(middle, coords, grid)}")
     for threads in args.threads:
         torch.set_num_threads(threads)
+        line, reference = f"threads={threads}", None
         with torch.no_grad():
-            start = time.perf_counter()
-            dense = middle.forward_dense(features, coords, 1, grid)
-            line = f"threads={threads} dense {time.perf_counter() - start:6.2f} s"
-            if has_spconv:
-                sites = int((dense.abs().amax(1) > 0).sum())
-                seconds, wrong = [], []
+            for name, forward in paths.items():
+                seconds = []
                 for _ in range(args.runs):
                     start = time.perf_counter()
-                    sparse = middle.forward_sparse(features, coords, 1, grid)
+                    out = forward(features, coords, 1, grid)
                     seconds.append(time.perf_counter() - start)
-                    wrong.append(int(((sparse - dense).abs().amax(1) > 1e-4).sum()))
-                line += f" | spconv {min(seconds):6.2f} s, sites differing per run {wrong} of {sites}"
+                reference = out if reference is None else reference
+                line += f" | {name} {min(seconds):6.2f} s, max |diff| {float((out - reference).abs().max()):.1e}"
         print(line, flush=True)
 
 

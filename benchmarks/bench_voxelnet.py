@@ -1,6 +1,7 @@
-"""Milliseconds per cloud of the VoxelNet encoder on the CPU, both config sizes, ~30k and ~120k points.
+"""Milliseconds per cloud of the VoxelNet encoder on the CPU, both config sizes, ~30k and ~120k points; the
+paper-size ``voxelnet`` once per middle-layer path (``--sparse``, dense the reference).
 
-    .venv/bin/python benchmarks/bench_voxelnet.py [--threads N] [--repeats R]
+    .venv/bin/python benchmarks/bench_voxelnet.py [--threads N] [--repeats R] [--sparse gather_scatter dense]
 """
 
 from __future__ import annotations
@@ -27,9 +28,11 @@ def synthetic_cloud(num: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor
     return points[None], torch.ones(1, num, dtype=torch.bool)
 
 
-def encoder_from_config(option: str, model_dim: int):
+def encoder_from_config(option: str, model_dim: int, **overrides):
     cfg = OmegaConf.load(Path(config_dir()) / "lidar_encoder" / f"{option}.yaml")
     cfg.out_dim = model_dim
+    for key, value in overrides.items():
+        cfg[key] = value
     return registry.build("lidar_encoder", cfg).eval()
 
 
@@ -48,20 +51,24 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (1: stable on a shared machine; 0: torch's default)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--model-dim", type=int, default=128)
+    parser.add_argument("--sparse", nargs="+", default=["gather_scatter", "dense"],
+                        help="voxelnet's middle-layer paths to time (conv3d_middle.BACKENDS)")
+    parser.add_argument("--points", type=int, nargs="+", default=[30_000, 120_000])
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     print(f"threads={torch.get_num_threads()} model_dim={args.model_dim} (median of {args.repeats})")
-    for option in ("voxelnet_small", "voxelnet"):
-        encoder = encoder_from_config(option, args.model_dim)
+    runs = [("voxelnet_small", None)] + [("voxelnet", path) for path in args.sparse]
+    for option, path in runs:
+        encoder = encoder_from_config(option, args.model_dim, **({"sparse": path} if path else {}))
         params = sum(p.numel() for p in encoder.parameters())
-        for num in (30_000, 120_000):
+        for num in args.points:
             points, mask = synthetic_cloud(num)
             with torch.no_grad():
                 voxels = encoder.voxelize(points, mask).num_voxels
                 ms = time_ms(lambda: encoder(points, mask), args.repeats)
-            print(f"{option:15s} params={params / 1e6:.3f}M bev={encoder.bev_shape} points={num:>7d} "
-                  f"voxels={voxels:>6d} {ms:8.1f} ms/cloud")
+            print(f"{option:15s} {path or '':14s} params={params / 1e6:.3f}M bev={encoder.bev_shape} points={num:>7d} "
+                  f"voxels={voxels:>6d} {ms:8.1f} ms/cloud", flush=True)
 
 
 if __name__ == "__main__":

@@ -18,5 +18,6 @@ rpn_blocks:  # a stride-2 3x3 Conv2D, then layers - 1 3x3 Conv2Ds, each Conv2D-B
   - {width: 128, layers: 6}
   - {width: 256, layers: 6}
 rpn_concat_width: 256  # each block's output on the token grid, concatenated (VoxelNet's 3 x 256)
-# auto: spconv (optional package) on a GPU when it imports, dense torch.nn.functional.conv3d otherwise; true | false
+# the middle layers: auto (spconv on a GPU where a CUDA build imports, else gather_scatter), gather_scatter (ours),
+# spconv, dense (torch.nn.functional.conv3d on the full grid: the reference); conv3d_middle.py
 sparse: auto

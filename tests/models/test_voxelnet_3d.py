@@ -1,9 +1,12 @@
-"""``voxelnet_3d``, VoxelNet as its paper builds it: the paper-size config, VFE by hand, padding, dense == sparse."""
+"""``voxelnet_3d``, VoxelNet as its paper builds it: the paper-size config, VFE by hand, padding, dense == sparse
+(our gather-scatter convolution, and spconv where it imports)."""
 
 from __future__ import annotations
 
 import copy
 import functools
+
+import itertools
 
 import pytest
 import torch
@@ -11,7 +14,7 @@ from hydra import compose, initialize_config_dir
 
 from wild_drive import registry
 from wild_drive.config import config_dir
-from wild_drive.models.encoders import conv3d_middle
+from wild_drive.models.encoders import conv3d_middle, sparse_conv3d
 from wild_drive.models.encoders.voxelnet_3d import point_inputs
 
 # The paper's widths on a 6.4 x 6.4 m patch (32 x 32 x 10 voxels): the full 320 x 240 x 10 grid is too slow for a unit
@@ -53,10 +56,11 @@ def test_the_paper_config_is_voxelnets_car_setting_on_our_range():
     assert encoder.bev_shape == (30, 40) and encoder.bev_cell == pytest.approx(1.6)
 
 
+@pytest.mark.parametrize("backend", ["gather_scatter", "dense"])
 @pytest.mark.parametrize("point_range, bev_shape", [(SMALL_RANGE, (4, 4)), ([-3.2, 0.0, -3.0, 3.2, 4.0, 1.0], (3, 4))])
-def test_output_shape_and_every_parameter_trains(point_range, bev_shape, one_thread):
+def test_output_shape_and_every_parameter_trains(point_range, bev_shape, backend, one_thread):
     torch.manual_seed(0)
-    encoder = registry.build("lidar_encoder", paper_config(point_cloud_range=point_range, out_dim=32, sparse=False))
+    encoder = registry.build("lidar_encoder", paper_config(point_cloud_range=point_range, out_dim=32, sparse=backend))
     assert encoder.bev_shape == bev_shape  # 32 x 20 voxels pad up to 32 x 24 -> 4 x 3 cells
     points, mask = cloud(2, 1500)
     out = encoder(points, mask)
@@ -95,7 +99,7 @@ def test_vfe_layer_matches_a_hand_computation():
 
 def test_padding_points_do_not_change_the_output(one_thread):
     torch.manual_seed(0)
-    encoder = registry.build("lidar_encoder", paper_config(point_cloud_range=SMALL_RANGE, out_dim=16, sparse=False)).eval()
+    encoder = registry.build("lidar_encoder", paper_config(point_cloud_range=SMALL_RANGE, out_dim=16)).eval()
     points, mask = cloud(2, 1000)
     padded = torch.cat((points, cloud(2, 500, seed=1)[0]), dim=1)  # in range: they would land in voxels if not masked
     padded_mask = torch.cat((mask, torch.zeros(2, 500, dtype=torch.bool)), dim=1)
@@ -120,7 +124,7 @@ LAYERS = [{"width": 8, "stride": [2, 1, 1], "padding": [1, 1, 1]}, {"width": 8, 
 
 def test_dense_middle_layers_are_zero_off_the_sparse_sites_and_convolve_on_them():
     torch.manual_seed(0)
-    middle = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS[:1], sparse=False).eval()
+    middle = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS[:1], sparse="dense").eval()
     features, coords = _random_voxels(1, (7, 6, 4), 3, 5)
     out = middle(features, coords, 1, (7, 6, 4))  # (1, 8, 2, 6, 7)
     volume = torch.zeros(1, 5, 4, 6, 7)
@@ -142,7 +146,7 @@ def test_dense_middle_layers_are_zero_off_the_sparse_sites_and_convolve_on_them(
 @pytest.mark.parametrize("training", [True, False])
 def test_dense_and_sparse_middle_layers_agree(training, one_thread):  # spconv's CPU path races with more threads
     torch.manual_seed(0)
-    middle = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS, sparse=True).train(training)
+    middle = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS, sparse="spconv").train(training)
     features, coords = _random_voxels(2, (40, 32, 10), 800, 5)
     dense = middle.forward_dense(features, coords, 2, (40, 32, 10))
     sparse = middle.forward_sparse(features, coords, 2, (40, 32, 10))
@@ -150,20 +154,81 @@ def test_dense_and_sparse_middle_layers_agree(training, one_thread):  # spconv's
     torch.testing.assert_close(sparse, dense, rtol=1e-4, atol=1e-5)
 
 
+def _brute_force_pairs(coords, shape, stride, padding):
+    """{offset (kz, ky, kx): {(input row, output site)}} by trying every output site of the grid and every offset."""
+    out_shape = [(n + 2 * p - 3) // s + 1 for n, s, p in zip(shape, stride, padding)]
+    where = {tuple(c): row for row, c in enumerate(coords.tolist())}
+    pairs = {}
+    for b in sorted({c[0] for c in coords.tolist()}):
+        for site in itertools.product(*(range(n) for n in out_shape)):
+            for offset in itertools.product(range(3), repeat=3):
+                source = tuple(o * s - p + k for o, s, p, k in zip(site, stride, padding, offset))
+                if (b, *source) in where:
+                    pairs.setdefault(offset, set()).add((where[(b, *source)], (b, *site)))
+    return pairs
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_the_rulebook_lists_every_input_output_pair_of_each_offset(layer):
+    features, coords = _random_voxels(2, (6, 5, 7), 12, 1, seed=3)  # grid (nx, ny, nz); coords [b, z, y, x]
+    shape, stride, padding = (7, 5, 6), tuple(layer["stride"]), tuple(layer["padding"])
+    book = sparse_conv3d.build_rulebook(coords, shape, 2, kernel=(3, 3, 3), stride=stride, padding=padding)
+    expected = _brute_force_pairs(coords, shape, stride, padding)
+    sites = [tuple(c) for c in book.out_coords.tolist()]
+    assert set(sites) == {site for pairs in expected.values() for _, site in pairs}  # reached by some input
+    assert sites == sorted(sites)  # raster order, as a dense grid's nonzero()
+    for k, offset in enumerate(itertools.product(range(3), repeat=3)):
+        rows_in, rows_out = book.pairs[k]
+        assert {(i, sites[o]) for i, o in zip(rows_in.tolist(), rows_out.tolist())} == expected.get(offset, set())
+
+
+@pytest.mark.parametrize("dense_above", [0.0, 2.0], ids=["every-layer-dense", "every-layer-gathered"])
+@pytest.mark.parametrize("training", [True, False])
+def test_gather_scatter_equals_the_dense_reference_values_sites_and_gradients(dense_above, training, monkeypatch):
+    monkeypatch.setattr(sparse_conv3d, "DENSE_ABOVE", dense_above)
+    torch.manual_seed(0)
+    middle = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS, sparse="dense").train(training)
+    for norm in middle.norms:  # eval: statistics that are not the identity
+        norm.running_mean.uniform_(-0.5, 0.5), norm.running_var.uniform_(0.5, 2.0)
+    features, coords = _random_voxels(2, (24, 20, 10), 150, 5)
+    features.requires_grad_(True)
+    dense = middle.forward_dense(features, coords, 2, (24, 20, 10))
+    (dense_grad,) = torch.autograd.grad(dense.square().sum(), features)
+    gathered = middle.forward_gather_scatter(features, coords, 2, (24, 20, 10))
+    (gathered_grad,) = torch.autograd.grad(gathered.square().sum(), features)
+    assert gathered.shape == dense.shape == (2, 6, 2, 20, 24)
+    torch.testing.assert_close(gathered, dense, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(gathered_grad, dense_grad, rtol=1e-4, atol=1e-5)
+    # the active set: sites of the last layer reached from an input through the three windows (max-pooled occupancy)
+    occupied = torch.zeros(2, 1, 10, 20, 24)
+    occupied[coords[:, 0], 0, coords[:, 1], coords[:, 2], coords[:, 3]] = 1.0
+    for layer in LAYERS:
+        occupied = torch.nn.functional.max_pool3d(occupied, 3, stride=layer["stride"], padding=layer["padding"])
+    assert torch.equal(gathered.detach().abs().amax(1) > 0, (dense.detach().abs().amax(1) > 0))
+    assert not ((gathered.detach().abs().amax(1) > 0) & (occupied[:, 0] == 0)).any()  # nothing off the active set
+
+
+def test_the_middle_layers_with_no_voxel_give_zeros():
+    middle = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS, sparse="gather_scatter").eval()
+    out = middle(torch.zeros(0, 5), torch.zeros(0, 4, dtype=torch.long), 2, (12, 10, 10))
+    assert out.shape == (2, 6, 2, 10, 12) and not out.any()
+
+
 def test_sparse_option_chooses_and_fails_clearly(monkeypatch):
     monkeypatch.setattr(conv3d_middle, "spconv_module", lambda: None)
-    with pytest.raises(ImportError, match="sparse=true needs the 'spconv' package"):
-        conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse=True)
-    with pytest.raises(ValueError, match="auto, true or false"):
-        conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse="maybe")
+    with pytest.raises(ImportError, match="sparse=spconv needs the 'spconv' package"):
+        conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse="spconv")
+    for bad in ("maybe", True, False):
+        with pytest.raises(ValueError, match="auto, gather_scatter, spconv, dense"):
+            conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse=bad)
     auto = conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse="auto")
-    assert not auto.uses_spconv(torch.device("cpu")) and not auto.uses_spconv(torch.device("cuda"))
+    assert auto.backend(torch.device("cpu")) == auto.backend(torch.device("cuda")) == "gather_scatter"
     monkeypatch.setattr(conv3d_middle, "spconv_module", lambda: object())
     monkeypatch.setattr(conv3d_middle, "spconv_runs_on_cuda", lambda: False)  # PyPI's plain spconv: CPU only
-    assert not auto.uses_spconv(torch.device("cuda"))
+    assert auto.backend(torch.device("cuda")) == "gather_scatter"
     monkeypatch.setattr(conv3d_middle, "spconv_runs_on_cuda", lambda: True)
-    assert auto.uses_spconv(torch.device("cuda")) and not auto.uses_spconv(torch.device("cpu"))
-    assert not conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse="false").uses_spconv(torch.device("cuda"))
-    forced = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS, sparse=True)
-    with pytest.raises(RuntimeError, match="sparse=true on a CPU input"):
+    assert auto.backend(torch.device("cuda")) == "spconv" and auto.backend(torch.device("cpu")) == "gather_scatter"
+    assert conv3d_middle.Conv3dMiddle(in_dim=4, layers=LAYERS, sparse="dense").backend(torch.device("cuda")) == "dense"
+    forced = conv3d_middle.Conv3dMiddle(in_dim=5, layers=LAYERS, sparse="spconv")
+    with pytest.raises(RuntimeError, match="sparse=spconv on a CPU input"):
         forced(*_random_voxels(1, (12, 10, 10), 20, 5), 1, (12, 10, 10))

@@ -1,15 +1,17 @@
 """VoxelNet's convolutional middle layers: Conv3D-BN-ReLU over the 4D voxel tensor, sparse or dense.
 
-Both paths hold the same parameters (``nn.Conv3d`` weights in torch's layout, ``nn.BatchNorm1d`` norms) and compute
+Every path holds the same parameters (``nn.Conv3d`` weights in torch's layout, ``nn.BatchNorm1d`` norms) and computes
 the same function: a voxel grid whose empty cells are zero, each layer a 3D convolution whose output exists where any
 input voxel falls in its kernel window (spconv's ``SparseConv3d`` semantics), batch-normalised over those sites only
-and zero elsewhere. The sparse path runs that through ``spconv`` (an optional package, never a dependency); the dense
-path runs ``torch.nn.functional.conv3d`` on the full grid and masks with the propagated occupancy.
+and zero elsewhere. The paths (``sparse``):
 
-``sparse``: ``auto`` uses spconv when the input is on a GPU and a CUDA build of spconv imports (``spconv-cu12x``),
-``true`` always (an error if spconv does not import, on a CPU input, or with the CPU-only build and a GPU input),
-``false`` never. On the CPU, spconv 2.3.8 (PyPI's ``spconv``) runs forward only (its backward asks for a CUDA stream)
-and with two torch threads gave wrong values at some sites (``docs/voxelnet.md``, ``benchmarks/bench_conv3d_middle.py``).
+* ``gather_scatter``: our own sparse convolution (``sparse_conv3d.py``: a rulebook per layer, a gather, a matmul and
+  a scatter-add per kernel offset), plain torch, forward and backward on any device;
+* ``spconv``: the ``spconv`` package (optional, never a dependency), CUDA builds only (``spconv-cu12x``): on the CPU,
+  spconv 2.3.8 (PyPI's ``spconv``) runs forward only (its backward asks for a CUDA stream) and with two torch threads
+  gave wrong values at some sites (``docs/voxelnet.md``, ``benchmarks/bench_conv3d_middle.py``);
+* ``dense``: ``torch.nn.functional.conv3d`` on the full grid, masked with the propagated occupancy: the reference;
+* ``auto``: spconv for a GPU input where a CUDA build imports, ``gather_scatter`` otherwise.
 """
 
 from __future__ import annotations
@@ -20,6 +22,11 @@ from typing import Any
 
 import torch
 from torch import nn
+
+from wild_drive.models.encoders.sparse_conv3d import conv3d_sites
+
+BACKENDS = ("auto", "gather_scatter", "spconv", "dense")
+
 
 def spconv_module() -> Any | None:
     """``spconv.pytorch`` if it imports, else None."""
@@ -37,24 +44,23 @@ def spconv_runs_on_cuda() -> bool:
         return False
 
 
-def _parse_sparse(sparse: Any) -> Any:
-    if isinstance(sparse, str) and sparse.lower() in ("true", "false"):
-        sparse = sparse.lower() == "true"
-    if not (isinstance(sparse, bool) or sparse == "auto"):
-        raise ValueError(f"lidar_encoder.sparse must be auto, true or false, got {sparse!r}")
+def _parse_sparse(sparse: Any) -> str:
+    if sparse not in BACKENDS or isinstance(sparse, bool):
+        raise ValueError(f"lidar_encoder.sparse must be one of {', '.join(BACKENDS)} (the old false is dense, true "
+                         f"spconv), got {sparse!r}")
     return sparse
 
 
 class Conv3dMiddle(nn.Module):
     """``(V, C_in)`` voxel features at ``coords (V, 4)`` [batch, z, y, x] -> dense ``(B, C_out, D', ny, nx)``."""
 
-    def __init__(self, *, in_dim: int, layers: Sequence[Mapping[str, Any]], sparse: Any = "auto") -> None:
+    def __init__(self, *, in_dim: int, layers: Sequence[Mapping[str, Any]], sparse: str = "auto") -> None:
         super().__init__()
         self.sparse = _parse_sparse(sparse)
-        if self.sparse is True and spconv_module() is None:
+        if self.sparse == "spconv" and spconv_module() is None:
             raise ImportError(
-                "lidar_encoder.sparse=true needs the 'spconv' package (pip install spconv, or spconv-cu12x for CUDA), "
-                "which does not import here; use sparse=auto or false for the dense torch path"
+                "lidar_encoder.sparse=spconv needs the 'spconv' package (spconv-cu12x for CUDA), which does not import "
+                "here; use sparse=auto or gather_scatter (or dense, the reference)"
             )
         if not layers:
             raise ValueError("lidar_encoder.middle_layers needs at least one Conv3D layer")
@@ -80,19 +86,37 @@ class Conv3dMiddle(nn.Module):
             raise ValueError(f"lidar_encoder.middle_layers shrink the height to {depth} voxels; the grid is too low")
         return depth
 
+    def backend(self, device: torch.device) -> str:
+        """The path a ``device`` input takes: ``sparse`` with ``auto`` resolved."""
+        if self.sparse != "auto":
+            return self.sparse
+        cuda_spconv = device.type == "cuda" and spconv_module() is not None and spconv_runs_on_cuda()
+        return "spconv" if cuda_spconv else "gather_scatter"
+
     def uses_spconv(self, device: torch.device) -> bool:
-        if self.sparse == "auto":
-            return device.type == "cuda" and spconv_module() is not None and spconv_runs_on_cuda()
-        return bool(self.sparse)
+        return self.backend(device) == "spconv"
 
     def forward(self, features: torch.Tensor, coords: torch.Tensor, batch: int, grid: tuple[int, int, int]) -> torch.Tensor:
-        if self.uses_spconv(features.device):
-            if not features.is_cuda:
-                raise RuntimeError(
-                    "lidar_encoder.sparse=true on a CPU input: spconv 2.3's CPU path cannot train (its backward asks "
-                    "for a CUDA stream) and gives wrong sites with more than one torch thread; use sparse=auto or false")
-            return self.forward_sparse(features, coords, batch, grid)
-        return self.forward_dense(features, coords, batch, grid)
+        backend = self.backend(features.device)
+        if backend == "spconv" and not features.is_cuda:
+            raise RuntimeError(
+                "lidar_encoder.sparse=spconv on a CPU input: spconv 2.3's CPU path cannot train (its backward asks "
+                "for a CUDA stream) and gives wrong sites with more than one torch thread; use sparse=auto or "
+                "gather_scatter")
+        return {"gather_scatter": self.forward_gather_scatter, "spconv": self.forward_sparse,
+                "dense": self.forward_dense}[backend](features, coords, batch, grid)
+
+    def forward_gather_scatter(self, features, coords, batch: int, grid: tuple[int, int, int]) -> torch.Tensor:
+        nx, ny, nz = grid
+        coords, shape = coords.long(), (nz, ny, nx)
+        for conv, norm, stride, padding in zip(self.convs, self.norms, self.strides, self.paddings):
+            features, coords, shape = conv3d_sites(features, coords, shape, batch, conv.weight, stride=stride,
+                                                   padding=padding)  # (V', C') at the new active sites
+            features = torch.relu(norm(features))
+        b, z, y, x = coords.unbind(1)
+        volume = features.new_zeros(batch, *shape, features.shape[1])
+        volume[b, z, y, x] = features
+        return volume.permute(0, 4, 1, 2, 3).contiguous()  # (B, C, D', ny', nx')
 
     def forward_dense(self, features, coords, batch: int, grid: tuple[int, int, int]) -> torch.Tensor:
         nx, ny, nz = grid
