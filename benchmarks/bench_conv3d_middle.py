@@ -1,5 +1,6 @@
 """VoxelNet's Conv3D middle layers (``conf/lidar_encoder/voxelnet.yaml``) on the CPU, every path against the dense
-reference: seconds per forward and the largest difference from dense; per layer, the active sites and the rulebook's
+reference: seconds per forward (the best run's wall clock and CPU time: on a shared machine the CPU time is what an
+idle core would take) and the largest difference from dense; per layer, the active sites and the rulebook's
 pairs as a fraction of the dense grid's products (what ``sparse_conv3d.DENSE_ABOVE`` compares).
 
     .venv/bin/python benchmarks/bench_conv3d_middle.py [--threads 1 2] [--runs 3] [--voxels 30000] [--grid NX NY NZ]
@@ -80,18 +81,21 @@ def main() -> None:
     print(f"layers: {layer_report(middle, coords, grid)}")
     for threads in args.threads:
         torch.set_num_threads(threads)
-        line, reference = f"threads={threads}", None
+        wall: dict[str, list[float]] = {name: [] for name in paths}
+        cpu: dict[str, list[float]] = {name: [] for name in paths}
+        outs: dict[str, torch.Tensor] = {}
         with torch.no_grad():
-            for name, forward in paths.items():
-                seconds = []
-                for _ in range(args.runs):
-                    start = time.perf_counter()
-                    out = forward(features, coords, 1, grid)
-                    seconds.append(time.perf_counter() - start)
-                reference = out if reference is None else reference
-                line += f" | {name} {min(seconds):6.2f} s, max |diff| {float((out - reference).abs().max()):.1e}"
+            for _ in range(args.runs):  # the paths interleaved, so a shared machine's load falls on each alike
+                for name, forward in paths.items():
+                    start, start_cpu = time.perf_counter(), time.process_time()
+                    outs[name] = forward(features, coords, 1, grid)
+                    wall[name].append(time.perf_counter() - start)
+                    cpu[name].append(time.process_time() - start_cpu)
+        line = f"threads={threads}"
+        for name in paths:
+            diff = float((outs[name] - outs["dense"]).abs().max())
+            line += f" | {name} {min(wall[name]):6.2f} s ({min(cpu[name]):6.2f} s CPU), max |diff| {diff:.1e}"
         print(line, flush=True)
-
 
 if __name__ == "__main__":
     main()

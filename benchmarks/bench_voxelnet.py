@@ -36,14 +36,17 @@ def encoder_from_config(option: str, model_dim: int, **overrides):
     return registry.build("lidar_encoder", cfg).eval()
 
 
-def time_ms(fn, repeats: int) -> float:
+def time_ms(fn, repeats: int) -> tuple[float, float]:
+    """Median wall-clock and CPU milliseconds of ``fn()`` after a warm-up (the CPU time: what an idle machine's
+    threads would spend, the load of a shared machine left out)."""
     fn()  # warm-up
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         fn()
-        times.append((time.perf_counter() - start) * 1000)
-    return statistics.median(times)
+        wall.append((time.perf_counter() - start) * 1000)
+        cpu.append((time.process_time() - start_cpu) * 1000)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def main() -> None:
@@ -66,9 +69,9 @@ def main() -> None:
             points, mask = synthetic_cloud(num)
             with torch.no_grad():
                 voxels = encoder.voxelize(points, mask).num_voxels
-                ms = time_ms(lambda: encoder(points, mask), args.repeats)
+                ms, cpu_ms = time_ms(lambda: encoder(points, mask), args.repeats)
             print(f"{option:15s} {path or '':14s} params={params / 1e6:.3f}M bev={encoder.bev_shape} points={num:>7d} "
-                  f"voxels={voxels:>6d} {ms:8.1f} ms/cloud", flush=True)
+                  f"voxels={voxels:>6d} {ms:8.1f} ms/cloud ({cpu_ms:8.1f} ms CPU)", flush=True)
 
 
 if __name__ == "__main__":

@@ -72,11 +72,12 @@ def build_model(size: str, *, cache_dir: str) -> Any:
     return model
 
 
-def synthetic_batch(size: str, batch: int) -> Any:
-    """A batch of the size's native image and a full sweep of points on a ground plane with clutter (random)."""
+def synthetic_batch(size: str, batch: int, *, image: tuple[int, int] | None = None, points: int | None = None) -> Any:
+    """A batch of the size's native image and a full sweep of points on a ground plane with clutter (random);
+    ``image`` (H, W) and ``points`` replace the size's own."""
     from wild_drive.batch import HORIZONS_S, Batch
 
-    (height, width), count = SIZES[size][1], SIZES[size][2]
+    (height, width), count = image or SIZES[size][1], points or SIZES[size][2]
     generator = torch.Generator().manual_seed(0)
     xy = torch.rand(batch, count, 2, generator=generator) * torch.tensor([60.0, 45.0]) - torch.tensor([30.0, 13.0])
     z = -1.7 + torch.rand(batch, count, 1, generator=generator) ** 4 * 2.5
