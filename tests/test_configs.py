@@ -14,9 +14,11 @@ from omegaconf import OmegaConf
 from wild_drive.config import config_dir
 
 CONF = Path(config_dir())
-# Groups that are not part of the train app's composition (primary configs of other apps).
+# Groups that are not part of the train app's composition (primary configs of other apps; table: the tables' sweeps,
+# appended with +table=NAME and composed in tests/test_tables_multirun.py).
 TRAIN_GROUPS = sorted(
-    p.name for p in CONF.iterdir() if p.is_dir() and p.name not in {"experiment", "local", "hydra", "benchmark", "preset", "corruption"}
+    p.name for p in CONF.iterdir()
+    if p.is_dir() and p.name not in {"experiment", "local", "hydra", "benchmark", "preset", "corruption", "table"}
 )
 
 

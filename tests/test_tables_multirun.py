@@ -45,11 +45,11 @@ def test_each_table_config_sweeps_the_experiments_of_its_rows():
         bases = {TRAINING[e].after for e in experiments if e in TRAINING and TRAINING[e].after}
         assert cfg.table.name == name and sorted(swept) == sorted(experiments | bases), name
         assert len(swept) == len(set(swept)) and all((CONF / "experiment" / f"{e}.yaml").is_file() for e in swept)
-    assert len(_sweep("+table=all")[1]) == 9  # the 9 experiments docs/tables.md lists
+    assert len(_sweep("+table=all")[1]) == 18  # the 18 experiments docs/tables.md lists
     _, clean_only = _sweep("+table=bridges", "table.evaluations=[shuffled_bridge]")
-    assert sorted(clean_only) == ["qformer_tiny", "wild_drive_tiny", "wild_drive_tiny_route_loss"]
+    assert sorted(clean_only) == ["qformer_tiny", "qformer_tiny_sensor_drop", "wild_drive_tiny", "wild_drive_tiny_route_loss"]
     _, robust = _sweep("+table=robustness", "table.evaluations=[haze_s3]")
-    assert len(robust) == 3  # every robustness model has a haze row
+    assert len(robust) == 4  # every robustness model has a haze row
 
 
 def test_a_jobs_trainings_take_its_overrides_but_the_tables_own():
