@@ -21,3 +21,6 @@ padding_side: right
 head_dtype: auto
 # answer tokens whose loss is below this get no gradient (models/llm/head_loss.py; 0: every token's).
 head_skip_below: 0.01
+# embedding / LM head rows: full = all 151,936 of Qwen2.5's; trimmed = only the ids the prompt, the OR-C2P answers and
+# the special tokens can produce (models/llm/trimmed_vocab.py; same tokenizer, same text in and out).
+vocab: full

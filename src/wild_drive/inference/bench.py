@@ -119,7 +119,8 @@ class HFGenerate:
         out = llm.causal_lm.generate(inputs_embeds=embeds, attention_mask=mask, max_new_tokens=self.tokens,
                                      min_new_tokens=self.tokens, do_sample=False, num_beams=1, pad_token_id=llm.pad_token_id,
                                      return_dict_in_generate=True, use_cache=True)
-        answer = out.sequences[:, -self.tokens:]  # (B, T) generated ids
+        answer = out.sequences[:, -self.tokens:]  # (B, T) generated rows of the head
+        answer = llm.vocab_ids(answer)  # (B, T) Qwen2.5 ids (the same unless llm.vocab=trimmed)
         full_mask = torch.cat((mask, torch.ones_like(answer)), dim=1)
         plan = torch.full((size, 1), llm.plan_token_id, device=device)
         full_mask = torch.cat((full_mask, torch.ones_like(plan)), dim=1)

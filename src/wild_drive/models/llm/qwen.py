@@ -25,6 +25,7 @@ from wild_drive.models.llm.prompt import (
     question_list,
 )
 from wild_drive.models.llm.splice import build_layout, label_positions, splice
+from wild_drive.models.llm.trimmed_vocab import VOCABS, TokenRows, trim_embeddings, trimmed_token_ids
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +40,10 @@ class QwenBackbone(LLMBackbone):
     pass (``linear_cross_entropy``; 0: every token's exact gradient). The planning token's input
     embedding is a separate parameter (``plan_embedding``), trainable in both cases, so LoRA runs
     never need the whole (vocabulary x hidden) embedding matrix to be trainable.
+
+    ``vocab``: ``full`` keeps every row of the embedding / LM head; ``trimmed`` keeps only the rows of the ids the
+    prompt, the OR-C2P answers and the special tokens can produce (``trimmed_vocab.py``), for a model trained from
+    scratch. The ids in and out stay Qwen2.5's either way; :meth:`vocab_rows` / :meth:`vocab_ids` map them to rows.
     """
 
     def __init__(
@@ -55,8 +60,11 @@ class QwenBackbone(LLMBackbone):
         gradient_checkpointing: bool = False,
         head_dtype: str = "auto",
         head_skip_below: float = 0.0,
+        vocab: str = "full",
     ) -> None:
         super().__init__()
+        if vocab not in VOCABS:
+            raise ValueError(f"llm.vocab must be one of {VOCABS}, got {vocab!r}")
         resolve_head_dtype(head_dtype, torch.device("cpu"))  # an unknown name fails here, not at the first step
         if not head_skip_below >= 0:
             raise ValueError(f"llm.head_skip_below must be >= 0, got {head_skip_below}")
@@ -75,17 +83,23 @@ class QwenBackbone(LLMBackbone):
         embeddings = model.get_input_embeddings().weight.detach()
         # The mean embedding: a start inside the distribution of real tokens.
         self.plan_embedding = nn.Parameter(embeddings[: self.plan_token_id].float().mean(dim=0).clone())
-        if gradient_checkpointing:
-            model.gradient_checkpointing_enable()
-        self.model = apply_lora(model, lora) if lora is not None else model
-        if self.causal_lm.lm_head.bias is not None:
-            raise ValueError("QwenBackbone: the LM head has a bias, which linear_cross_entropy does not take")
         self.questions = question_list(questions)
         self.system_prompt = system_prompt if system_prompt is not None else DEFAULT_SYSTEM_PROMPT
         self.instruction = instruction if instruction is not None else DEFAULT_INSTRUCTION
         self.prompt_before, self.prompt_after = prompt_token_ids(
             tokenizer, system_prompt=self.system_prompt, instruction=self.instruction, questions=self.questions
         )
+        self.vocab = vocab
+        self.token_rows: TokenRows | None = None
+        if vocab == "trimmed":
+            self.token_rows = TokenRows(trimmed_token_ids(tokenizer, end_token_id=self.end_token_id,
+                                                          prompt_ids=self.prompt_before + self.prompt_after), tokenizer)
+            trim_embeddings(model, self.token_rows)
+        if gradient_checkpointing:
+            model.gradient_checkpointing_enable()
+        self.model = apply_lora(model, lora) if lora is not None else model
+        if self.causal_lm.lm_head.bias is not None:
+            raise ValueError("QwenBackbone: the LM head has a bias, which linear_cross_entropy does not take")
 
     # -- pieces of the Hugging Face model ---------------------------------------------------------
     @property
@@ -96,9 +110,26 @@ class QwenBackbone(LLMBackbone):
     def num_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())
 
+    def vocab_rows(self, token_ids: torch.Tensor) -> torch.Tensor:
+        """Qwen2.5 ids (any shape) -> rows of the embedding / LM head (the same ids unless ``vocab=trimmed``)."""
+        return token_ids if self.token_rows is None else self.token_rows.rows(token_ids)
+
+    def vocab_ids(self, rows: torch.Tensor) -> torch.Tensor:
+        """Rows of the embedding / LM head (any shape) -> Qwen2.5 ids."""
+        return rows if self.token_rows is None else self.token_rows.ids(rows)
+
+    def encode(self, texts: Sequence[str]) -> list[list[int]]:
+        """Each text's ids (no special tokens added); with ``vocab=trimmed`` a text with a token outside the kept ids
+        is refused, naming it."""
+        encoded = self.tokenizer(list(texts), add_special_tokens=False)["input_ids"] if texts else []
+        if self.token_rows is not None:
+            for text, ids in zip(texts, encoded):
+                self.token_rows.check_text(text, ids)
+        return encoded
+
     def embed(self, input_ids: torch.Tensor) -> torch.Tensor:
         """(B, L) ids -> (B, L, hidden) input embeddings, ``plan_embedding`` at the planning token."""
-        embeds = self.causal_lm.get_input_embeddings()(input_ids)
+        embeds = self.causal_lm.get_input_embeddings()(self.vocab_rows(input_ids))
         plan = self.plan_embedding.to(embeds.dtype).expand_as(embeds)
         return torch.where((input_ids == self.plan_token_id)[..., None], plan, embeds)
 
@@ -109,7 +140,7 @@ class QwenBackbone(LLMBackbone):
         )
 
     def _answer_ids(self, answers: Sequence[str]) -> list[list[int]]:
-        encoded = self.tokenizer(list(answers), add_special_tokens=False)["input_ids"]
+        encoded = self.encode(answers)
         return [ids + [self.end_token_id] for ids in encoded]
 
     def _prefix_parts(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor) -> tuple[list, list]:
@@ -127,7 +158,7 @@ class QwenBackbone(LLMBackbone):
         # The head only where a target exists, in vocabulary tiles (head_loss.py): the (vocabulary x hidden)
         # head is most of the cost.
         loss = linear_cross_entropy(
-            hidden[rows, cols], self.causal_lm.lm_head.weight, targets,  # (K, hidden), (V, hidden)
+            hidden[rows, cols], self.causal_lm.lm_head.weight, self.vocab_rows(targets),  # (K, hidden), (V, hidden)
             compute_dtype=resolve_head_dtype(self.head_dtype, hidden.device), skip_below=self.head_skip_below,
         )
         batch_index = torch.arange(hidden.shape[0], device=hidden.device)
@@ -146,14 +177,14 @@ class QwenBackbone(LLMBackbone):
         start each text at a word boundary (e.g. with the separating space)."""
         if not isinstance(given, str) and len(given) != len(texts):
             raise ValueError(f"text_log_likelihood: {len(given)} given texts for {len(texts)} texts")
-        ids = self.tokenizer(list(texts), add_special_tokens=False)["input_ids"]
+        ids = self.encode(texts)
         ids = [row + [self.end_token_id] for row in ids] if end else ids
         if not all(ids):
             raise ValueError("text_log_likelihood: an empty text has nothing to score")
         if isinstance(given, str):  # one given text for every row: encoded once
-            context = [self.tokenizer.encode(given, add_special_tokens=False) if given else []] * len(ids)
+            context = (self.encode([given]) if given else [[]]) * len(ids)
         else:
-            context = [self.tokenizer.encode(text, add_special_tokens=False) if text else [] for text in given]
+            context = [self.encode([text])[0] if text else [] for text in given]
         hidden, _, (rows, cols, targets) = self._teacher_forced(prefix_embeds, prefix_mask,
                                                                 [c + row for c, row in zip(context, ids)], plan=False)
         # label_positions lists each row's targets in order: the first len(context[row]) of them are the given text
@@ -161,7 +192,7 @@ class QwenBackbone(LLMBackbone):
         ordinal = torch.arange(rows.numel(), device=rows.device) - (counts.cumsum(0) - counts)[rows]  # (K,)
         scored = ordinal >= torch.tensor([len(c) for c in context], device=rows.device)[rows]
         rows, cols, targets = rows[scored], cols[scored], targets[scored]
-        log_probs = token_log_probs(hidden[rows, cols], self.causal_lm.lm_head.weight, targets)  # (K,)
+        log_probs = token_log_probs(hidden[rows, cols], self.causal_lm.lm_head.weight, self.vocab_rows(targets))  # (K,)
         return torch.zeros(hidden.shape[0], device=hidden.device).index_add_(0, rows, log_probs)
 
     def _teacher_forced(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, answer_ids: list[list[int]], *,
@@ -213,7 +244,7 @@ class QwenBackbone(LLMBackbone):
             return out.last_hidden_state[:, 0]  # (B, hidden)
 
         for _ in range(max_new_tokens):
-            token = self.causal_lm.lm_head(last).argmax(dim=-1)  # (B,)
+            token = self.vocab_ids(self.causal_lm.lm_head(last).argmax(dim=-1))  # (B,) Qwen2.5 ids
             alive = ~finished
             token = torch.where(alive, token, torch.full_like(token, self.pad_token_id))
             generated.append(token)
@@ -239,6 +270,9 @@ class QwenBackbone(LLMBackbone):
 
     def save_pretrained(self, directory: str) -> None:
         """The Hugging Face model (LoRA merged into a copy if on) and the tokenizer, for ``from_pretrained``."""
+        if self.token_rows is not None:
+            raise ValueError("save_pretrained: with llm.vocab=trimmed the model's rows are not the tokenizer's ids, so "
+                             "a Hugging Face snapshot of it would decode to other text; export a llm.vocab=full model")
         model = self.model
         if hasattr(model, "merge_and_unload"):
             import copy

@@ -183,7 +183,8 @@ class Qwen2_5_3B(PretrainedQwen):
 class Qwen2Tiny(QwenBackbone):
     """A few-layer Qwen2 with random weights and Qwen2.5's real tokenizer, for CPUs and tests.
 
-    Embeddings are tied: with 151,936 rows they are most of the parameters and of the cost.
+    Embeddings are tied: with 151,936 rows they are most of the parameters and of the cost; ``vocab: trimmed`` keeps
+    only the rows of the ids the prompt and the OR-C2P answers can produce (``trimmed_vocab.py``).
     """
 
     def __init__(
@@ -204,6 +205,7 @@ class Qwen2Tiny(QwenBackbone):
         padding_side: str = "right",
         head_dtype: str = "auto",
         head_skip_below: float = 0.0,
+        vocab: str = "full",
     ) -> None:
         from wild_drive.models.llm.qwen_tokenizer import build_qwen2_5_tokenizer
 
@@ -219,5 +221,5 @@ class Qwen2Tiny(QwenBackbone):
         super().__init__(
             model=_random_model(config, dtype, seed), tokenizer=build_qwen2_5_tokenizer(cache_dir), pretrained=False,
             lora=lora, questions=questions, system_prompt=system_prompt, instruction=instruction,
-            padding_side=padding_side, head_dtype=head_dtype, head_skip_below=head_skip_below,
+            padding_side=padding_side, head_dtype=head_dtype, head_skip_below=head_skip_below, vocab=vocab,
         )

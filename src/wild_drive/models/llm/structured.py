@@ -53,11 +53,11 @@ class _Rows:
 
 
 def head_rows(llm: Any, token_ids: torch.Tensor) -> torch.Tensor:
-    """``(K, hidden)`` float rows of the LM head for ``token_ids`` (dequantised if the head is int8)."""
+    """``(K, hidden)`` float rows of the LM head for ``token_ids`` (Qwen2.5 ids; dequantised if the head is int8)."""
     head = llm.causal_lm.get_output_embeddings()
     weight = head.weight() if callable(getattr(head, "weight", None)) else head.weight
     weight = weight.dequantize() if weight.is_quantized else weight
-    return weight[token_ids.to(weight.device)].float()
+    return weight[llm.vocab_rows(token_ids.to(weight.device))].float()
 
 
 class StructuredDecoder:
@@ -114,7 +114,7 @@ class StructuredDecoder:
         drafts = list(drafts) if drafts is not None else [None] * batch
         if len(drafts) != batch:
             raise ValueError(f"structured decoding: {len(drafts)} drafts for a batch of {batch}")
-        embed_dtype = llm.embed(torch.zeros(1, 1, dtype=torch.long, device=device)).dtype
+        embed_dtype = llm.embed(torch.full((1, 1), llm.pad_token_id, device=device)).dtype
         cache = DynamicCache()
         for index, (keys, values) in enumerate(self.prefix_cache(llm, device, embed_dtype)):
             cache.update(keys.expand(batch, -1, -1, -1).contiguous(), values.expand(batch, -1, -1, -1).contiguous(), index)
