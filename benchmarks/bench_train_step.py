@@ -1,10 +1,15 @@
 """Where a phase-1 training step's time goes: the forward of each component, the backward, the optimiser.
 
 Runs ``WildDriveModule.training_step`` (the real code path, ``+experiment=wild_drive_tiny`` and any overrides) on
-batches of an OR-C2P training split; each component's forward is timed by hooks, the backward and the fused AdamW
-step around them. Prints medians over ``--steps`` after two warm-up steps.
+batches of an OR-C2P training split; each component's forward is timed by hooks (the LLM's text loss, whose LM head
+also computes its gradient in the forward, by a wrapper), the backward and the fused AdamW step around them. Prints
+medians over ``--steps`` after two warm-up steps, and the step as a multiple of eight float32 1024^3 matmuls timed in
+the same process (before and after the steps), a unit that compares CPUs and loads.
 
     .venv/bin/python benchmarks/bench_train_step.py --data-dir DATA [--steps 6] [--weights CKPT] [overrides ...]
+
+float32 everywhere (a stand-in for a CPU without bf16 hardware): ``llm.head_dtype=float32
+lidar_encoder.bev_dtype=float32``.
 """
 
 from __future__ import annotations
@@ -15,6 +20,51 @@ import time
 from collections import defaultdict
 
 from common import tiny_config
+
+REFERENCE = "eight float32 1024^3 matmuls"
+HEAD = "  of the LLM: LM head / text loss"
+
+
+def insert_after(row: dict, key: str, new: str, value: float):
+    """``row``'s items with ``(new, value)`` right after ``key`` (at the end when ``key`` is absent)."""
+    for k, v in row.items():
+        yield k, v
+        if k == key:
+            yield new, value
+    if key not in row:
+        yield new, value
+
+
+def matmul_reference(repeats: int = 5) -> float:
+    """Median seconds of eight float32 (1024 x 1024) @ (1024 x 1024) matmuls, over ``repeats`` after one warm-up."""
+    import torch
+
+    a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
+    times = []
+    for _ in range(repeats + 1):
+        start = time.perf_counter()
+        for _ in range(8):
+            torch.mm(a, b)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times[1:])
+
+
+def cpu_name() -> str:
+    """The CPU's model name and its bf16 state, as this process sees them."""
+    import platform
+
+    import torch
+
+    from wild_drive.models.precision import bf16_is_fast
+
+    name = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            name = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    bf16 = "bf16 hardware" if bf16_is_fast(torch.device("cpu")) else "no bf16 hardware"
+    return f"{name}, {torch.get_num_threads()} threads, {bf16}, {torch.backends.cpu.get_cpu_capability()}"
 
 
 def main() -> None:
@@ -28,6 +78,7 @@ def main() -> None:
 
     import torch
 
+    from wild_drive.models.llm import qwen
     from wild_drive.training.run import build_phase
 
     cfg = tiny_config(args.data_dir, *args.overrides)
@@ -49,10 +100,25 @@ def main() -> None:
         part.register_forward_pre_hook(lambda *_, n=name: current.__setitem__(f"_{n}", time.perf_counter()))
         part.register_forward_hook(lambda *_, n=name: current.__setitem__(n, current[n] + time.perf_counter() - current[f"_{n}"]))
 
+    text_loss = qwen.linear_cross_entropy
+
+    def timed_text_loss(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return text_loss(*args, **kwargs)
+        finally:
+            current[HEAD] += time.perf_counter() - start
+
+    qwen.linear_cross_entropy = timed_text_loss  # the name QwenBackbone.forward calls
+
+    reference = [matmul_reference()]
     rows = []
     batches = iter(data.train_dataloader())
     for step in range(args.steps + 2):
-        batch = next(batches)
+        batch = next(batches, None)
+        if batch is None:  # a small split: another epoch
+            batches = iter(data.train_dataloader())
+            batch = next(batches)
         current.clear()
         start = time.perf_counter()
         loss = module.training_step(batch, step)
@@ -64,12 +130,25 @@ def main() -> None:
         done = time.perf_counter()
         row = {f"forward: {n}": current[n] for n in parts if n in current}
         row["forward: the rest (heads, losses)"] = forward - start - sum(row.values())
+        if HEAD in current:  # inside the LLM's forward, so not in the sum above
+            row = dict(insert_after(row, "forward: LLM", f"forward: {HEAD}", current[HEAD]))
         row.update({"backward": backward - forward, "optimiser": done - backward, "step": done - start})
         if step >= 2:
             rows.append(row)
+    reference.append(matmul_reference())
+    llm = module.model.llm
+    if llm is not None:
+        rows_of_head = llm.causal_lm.get_output_embeddings().weight.shape[0]
+        print(f"LLM {cfg.llm.name}: {llm.num_parameters() / 1e6:.2f} M parameters, LM head of {rows_of_head} rows "
+              f"(llm.vocab={getattr(llm, 'vocab', 'full')})")
+    print(f"CPU: {cpu_name()}")
     print(f"phase-1 training step, batch {cfg.data.batch_size}, median of {len(rows)} steps:")
     for key in rows[0]:
-        print(f"  {key:36s} {statistics.median(r[key] for r in rows):6.3f} s")
+        print(f"  {key:42s} {statistics.median(r[key] for r in rows):6.3f} s")
+    unit = statistics.median(reference)
+    step = statistics.median(r["step"] for r in rows)
+    print(f"{REFERENCE}: {unit:.3f} s (before the steps {reference[0]:.3f} s, after {reference[1]:.3f} s)")
+    print(f"step / {REFERENCE}: {step / unit:.1f}")
 
 
 if __name__ == "__main__":
