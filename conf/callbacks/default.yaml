@@ -13,3 +13,7 @@ model_checkpoint:
   mode: min
 progress_bar:
   _target_: lightning.pytorch.callbacks.RichProgressBar
+# one line per epoch with the step rate and an ETA when stdout is a log or a pipe (the rich bar draws on a terminal only)
+line_progress:
+  _target_: wild_drive.training.callbacks.LineProgress
+  every_n_steps: 0

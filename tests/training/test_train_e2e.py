@@ -31,7 +31,8 @@ def _state(path: Path) -> dict[str, torch.Tensor]:
 @pytest.fixture(scope="module")
 def smoke_run(tiny_orc2p: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     run_dir = tmp_path_factory.mktemp("smoke")
-    _run("wild_drive.train", "+experiment=smoke", f"paths.data_dir={tiny_orc2p}", f"hydra.run.dir={run_dir}")
+    result = _run("wild_drive.train", "+experiment=smoke", f"paths.data_dir={tiny_orc2p}", f"hydra.run.dir={run_dir}")
+    (run_dir / "stdout.txt").write_text(result.stdout)  # a pipe, not a terminal
     return run_dir
 
 
@@ -41,6 +42,17 @@ def test_smoke_trains_both_phases_and_writes_checkpoints(smoke_run: Path):
         assert json.loads((smoke_run / f"phase{phase}" / "done.json").read_text())["best"]
     metrics = json.loads((smoke_run / "metrics.json").read_text())
     assert "phase1/test/planning/fde_10s" in metrics and "phase2/test/slot_accuracy/mean" in metrics
+
+
+def test_training_into_a_pipe_prints_a_line_per_epoch_with_the_rate_and_an_eta(smoke_run: Path):
+    """``LineProgress`` (conf/callbacks/default.yaml): the smoke run's stdout is a pipe, so each phase's epoch (of
+    ``limit_train_batches: 3`` steps) ends with one line."""
+    import re
+
+    lines = (smoke_run / "stdout.txt").read_text().splitlines()
+    for phase in (1, 2):
+        pattern = rf"phase{phase} epoch 1/1: step 3/3, \d+\.\d\d steps/s, \d+ (s|min \d\d s) so far, ETA 0 s"
+        assert [line for line in lines if re.fullmatch(pattern, line)], (phase, lines[-20:])
 
 
 def test_phase_two_changes_only_the_router(smoke_run: Path):
