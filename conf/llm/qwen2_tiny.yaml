@@ -23,4 +23,4 @@ head_dtype: auto
 head_skip_below: 0.01
 # embedding / LM head rows: full = all 151,936 of Qwen2.5's; trimmed = only the ids the prompt, the OR-C2P answers and
 # the special tokens can produce (models/llm/trimmed_vocab.py; same tokenizer, same text in and out).
-vocab: full
+vocab: trimmed
