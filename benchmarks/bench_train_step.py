@@ -6,7 +6,7 @@ also computes its gradient in the forward, by a wrapper), the backward and the f
 medians over ``--steps`` after two warm-up steps, and the step as a multiple of eight float32 1024^3 matmuls timed in
 the same process (before and after the steps), a unit that compares CPUs and loads.
 
-    .venv/bin/python benchmarks/bench_train_step.py --data-dir DATA [--steps 6] [--weights CKPT] [overrides ...]
+    .venv/bin/python benchmarks/bench_train_step.py --data-dir DATA [--steps 6] [--clock wall|cpu] [--weights CKPT] [overrides ...]
 
 float32 everywhere (a stand-in for a CPU without bf16 hardware): ``llm.head_dtype=float32
 lidar_encoder.bev_dtype=float32``.
@@ -35,17 +35,20 @@ def insert_after(row: dict, key: str, new: str, value: float):
         yield new, value
 
 
-def matmul_reference(repeats: int = 5) -> float:
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+
+
+def matmul_reference(clock=time.perf_counter, repeats: int = 5) -> float:
     """Median seconds of eight float32 (1024 x 1024) @ (1024 x 1024) matmuls, over ``repeats`` after one warm-up."""
     import torch
 
     a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
     times = []
     for _ in range(repeats + 1):
-        start = time.perf_counter()
+        start = clock()
         for _ in range(8):
             torch.mm(a, b)
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return statistics.median(times[1:])
 
 
@@ -73,8 +76,12 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=6)
     parser.add_argument("--weights", help="a phase-1 checkpoint of the same recipe to start from (a trained model's "
                         "step: e.g. its confident answer tokens, which llm.head_skip_below skips)")
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
+                        help="wall: seconds on the wall; cpu: the process's CPU seconds (all its threads), for a "
+                        "contended machine, where wall time measures the share the scheduler gives")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml (+experiment=wild_drive_tiny applied first)")
     args = parser.parse_args()
+    clock = CLOCKS[args.clock]
 
     import torch
 
@@ -97,21 +104,21 @@ def main() -> None:
     for name, part in parts.items():
         if part is None:
             continue
-        part.register_forward_pre_hook(lambda *_, n=name: current.__setitem__(f"_{n}", time.perf_counter()))
-        part.register_forward_hook(lambda *_, n=name: current.__setitem__(n, current[n] + time.perf_counter() - current[f"_{n}"]))
+        part.register_forward_pre_hook(lambda *_, n=name: current.__setitem__(f"_{n}", clock()))
+        part.register_forward_hook(lambda *_, n=name: current.__setitem__(n, current[n] + clock() - current[f"_{n}"]))
 
     text_loss = qwen.linear_cross_entropy
 
     def timed_text_loss(*args, **kwargs):
-        start = time.perf_counter()
+        start = clock()
         try:
             return text_loss(*args, **kwargs)
         finally:
-            current[HEAD] += time.perf_counter() - start
+            current[HEAD] += clock() - start
 
     qwen.linear_cross_entropy = timed_text_loss  # the name QwenBackbone.forward calls
 
-    reference = [matmul_reference()]
+    reference = [matmul_reference(clock)]
     rows = []
     batches = iter(data.train_dataloader())
     for step in range(args.steps + 2):
@@ -120,14 +127,14 @@ def main() -> None:
             batches = iter(data.train_dataloader())
             batch = next(batches)
         current.clear()
-        start = time.perf_counter()
+        start = clock()
         loss = module.training_step(batch, step)
-        forward = time.perf_counter()
+        forward = clock()
         loss.backward()
-        backward = time.perf_counter()
+        backward = clock()
         optimiser.step()
         optimiser.zero_grad(set_to_none=True)
-        done = time.perf_counter()
+        done = clock()
         row = {f"forward: {n}": current[n] for n in parts if n in current}
         row["forward: the rest (heads, losses)"] = forward - start - sum(row.values())
         if HEAD in current:  # inside the LLM's forward, so not in the sum above
@@ -135,14 +142,14 @@ def main() -> None:
         row.update({"backward": backward - forward, "optimiser": done - backward, "step": done - start})
         if step >= 2:
             rows.append(row)
-    reference.append(matmul_reference())
+    reference.append(matmul_reference(clock))
     llm = module.model.llm
     if llm is not None:
         rows_of_head = llm.causal_lm.get_output_embeddings().weight.shape[0]
         print(f"LLM {cfg.llm.name}: {llm.num_parameters() / 1e6:.2f} M parameters, LM head of {rows_of_head} rows "
               f"(llm.vocab={getattr(llm, 'vocab', 'full')})")
     print(f"CPU: {cpu_name()}")
-    print(f"phase-1 training step, batch {cfg.data.batch_size}, median of {len(rows)} steps:")
+    print(f"phase-1 training step, batch {cfg.data.batch_size}, median of {len(rows)} steps ({args.clock} clock):")
     for key in rows[0]:
         print(f"  {key:42s} {statistics.median(r[key] for r in rows):6.3f} s")
     unit = statistics.median(reference)
