@@ -23,3 +23,6 @@ head_dtype: auto
 head_skip_below: 0.01
 # a masked bridge token (a hard-routed MoRo-Former branch left empty) keeps its slot's position: slots | attended
 bridge_positions: slots
+# embedding / LM head rows: full = all 151,936 of Qwen2.5's; trimmed = only the ids the prompt, the OR-C2P answers and
+# the special tokens can produce (models/llm/trimmed_vocab.py; same tokenizer, same text in and out).
+vocab: full
