@@ -17,3 +17,7 @@ augmentations: []
 # num_workers 0 the epochs after the first read no file again (the mini world's 1152 training frames: 380 MiB;
 # a training epoch's loading 6.5 s from the files, 1.0 s from the cache on a 2-core CPU).
 cache_frames: false
+# Frozen encoders' outputs cached per frame and augmentation state (wild_drive.training.encoder_cache), so a row whose
+# encoders an encoder stage trained (encoders_from), and phase 2, run them once per frame, not in every step: null (run
+# them every step), auto (the files beside encoders_from's checkpoint, in encoder_tokens/), or a folder.
+encoder_cache: null

@@ -24,6 +24,7 @@ class DataConfig:
     max_points: Optional[int] = None
     augmentations: List[Any] = field(default_factory=list)
     cache_frames: bool = False
+    encoder_cache: Optional[str] = None
 
 
 _registered = False

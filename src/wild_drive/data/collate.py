@@ -9,7 +9,9 @@ seeded by ``seed`` and the samples' timestamps, so a batch is reproducible. ``ex
 float (zeros where a sample has none) with ``freespace_present`` (B,) bool; when a sample has an obstacle
 location, ``obstacle_xy`` (B, 2) float (NaN where there is no obstacle or no location) with
 ``obstacle_present`` (B,) bool (the sample has a location target, NaN or not); when a sample lists the obstacles
-ahead, ``obstacle_roles`` (B, K, 3) x, y, role code (rows of code 0 pad) with ``obstacle_roles_present`` (B,) bool.
+ahead, ``obstacle_roles`` (B, K, 3) x, y, role code (rows of code 0 pad) with ``obstacle_roles_present`` (B,) bool;
+when the samples carry a frozen encoder's cached output, ``camera_tokens`` (B, H_c, W_c, D) / ``lidar_tokens``
+(B, H_l, W_l, D).
 """
 
 from __future__ import annotations
@@ -74,6 +76,12 @@ def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int
                 roles[i, : len(rows)] = rows
         extras["obstacle_roles"] = roles
         extras["obstacle_roles_present"] = torch.tensor([rows is not None for rows in listed])
+    for kind in ("camera", "lidar"):  # a frozen encoder's cached output (wild_drive.data.encoder_tokens)
+        grids = [s.get(f"{kind}_tokens") for s in samples]
+        if any(g is None for g in grids) != all(g is None for g in grids):
+            raise ValueError(f"collate: some samples carry cached {kind} tokens and some do not")
+        if grids[0] is not None:
+            extras[f"{kind}_tokens"] = torch.stack(grids)  # (B, H, W, D)
     return Batch(
         image=torch.stack([s["image"] for s in samples]),                # (B, 3, H, W)
         points=points,                                                   # (B, N, 4)

@@ -20,7 +20,8 @@ for a frame without one); ``obstacle_xy`` (2,) float, the labelled obstacle's x,
 (:mod:`wild_drive.data.obstacle_location`; NaN when the labels name no obstacle; read only with
 ``obstacle_location=True``, else None, and None for a frame without such labels); ``obstacle_roles`` (K, 3) float,
 each obstacle ahead as x, y, role code (:func:`wild_drive.data.obstacle_location.obstacle_roles`; read and None
-alike). Transforms
+alike); with an encoder token cache attached (``encoder_tokens``, :mod:`wild_drive.data.encoder_tokens`) also
+``camera_tokens`` / ``lidar_tokens`` (H, W, D), the frozen encoder's output for the sample as transformed. Transforms
 (corruptions, ``ModalityDrop``) run in order as ``t(sample, seed=s)`` with ``s`` derived from (``seed``,
 epoch, index): deterministic for a seed, different per epoch after ``set_epoch``.
 """
@@ -174,6 +175,9 @@ class ORC2PDataset(torch.utils.data.Dataset):
         self.seed = int(seed)
         self.epoch = 0
         self._sequences: dict[tuple[str, str], Any] = {}
+        # the frozen encoders' outputs by kind (``camera`` / ``lidar``), attached by the encoder token cache
+        # (wild_drive.training.encoder_cache): each sample then carries ``<kind>_tokens`` for its state after the transforms
+        self.encoder_tokens: dict[str, Any] = {}
 
     def __len__(self) -> int:
         return len(self.records)
@@ -246,4 +250,6 @@ class ORC2PDataset(torch.utils.data.Dataset):
         seed = self.sample_seed(index)
         for i, transform in enumerate(self.transforms):
             sample = transform(sample, seed=seed + i)
+        for kind, store in self.encoder_tokens.items():
+            sample[f"{kind}_tokens"] = store.grid(index, sample)  # (H, W, D) the frozen encoder's output
         return sample

@@ -172,11 +172,20 @@ def scene_features(
 
 
 def encode_scene(
-    camera_encoder: "CameraEncoder | None", lidar_encoder: "LidarEncoder | None", batch: "Batch"
+    camera_encoder: "CameraEncoder | None", lidar_encoder: "LidarEncoder | None", batch: "Batch",
+    *, camera_features: torch.Tensor | None = None, lidar_bev: torch.Tensor | None = None,
 ) -> SceneFeatures:
-    """Run both encoders (either may be None: camera-only / LiDAR-only models) and fuse their tokens."""
-    camera = camera_encoder(batch.image) if camera_encoder is not None else None  # (B, H_c, W_c, D)
-    lidar = lidar_encoder(batch.points, batch.points_mask) if lidar_encoder is not None else None  # (B, H_l, W_l, D)
+    """Run both encoders (either may be None: camera-only / LiDAR-only models) and fuse their tokens;
+    ``camera_features`` / ``lidar_bev`` given: that encoder's output as computed before (a frozen encoder's cache),
+    and that encoder does not run."""
+    if camera_encoder is None:
+        camera = None
+    else:
+        camera = camera_encoder(batch.image) if camera_features is None else camera_features  # (B, H_c, W_c, D)
+    if lidar_encoder is None:
+        lidar = None
+    else:
+        lidar = lidar_encoder(batch.points, batch.points_mask) if lidar_bev is None else lidar_bev  # (B, H_l, W_l, D)
     return scene_features(
         lidar_bev=lidar, camera_features=camera, cam_K=batch.cam_K, cam_RT=batch.cam_RT,
         lidar_present=batch.lidar_present, camera_present=batch.camera_present,

@@ -3,7 +3,8 @@
 Transforms are applied per sample at load time: an optional named corruption (evaluation under
 sensor degradation), the training split's ``augmentations`` (for example ``[mirror]``), and the paper's
 modality drop (camera-only / LiDAR-only / both, p = 1/3 each), which phase 2 turns on for its training
-and validation sets.
+and validation sets. With ``encoder_cache`` a training run whose encoders are frozen reads their outputs from a cache
+(:mod:`wild_drive.training.encoder_cache`) instead of running them in every step.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ class ORC2PDataModule(L.LightningDataModule):
         freespace: bool = False,
         obstacle_location: bool = False,
         cache_frames: bool = False,
+        encoder_cache: str | None = None,
     ) -> None:
         super().__init__()
         self.manifest_dir = Path(manifest_dir)
@@ -47,6 +49,9 @@ class ORC2PDataModule(L.LightningDataModule):
         self.freespace = freespace  # load the gt_image masks (a free-space head trains on them)
         self.obstacle_location = obstacle_location  # load the labelled obstacle's location (an obstacle head trains on it)
         self.cache_frames = cache_frames  # keep decoded frames in memory after their first read (ORC2PDataset)
+        # where frozen encoders' tokens are cached (None: not; "auto": beside encoders_from); the training run attaches
+        # them to the training and validation datasets (wild_drive.training.encoder_cache)
+        self.encoder_cache = encoder_cache
         self.datasets: dict[str, Any] = {}
 
     def manifest(self, split: str) -> Path:

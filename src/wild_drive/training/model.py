@@ -128,9 +128,19 @@ class WildDrive(nn.Module):
 
     # ---------------------------------------------------------------- pieces
     def encode(self, batch: Batch):
+        """The fused scene tokens; a batch that carries a frozen encoder's cached output (``extras["camera_tokens"]``,
+        ``extras["lidar_tokens"]``: :mod:`wild_drive.data.encoder_tokens`) reads it in place of that encoder."""
         from wild_drive.models.scene import encode_scene
 
-        return encode_scene(self.camera_encoder, self.lidar_encoder, batch)
+        cached = {kind: batch.extras.get(f"{kind}_tokens") for kind in ("camera", "lidar")}
+        for kind, encoder in (("camera", self.camera_encoder), ("lidar", self.lidar_encoder)):
+            if cached[kind] is None or encoder is None:
+                continue
+            if torch.is_grad_enabled() and any(p.requires_grad for p in encoder.parameters()):
+                raise ValueError(f"the batch carries cached {kind} encoder tokens, but the {kind} encoder trains: "
+                                 "a cache serves frozen encoders only (data.encoder_cache)")
+        return encode_scene(self.camera_encoder, self.lidar_encoder, batch,
+                            camera_features=cached["camera"], lidar_bev=cached["lidar"])
 
     @property
     def routed(self) -> bool:

@@ -161,6 +161,11 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
 
     callbacks = _instantiate_all(cfg.get("callbacks"), model_checkpoint={"dirpath": str(phase_dir / "checkpoints")})
     callbacks.append(RunRecord(OmegaConf.to_container(cfg.data, resolve=True)))  # eval reads the data options back
+    from wild_drive.training.encoder_cache import encoder_cache
+
+    cache = encoder_cache(cfg, module, datamodule)  # frozen encoders' tokens read, not computed (data.encoder_cache)
+    if cache is not None:
+        callbacks.append(cache)
     loggers = _instantiate_all(
         cfg.get("logger"),
         wandb={"save_dir": str(phase_dir), "name": f"{cfg.task_name}-phase{phase}"},

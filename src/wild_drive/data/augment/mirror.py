@@ -81,6 +81,7 @@ class Mirror:
         if "action" in labels:
             out["action"] = ACTIONS.index(labels["action"])
         out["caption"] = render_caption(labels)
+        out["mirrored"] = not sample.get("mirrored", False)  # the state an encoder token cache looks up
         return out
 
     def __repr__(self) -> str:
