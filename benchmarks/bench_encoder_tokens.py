@@ -4,10 +4,12 @@ share of a clean evaluation's batches (which run them either way).
 
 Runs ``WildDriveModule.training_step`` (the real code path) for ``--steps`` batches after two warm-up steps, times
 each encoder's forward by hooks, then builds the cache in a temporary folder (timed), runs the same batches again
-from it and prints the medians, the largest relative difference of the losses and the cache's build time.
+from it and prints the medians, the largest relative difference of the losses and the cache's build time
+(``--profile-only``: the encoders' share alone, no cache). ``--clock cpu`` counts the process's CPU seconds instead
+of wall seconds (a machine shared with other jobs).
 
     .venv/bin/python benchmarks/bench_encoder_tokens.py --data-dir DATA [--experiment wild_drive_tiny] [--steps 6]
-        [--eval-batches 2] encoders_from=STAGE.ckpt [overrides ...]
+        [--eval-batches 2] [--clock wall|cpu] [--profile-only] encoders_from=STAGE.ckpt [overrides ...]
 """
 
 from __future__ import annotations
@@ -31,16 +33,18 @@ def compose(experiment: str, data_dir: str, overrides: list[str]):
         return hydra_compose("train", overrides=[f"+experiment={experiment}", f"paths.data_dir={data_dir}", *overrides])
 
 
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+now = time.perf_counter
+
+
 def timed_encoders(model, clock: dict[str, float]) -> None:
     """Add each encoder's forward seconds to ``clock[name]`` (hooks)."""
-    import time as _time
-
     for name in ("camera_encoder", "lidar_encoder"):
         part = getattr(model, name)
         if part is None:
             continue
-        part.register_forward_pre_hook(lambda *_, n=name: clock.__setitem__(f"_{n}", _time.perf_counter()))
-        part.register_forward_hook(lambda *_, n=name: clock.__setitem__(n, clock[n] + _time.perf_counter() - clock[f"_{n}"]))
+        part.register_forward_pre_hook(lambda *_, n=name: clock.__setitem__(f"_{n}", now()))
+        part.register_forward_hook(lambda *_, n=name: clock.__setitem__(n, clock[n] + now() - clock[f"_{n}"]))
 
 
 def train_steps(module, loader, steps: int, clock: dict[str, float]) -> tuple[list[dict[str, float]], list[float]]:
@@ -53,12 +57,12 @@ def train_steps(module, loader, steps: int, clock: dict[str, float]) -> tuple[li
         batch = next(batches)
         clock.clear()
         torch.manual_seed(step)  # the same sampled routing in both runs
-        start = time.perf_counter()
+        start = now()
         loss = module.training_step(batch, step)
-        forward = time.perf_counter()
+        forward = now()
         loss.backward()
         optimiser.zero_grad(set_to_none=True)  # no update: both runs see the same weights
-        done = time.perf_counter()
+        done = now()
         if step >= 2:
             rows.append({"camera encoder": clock.get("camera_encoder", 0.0), "LiDAR encoder": clock.get("lidar_encoder", 0.0),
                          "forward": forward - start, "backward": done - forward, "step": done - start})
@@ -72,8 +76,12 @@ def main() -> None:
     parser.add_argument("--experiment", default="wild_drive_tiny")
     parser.add_argument("--steps", type=int, default=6)
     parser.add_argument("--eval-batches", type=int, default=2, help="test batches of a clean evaluation to time (0: none)")
+    parser.add_argument("--clock", choices=tuple(CLOCKS), default="wall")
+    parser.add_argument("--profile-only", action="store_true", help="the encoders' share only: no cache, no second run")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml (encoders_from=... needed)")
     args = parser.parse_args()
+    global now
+    now = CLOCKS[args.clock]
 
     import torch
 
@@ -93,22 +101,27 @@ def main() -> None:
     timed_encoders(module.model, clock)
 
     before, losses_before = train_steps(module, data.train_dataloader(), args.steps, clock)
-    with tempfile.TemporaryDirectory() as folder:
-        start = time.perf_counter()
-        attach_tokens(module, data, Path(folder), precision=str(cfg.trainer.precision), context=contextlib.nullcontext)
-        built = time.perf_counter() - start
-        size = sum(p.stat().st_size for p in Path(folder).iterdir()) / 2**20
-        after, losses_after = train_steps(module, data.train_dataloader(), args.steps, clock)
+    after, losses_after, built, size = before, losses_before, 0.0, 0.0
+    if not args.profile_only:
+        with tempfile.TemporaryDirectory() as folder:
+            start = now()
+            attach_tokens(module, data, Path(folder), precision=str(cfg.trainer.precision), context=contextlib.nullcontext)
+            built = now() - start
+            size = sum(p.stat().st_size for p in Path(folder).iterdir()) / 2**20
+            after, losses_after = train_steps(module, data.train_dataloader(), args.steps, clock)
     frames = {split: len(data.dataset(split)) for split in ("training", "validation")}
     print(f"{args.experiment}: phase-1 training step (forward + backward), batch {cfg.data.batch_size}, "
-          f"median of {len(before)} steps, torch threads {torch.get_num_threads()}:")
+          f"median of {len(before)} steps, torch threads {torch.get_num_threads()}, {args.clock} seconds:")
     print(f"  {'':24s} {'encoders run':>13s} {'tokens cached':>14s}")
     for key in before[0]:
-        print(f"  {key:24s} {statistics.median(r[key] for r in before):11.3f} s "
-              f"{statistics.median(r[key] for r in after):12.3f} s")
-    diff = max(abs(a - b) / max(abs(a), 1e-12) for a, b in zip(losses_before, losses_after))
-    print(f"  largest relative difference of the losses: {diff:.2e}")
-    print(f"  cache built in {built:.1f} s for {frames} frames ({size:.0f} MiB)")
+        cached = "" if args.profile_only else f"{statistics.median(r[key] for r in after):12.3f} s"
+        print(f"  {key:24s} {statistics.median(r[key] for r in before):11.3f} s {cached}")
+    share = sum(statistics.median(r[k] for r in before) for k in ("camera encoder", "LiDAR encoder"))
+    print(f"  the encoders' forward: {100 * share / statistics.median(r['step'] for r in before):.1f} % of the step")
+    if not args.profile_only:
+        diff = max(abs(a - b) / max(abs(a), 1e-12) for a, b in zip(losses_before, losses_after))
+        print(f"  largest relative difference of the losses: {diff:.2e}")
+        print(f"  cache built in {built:.1f} s for {frames} frames ({size:.0f} MiB)")
 
     if args.eval_batches:
         data.setup("test")
@@ -119,9 +132,9 @@ def main() -> None:
             if i >= args.eval_batches:
                 break
             clock.clear()
-            start = time.perf_counter()
+            start = now()
             module.model.predict(batch, max_new_tokens=module.max_new_tokens, decoder=module.decoder)
-            rows.append((time.perf_counter() - start, clock.get("camera_encoder", 0.0) + clock.get("lidar_encoder", 0.0)))
+            rows.append((now() - start, clock.get("camera_encoder", 0.0) + clock.get("lidar_encoder", 0.0)))
         total, encoders = sum(r[0] for r in rows), sum(r[1] for r in rows)
         print(f"clean evaluation, {len(rows)} test batches: {total / len(rows):.3f} s a batch, of it the encoders "
               f"{encoders / len(rows):.3f} s ({100 * encoders / total:.1f} %)")

@@ -156,3 +156,35 @@ def test_rows_share_one_encoder_stage_and_a_router_free_row_runs_phase_one(tiny_
     bad = _run("wild_drive.eval", f"ckpt={stage}", f"paths.data_dir={tiny_orc2p}", "bridge_tokens=swapped",
                f"hydra.run.dir={tmp_path / 'eval2'}", check=False)
     assert bad.returncode != 0 and "bridge_tokens='swapped'" in bad.stderr + bad.stdout
+
+
+def _train_losses(run_dir: Path) -> list[float]:
+    import csv
+
+    (metrics_file,) = (run_dir / "phase1").rglob("metrics.csv")
+    return [float(row["train/loss"]) for row in csv.DictReader(metrics_file.open()) if row.get("train/loss")]
+
+
+def test_a_row_from_an_encoder_stage_trains_the_same_on_its_cached_encoder_tokens(tiny_orc2p: Path, tmp_path: Path):
+    """``data.encoder_cache=auto``: the tokens of the stage's frozen encoders are written beside its checkpoint, one file
+    per encoder and split, read by every later row; the row's losses and weights are those of the row that runs its
+    encoders (up to float rounding), with the mirror and the modality drop on."""
+    common = ["+experiment=smoke", "test=false", "trainer.max_epochs=2", "phase.phase1_encoder_epochs=1",
+              f"paths.data_dir={tiny_orc2p}"]
+    _run("wild_drive.train", *common, "phase=encoders", f"hydra.run.dir={tmp_path / 'encoders'}")
+    stage = tmp_path / "encoders" / "phase1" / "checkpoints" / "last.ckpt"
+    row = [*common, "phase=phase1", f"encoders_from={stage}", "data.augmentations=[mirror]",
+           "phase.phase1_modality_drop=true"]
+    _run("wild_drive.train", *row, f"hydra.run.dir={tmp_path / 'run'}")
+    for name in ("cached", "again"):  # the second reads what the first wrote
+        _run("wild_drive.train", *row, "data.encoder_cache=auto", f"hydra.run.dir={tmp_path / name}")
+    files = sorted((stage.parent / "encoder_tokens").iterdir())
+    assert [f.name.split("-")[:2] for f in files] == [["camera", "training"], ["camera", "validation"],
+                                                      ["lidar", "training"], ["lidar", "validation"]]
+    ran, cached, again = (_train_losses(tmp_path / name) for name in ("run", "cached", "again"))
+    assert len(ran) == len(cached) > 0 and cached == again
+    assert cached == pytest.approx(ran, rel=1e-4)
+    ours, theirs = (_state(tmp_path / name / "phase1" / "checkpoints" / "last.ckpt") for name in ("cached", "run"))
+    assert ours.keys() == theirs.keys()
+    for key in ours:  # three steps of the warm-up's small rate: an update flipped by rounding moves a weight < 2e-4
+        torch.testing.assert_close(ours[key], theirs[key], rtol=0, atol=2e-4, msg=key)
