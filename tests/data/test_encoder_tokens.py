@@ -10,7 +10,12 @@ from wild_drive.data import encoder_tokens
 from wild_drive.data.augment.mirror import Mirror
 from wild_drive.data.corruptions.base import build_corruption
 from wild_drive.data.corruptions.modality_drop import ModalityDrop
-from wild_drive.data.encoder_tokens import EncoderTokens, exact_storage, load, token_states
+from wild_drive.data.encoder_tokens import (
+    EncoderTokens,
+    exact_storage,
+    load,
+    token_states,
+)
 
 MADE_BY = {"step": "encoder_tokens", "config": {"kind": "lidar"}, "inputs": {"weights": "a" * 16}}
 

@@ -113,7 +113,7 @@ def load(path: str | Path, fingerprint: Mapping[str, Any], *, frames: int) -> En
         return None
     try:
         payload = torch.load(path, map_location="cpu", mmap=True, weights_only=True)
-    except Exception:  # a truncated or foreign file: not trusted, rebuilt
+    except Exception:  # noqa: BLE001  (a truncated or foreign file, whatever torch raises: not trusted, rebuilt)
         return None
     if not isinstance(payload, dict) or payload.get("fingerprint") != dict(fingerprint):
         return None

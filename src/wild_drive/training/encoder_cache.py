@@ -29,7 +29,13 @@ import lightning as L
 import torch
 
 from wild_drive import fingerprint
-from wild_drive.data.encoder_tokens import MIRRORED, EncoderTokens, exact_storage, load, token_states
+from wild_drive.data.encoder_tokens import (
+    MIRRORED,
+    EncoderTokens,
+    exact_storage,
+    load,
+    token_states,
+)
 
 log = logging.getLogger(__name__)
 
