@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-import torch
 from hydra import compose, initialize_config_dir
 
 from wild_drive import registry

@@ -11,7 +11,6 @@ from _scenes import random_scene
 from wild_drive.models.bridges.layers import Attention
 from wild_drive.models.bridges.masks import local_mask, reference_grid, window_mask
 from wild_drive.models.bridges.moroformer import MoRoFormer
-from wild_drive.models.encoders.base import metric_to_bev
 from wild_drive.models.scene import grid_coordinates, project_to_camera_grid
 
 

@@ -52,8 +52,6 @@ def _resume_checkpoint(ckpt_path: str | None, phase_dir: Path) -> str | None:
 
 def load_weights(module, path: str) -> None:
     """Load a previous phase's model weights (strict: the components must be the same)."""
-    import torch
-
     from wild_drive.training.checkpoint import CheckpointError, load_checkpoint
 
     state = load_checkpoint(path, what="init_from")["state_dict"]
