@@ -61,7 +61,7 @@ def test_every_row_is_written_to_each_file_with_its_status(runs, tmp_path):
     assert [p.name for p in paths] == ["captioning.csv", "captioning.md", "captioning.tex", "captioning.png"]
     text = paths[0].read_text()
     assert text.startswith("# Written by `python -m wild_drive.tables --runs R` (git abc123).\n")
-    rows = list(csv.DictReader(io.StringIO("".join(l + "\n" for l in text.splitlines() if not l.startswith("#")))))
+    rows = list(csv.DictReader(io.StringIO("".join(s + "\n" for s in text.splitlines() if not s.startswith("#")))))
     assert [r["experiment"] for r in rows] == [row.experiment for row in CAPTIONING.rows]
     assert rows[0]["B-1 mean"] == "65" and rows[3]["status"].startswith("FAILED") and rows[3]["B-1 mean"] == ""
     markdown = paths[1].read_text()
@@ -129,6 +129,6 @@ def test_a_condition_without_test_frames_is_no_failure(runs, write_json):
 
     report = {**_report(60.0, 0.5), "by_condition": {"weather": {"rainy": {"slot_accuracy": {"mean": 0.25}}}}}
     write_json(runs / "seed0" / "qformer_tiny" / "clean.json", report)
-    lines = {(l.row.experiment, l.row.group): l for l in collect(runs, ROBUSTNESS, [0])}
+    lines = {(line.row.experiment, line.row.group): line for line in collect(runs, ROBUSTNESS, [0])}
     assert lines[("qformer_tiny", "weather: rainy")].cells["slot acc. %"].mean == 25.0
     assert lines[("qformer_tiny", "weather: sunny")].status == "no test frames with weather sunny"

@@ -34,7 +34,7 @@ def _suite(data: Path, runs: Path, out: Path, *eval_overrides: str) -> subproces
 
 def _rows(path: Path) -> list[dict[str, str]]:
     text = path.read_text()
-    return list(csv.DictReader(io.StringIO("".join(l + "\n" for l in text.splitlines() if not l.startswith("#")))))
+    return list(csv.DictReader(io.StringIO("".join(s + "\n" for s in text.splitlines() if not s.startswith("#")))))
 
 
 def _jobs(runs: Path) -> list[str]:

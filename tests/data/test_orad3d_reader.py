@@ -94,7 +94,7 @@ def test_bad_point_clouds(seq_dir, payload, fault):
 
 
 @pytest.mark.parametrize("edit, fault", [
-    (lambda t: "\n".join(l for l in t.splitlines() if not l.startswith("cam_K")), "missing key cam_K"),
+    (lambda t: "\n".join(line for line in t.splitlines() if not line.startswith("cam_K")), "missing key cam_K"),
     (lambda t: t.replace("cam_RT: 0.9990242442017794", "cam_RT: abc"), "not a number"),
     (lambda t: t.replace("lidar_R: -0.996479 ", "lidar_R: "), "8 values, expected 9"),
     (lambda t: t.replace("lidar_R: -0.996479", "lidar_R: 3.0"), "not a rotation"),

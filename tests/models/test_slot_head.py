@@ -79,7 +79,7 @@ def test_learns_the_slot_a_token_encodes():
         optimiser.step()
     tokens, mask, labels = batch(200)
     predicted = head.predict(tokens, mask)
-    accuracy = sum(p["weather"] == l["weather"] for p, l in zip(predicted, labels)) / len(labels)
+    accuracy = sum(p["weather"] == t["weather"] for p, t in zip(predicted, labels)) / len(labels)
     assert loss.item() < 0.2 * first
     assert accuracy > 0.95
 
@@ -130,7 +130,7 @@ def _train_where(positions: bool) -> float:
         optimiser.step()
     tokens, mask, labels = batch(300)
     predicted = head.predict(tokens, mask, positions=places if positions else None)
-    return sum(p[slot] == l[slot] for p, l in zip(predicted, labels) for slot in SLOTS) / (len(labels) * len(SLOTS))
+    return sum(p[slot] == t[slot] for p, t in zip(predicted, labels) for slot in SLOTS) / (len(labels) * len(SLOTS))
 
 
 def test_positions_let_the_head_say_where():

@@ -54,7 +54,7 @@ def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int
     points, points_mask = pad_points([s["points"] for s in samples], max_points, generator)
     camera = [bool(s["camera_present"]) for s in samples]
     lidar = [bool(s["lidar_present"]) for s in samples]
-    extras = {"availability": torch.tensor([_availability(c, l) for c, l in zip(camera, lidar)], dtype=torch.long)}
+    extras = {"availability": torch.tensor(list(map(_availability, camera, lidar)), dtype=torch.long)}
     masks = [s.get("freespace") for s in samples]
     if any(m is not None for m in masks):
         blank = torch.zeros(samples[0]["image"].shape[-2:])
