@@ -97,5 +97,6 @@ def main() -> None:
             line += f" | {name} {min(wall[name]):6.2f} s ({min(cpu[name]):6.2f} s CPU), max |diff| {diff:.1e}"
         print(line, flush=True)
 
+
 if __name__ == "__main__":
     main()

@@ -64,8 +64,15 @@ def train_steps(module, loader, steps: int, clock: dict[str, float]) -> tuple[li
         optimiser.zero_grad(set_to_none=True)  # no update: both runs see the same weights
         done = now()
         if step >= 2:
-            rows.append({"camera encoder": clock.get("camera_encoder", 0.0), "LiDAR encoder": clock.get("lidar_encoder", 0.0),
-                         "forward": forward - start, "backward": done - forward, "step": done - start})
+            rows.append(
+                {
+                    "camera encoder": clock.get("camera_encoder", 0.0),
+                    "LiDAR encoder": clock.get("lidar_encoder", 0.0),
+                    "forward": forward - start,
+                    "backward": done - forward,
+                    "step": done - start,
+                }
+            )
             losses.append(float(loss))
     return rows, losses
 
@@ -75,7 +82,9 @@ def main() -> None:
     parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
     parser.add_argument("--experiment", default="wild_drive_tiny")
     parser.add_argument("--steps", type=int, default=6)
-    parser.add_argument("--eval-batches", type=int, default=2, help="test batches of a clean evaluation to time (0: none)")
+    parser.add_argument(
+        "--eval-batches", type=int, default=2, help="test batches of a clean evaluation to time (0: none)"
+    )
     parser.add_argument("--clock", choices=tuple(CLOCKS), default="wall")
     parser.add_argument("--profile-only", action="store_true", help="the encoders' share only: no cache, no second run")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml (encoders_from=... needed)")
@@ -105,13 +114,17 @@ def main() -> None:
     if not args.profile_only:
         with tempfile.TemporaryDirectory() as folder:
             start = now()
-            attach_tokens(module, data, Path(folder), precision=str(cfg.trainer.precision), context=contextlib.nullcontext)
+            attach_tokens(
+                module, data, Path(folder), precision=str(cfg.trainer.precision), context=contextlib.nullcontext
+            )
             built = now() - start
             size = sum(p.stat().st_size for p in Path(folder).iterdir()) / 2**20
             after, losses_after = train_steps(module, data.train_dataloader(), args.steps, clock)
     frames = {split: len(data.dataset(split)) for split in ("training", "validation")}
-    print(f"{args.experiment}: phase-1 training step (forward + backward), batch {cfg.data.batch_size}, "
-          f"median of {len(before)} steps, torch threads {torch.get_num_threads()}, {args.clock} seconds:")
+    print(
+        f"{args.experiment}: phase-1 training step (forward + backward), batch {cfg.data.batch_size}, "
+        f"median of {len(before)} steps, torch threads {torch.get_num_threads()}, {args.clock} seconds:"
+    )
     print(f"  {'':24s} {'encoders run':>13s} {'tokens cached':>14s}")
     for key in before[0]:
         cached = "" if args.profile_only else f"{statistics.median(r[key] for r in after):12.3f} s"
@@ -136,8 +149,10 @@ def main() -> None:
             module.model.predict(batch, max_new_tokens=module.max_new_tokens, decoder=module.decoder)
             rows.append((now() - start, clock.get("camera_encoder", 0.0) + clock.get("lidar_encoder", 0.0)))
         total, encoders = sum(r[0] for r in rows), sum(r[1] for r in rows)
-        print(f"clean evaluation, {len(rows)} test batches: {total / len(rows):.3f} s a batch, of it the encoders "
-              f"{encoders / len(rows):.3f} s ({100 * encoders / total:.1f} %)")
+        print(
+            f"clean evaluation, {len(rows)} test batches: {total / len(rows):.3f} s a batch, of it the encoders "
+            f"{encoders / len(rows):.3f} s ({100 * encoders / total:.1f} %)"
+        )
 
 
 if __name__ == "__main__":

@@ -40,8 +40,12 @@ def main() -> None:
     parser.add_argument("--vocab", type=int, default=QWEN2_5_VOCAB)
     parser.add_argument("--chunk", type=int, default=1024)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--confident", type=float, default=0.0,
-                        help="fraction of the rows made confident (their loss far below --skip-below)")
+    parser.add_argument(
+        "--confident",
+        type=float,
+        default=0.0,
+        help="fraction of the rows made confident (their loss far below --skip-below)",
+    )
     parser.add_argument("--skip-below", type=float, default=0.0, help="linear_cross_entropy's skip_below")
     args = parser.parse_args()
     g = torch.Generator().manual_seed(0)
@@ -57,13 +61,19 @@ def main() -> None:
         F.cross_entropy(hidden @ weight.t(), targets).backward()
 
     def tiles(dtype):
-        return lambda: linear_cross_entropy(hidden, weight, targets, compute_dtype=dtype, vocab_chunk=args.chunk,
-                                            skip_below=args.skip_below).backward()
+        return lambda: linear_cross_entropy(
+            hidden, weight, targets, compute_dtype=dtype, vocab_chunk=args.chunk, skip_below=args.skip_below
+        ).backward()
 
-    print(f"K={args.rows} answer tokens ({below} with a loss below skip_below {args.skip_below}), hidden {args.hidden}, "
-          f"vocabulary {args.vocab}, {torch.get_num_threads()} threads")
-    for name, step in (("F.cross_entropy (full logits)", full), ("linear_cross_entropy float32", tiles(torch.float32)),
-                       ("linear_cross_entropy bfloat16", tiles(torch.bfloat16))):
+    print(
+        f"K={args.rows} answer tokens ({below} with a loss below skip_below {args.skip_below}), hidden {args.hidden}, "
+        f"vocabulary {args.vocab}, {torch.get_num_threads()} threads"
+    )
+    for name, step in (
+        ("F.cross_entropy (full logits)", full),
+        ("linear_cross_entropy float32", tiles(torch.float32)),
+        ("linear_cross_entropy bfloat16", tiles(torch.bfloat16)),
+    ):
         print(f"  {name:32s} {median_time(step, args.repeats):.3f} s per forward + backward")
 
 

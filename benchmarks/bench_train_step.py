@@ -74,12 +74,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
     parser.add_argument("--steps", type=int, default=6)
-    parser.add_argument("--weights", help="a phase-1 checkpoint of the same recipe to start from (a trained model's "
-                        "step: e.g. its confident answer tokens, which llm.head_skip_below skips)")
-    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
-                        help="wall: seconds on the wall; cpu: the process's CPU seconds (all its threads), for a "
-                        "contended machine, where wall time measures the share the scheduler gives")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml (+experiment=wild_drive_tiny applied first)")
+    parser.add_argument(
+        "--weights",
+        help="a phase-1 checkpoint of the same recipe to start from (a trained model's "
+        "step: e.g. its confident answer tokens, which llm.head_skip_below skips)",
+    )
+    parser.add_argument(
+        "--clock",
+        choices=sorted(CLOCKS),
+        default="wall",
+        help="wall: seconds on the wall; cpu: the process's CPU seconds (all its threads), for a "
+        "contended machine, where wall time measures the share the scheduler gives",
+    )
+    parser.add_argument(
+        "overrides", nargs="*", help="Hydra overrides of conf/train.yaml (+experiment=wild_drive_tiny applied first)"
+    )
     args = parser.parse_args()
     clock = CLOCKS[args.clock]
 
@@ -96,10 +105,17 @@ def main() -> None:
     module.log = lambda *a, **k: None  # no trainer here
     module.train()
     data.setup("fit")
-    optimiser = torch.optim.AdamW([p for p in module.parameters() if p.requires_grad], lr=module.optimizer_cfg["lr"], fused=True)
+    optimiser = torch.optim.AdamW(
+        [p for p in module.parameters() if p.requires_grad], lr=module.optimizer_cfg["lr"], fused=True
+    )
 
-    parts = {"camera encoder": module.model.camera_encoder, "LiDAR encoder": module.model.lidar_encoder,
-             "bridge": module.model.bridge, "LLM": module.model.llm, "planner": module.model.planner}
+    parts = {
+        "camera encoder": module.model.camera_encoder,
+        "LiDAR encoder": module.model.lidar_encoder,
+        "bridge": module.model.bridge,
+        "LLM": module.model.llm,
+        "planner": module.model.planner,
+    }
     current: dict[str, float] = defaultdict(float)
     for name, part in parts.items():
         if part is None:
@@ -146,8 +162,10 @@ def main() -> None:
     llm = module.model.llm
     if llm is not None:
         rows_of_head = llm.causal_lm.get_output_embeddings().weight.shape[0]
-        print(f"LLM {cfg.llm.name}: {llm.num_parameters() / 1e6:.2f} M parameters, LM head of {rows_of_head} rows "
-              f"(llm.vocab={getattr(llm, 'vocab', 'full')})")
+        print(
+            f"LLM {cfg.llm.name}: {llm.num_parameters() / 1e6:.2f} M parameters, LM head of {rows_of_head} rows "
+            f"(llm.vocab={getattr(llm, 'vocab', 'full')})"
+        )
     print(f"CPU: {cpu_name()}")
     print(f"phase-1 training step, batch {cfg.data.batch_size}, median of {len(rows)} steps ({args.clock} clock):")
     for key in rows[0]:

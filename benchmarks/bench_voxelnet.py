@@ -51,11 +51,20 @@ def time_ms(fn, repeats: int) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (1: stable on a shared machine; 0: torch's default)")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch intra-op threads (1: stable on a shared machine; 0: torch's default)",
+    )
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--model-dim", type=int, default=128)
-    parser.add_argument("--sparse", nargs="+", default=["gather_scatter", "dense"],
-                        help="voxelnet's middle-layer paths to time (conv3d_middle.BACKENDS)")
+    parser.add_argument(
+        "--sparse",
+        nargs="+",
+        default=["gather_scatter", "dense"],
+        help="voxelnet's middle-layer paths to time (conv3d_middle.BACKENDS)",
+    )
     parser.add_argument("--points", type=int, nargs="+", default=[30_000, 120_000])
     args = parser.parse_args()
     if args.threads:
@@ -70,8 +79,11 @@ def main() -> None:
             with torch.no_grad():
                 voxels = encoder.voxelize(points, mask).num_voxels
                 ms, cpu_ms = time_ms(lambda: encoder(points, mask), args.repeats)
-            print(f"{option:15s} {path or '':14s} params={params / 1e6:.3f}M bev={encoder.bev_shape} points={num:>7d} "
-                  f"voxels={voxels:>6d} {ms:8.1f} ms/cloud ({cpu_ms:8.1f} ms CPU)", flush=True)
+            print(
+                f"{option:15s} {path or '':14s} params={params / 1e6:.3f}M bev={encoder.bev_shape} points={num:>7d} "
+                f"voxels={voxels:>6d} {ms:8.1f} ms/cloud ({cpu_ms:8.1f} ms CPU)",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -26,20 +26,32 @@ def reader_logits(name: str, cfg, width: int, train_routing: str = "all"):
     ``readings`` lists ``(suffix, set_up())`` pairs, each a way the trained reader is read."""
     from omegaconf import OmegaConf
 
-    from wild_drive import registry
     from common import always_fusion
+    from wild_drive import registry
 
     if name == "probe":
-        head = registry.build("slot_head", {**OmegaConf.to_container(cfg.scene_slot_head), "positions": True}, in_dim=width)
-        return list(head.parameters()), head, lambda scene: head(scene.fused_tokens, scene.fused_valid, None,
-                                                                  scene.token_positions()), [("", lambda: None)]
+        head = registry.build(
+            "slot_head", {**OmegaConf.to_container(cfg.scene_slot_head), "positions": True}, in_dim=width
+        )
+        return (
+            list(head.parameters()),
+            head,
+            lambda scene: head(scene.fused_tokens, scene.fused_valid, None, scene.token_positions()),
+            [("", lambda: None)],
+        )
     from hydra import compose, initialize_config_dir
 
     from wild_drive.config import config_dir
 
     bridge, *options = name.split("@")  # e.g. moroformer_tiny@queries_per_task=4@window_lidar=11
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        bridge_cfg = compose("train", overrides=[f"bridge={bridge}", *(f"+bridge.{o[1:]}" if o.startswith("+") else f"bridge.{o}" for o in options)]).bridge
+        bridge_cfg = compose(
+            "train",
+            overrides=[
+                f"bridge={bridge}",
+                *(f"+bridge.{o[1:]}" if o.startswith("+") else f"bridge.{o}" for o in options),
+            ],
+        ).bridge
     bridge = registry.build("bridge", bridge_cfg, in_dim=width, d_llm=width)
     head = registry.build("slot_head", cfg.slot_head, in_dim=width)
     routed = hasattr(bridge, "router_parameters")
@@ -79,35 +91,49 @@ def train_reader(params, head, logits, batches, steps: int, lr: float, report_ev
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ckpt", required=True, help="a checkpoint whose encoders are read, frozen (an encoder stage's, "
-                                                      "or any phase-1 checkpoint of wild_drive_tiny's encoders)")
+    parser.add_argument(
+        "--ckpt",
+        required=True,
+        help="a checkpoint whose encoders are read, frozen (an encoder stage's, "
+        "or any phase-1 checkpoint of wild_drive_tiny's encoders)",
+    )
     parser.add_argument("--data-dir", required=True, help="folder holding orc2p/ (the builder's output)")
-    parser.add_argument("--readers", nargs="+", default=["probe", "qformer_tiny", "moroformer_tiny"],
-                        help="probe and conf/bridge names, each with @key=value overrides of its own")
+    parser.add_argument(
+        "--readers",
+        nargs="+",
+        default=["probe", "qformer_tiny", "moroformer_tiny"],
+        help="probe and conf/bridge names, each with @key=value overrides of its own",
+    )
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--train-routing", default="all", choices=("all", "sampled"),
-                        help="MoRo-Former's layout while it trains (all: the paper's phase 1)")
+    parser.add_argument(
+        "--train-routing",
+        default="all",
+        choices=("all", "sampled"),
+        help="MoRo-Former's layout while it trains (all: the paper's phase 1)",
+    )
     args = parser.parse_args()
 
     import torch
 
+    from common import encode_split, tiny_config
     from wild_drive.batch import SLOTS
     from wild_drive.metrics.captions import majority_labels, slot_accuracy
     from wild_drive.plugins import discover
     from wild_drive.training.run import build_phase
-    from common import encode_split, tiny_config
 
     discover(None)
     cfg = tiny_config(args.data_dir, f"encoders_from={args.ckpt}")
     model = build_phase(cfg, 1)[0].model.eval()  # the checkpoint's encoders and their heads (an encoder stage's)
     start = time.perf_counter()
     splits = {"training": encode_split(model, cfg, "training"), "testing": encode_split(model, cfg, "testing")}
-    print(f"encoded {sum(len(l) for _, l in splits['training'])} training / {sum(len(l) for _, l in splits['testing'])} "
-          f"test samples ({time.perf_counter() - start:.0f} s)")
+    print(
+        f"encoded {sum(len(y) for _, y in splits['training'])} training / {sum(len(y) for _, y in splits['testing'])} "
+        f"test samples ({time.perf_counter() - start:.0f} s)"
+    )
     train = splits["training"]
-    majority = majority_labels(l for _, labels in train for l in labels)
+    majority = majority_labels(label for _, labels in train for label in labels)
     scores: dict[str, dict[str, dict[str, float]]] = {}
     for name in args.readers:
         torch.manual_seed(args.seed)
@@ -120,17 +146,24 @@ def main() -> None:
             with torch.no_grad():
                 for split, batches in splits.items():
                     predicted = [p for scene, _ in batches for p in head.predict_from_logits(logits(scene))]
-                    scores[name + suffix][split] = slot_accuracy(predicted, [l for _, labels in batches for l in labels])
-        print(f"{name}: {args.steps} steps in {time.perf_counter() - start:.0f} s, final slot CE {loss:.3f}", flush=True)
+                    scores[name + suffix][split] = slot_accuracy(
+                        predicted, [label for _, labels in batches for label in labels]
+                    )
+        print(
+            f"{name}: {args.steps} steps in {time.perf_counter() - start:.0f} s, final slot CE {loss:.3f}", flush=True
+        )
     for split, batches in splits.items():
-        truth = [l for _, labels in batches for l in labels]
+        truth = [label for _, labels in batches for label in labels]
         base = slot_accuracy([majority] * len(truth), truth)
         names = list(scores)
         print(f"\n{split} split, slot accuracy % ({len(truth)} samples; majority of the training split):")
         width = max(16, *(len(n) for n in names))
         print(f"  {'slot':20s} {'majority':>9s} " + " ".join(f"{n:>{width}s}" for n in names))
         for slot in (*SLOTS, "mean"):
-            print(f"  {slot:20s} {100 * base[slot]:9.1f} " + " ".join(f"{100 * scores[n][split][slot]:{width}.1f}" for n in names))
+            print(
+                f"  {slot:20s} {100 * base[slot]:9.1f} "
+                + " ".join(f"{100 * scores[n][split][slot]:{width}.1f}" for n in names)
+            )
 
 
 if __name__ == "__main__":

@@ -35,10 +35,18 @@ from typing import Any
 import torch
 
 PAPER_S_PER_SAMPLE = {"0_5b": 1.271, "0_5b_4bit": 0.542, "3b": 4.075, "3b_4bit": 1.653}  # RTX 4090, the paper
-SNAPSHOTS = {"0_5b": ("Qwen2.5-0.5B-Instruct", "Qwen/Qwen2.5-0.5B-Instruct", None),
-             "3b": ("Qwen2.5-3B-Instruct", "Qwen/Qwen2.5-3B-Instruct", "2GB")}  # (folder, model id, shard size)
-TINY_SHAPE = dict(hidden_size=64, intermediate_size=128, num_hidden_layers=2, num_attention_heads=4,
-                  num_key_value_heads=2, tie_word_embeddings=True)
+SNAPSHOTS = {
+    "0_5b": ("Qwen2.5-0.5B-Instruct", "Qwen/Qwen2.5-0.5B-Instruct", None),
+    "3b": ("Qwen2.5-3B-Instruct", "Qwen/Qwen2.5-3B-Instruct", "2GB"),
+}  # (folder, model id, shard size)
+TINY_SHAPE = dict(
+    hidden_size=64,
+    intermediate_size=128,
+    num_hidden_layers=2,
+    num_attention_heads=4,
+    num_key_value_heads=2,
+    tie_word_embeddings=True,
+)
 TINY_OVERRIDES = ["lidar_encoder.point_cloud_range=[-6.4,0.0,-3.0,6.4,6.4,1.0]"]
 TINY_INPUT = ((96, 160), 3000)  # image (H, W), LiDAR points of a sweep
 
@@ -125,9 +133,16 @@ def time_training(module: Any, batch: Any, steps: int, device: torch.device) -> 
     for _ in range(steps):
         loss = step()
     seconds = _now(device) - start
-    return {"steps_per_s": steps / seconds, "s_per_step": seconds / steps, "batch": batch.size, "steps": steps,
-            "loss": loss, "peak_memory_gib": peak_memory_gib(device), "precision": "bf16 autocast",
-            "trainable_params": sum(p.numel() for p in params)}
+    return {
+        "steps_per_s": steps / seconds,
+        "s_per_step": seconds / steps,
+        "batch": batch.size,
+        "steps": steps,
+        "loss": loss,
+        "peak_memory_gib": peak_memory_gib(device),
+        "precision": "bf16 autocast",
+        "trainable_params": sum(p.numel() for p in params),
+    }
 
 
 def time_inference(model: Any, batch: Any, repeats: int) -> dict[str, float]:
@@ -156,8 +171,9 @@ def nf4_unavailable(device: torch.device) -> str | None:
     return None
 
 
-def check_size(size: str, args: argparse.Namespace, weights: Path, cache: Path, device: torch.device,
-               skipped: list[str]) -> dict[str, Any]:
+def check_size(
+    size: str, args: argparse.Namespace, weights: Path, cache: Path, device: torch.device, skipped: list[str]
+) -> dict[str, Any]:
     from wild_drive.inference.bench import synthetic_batch
     from wild_drive.inference.decoding import quantize_llm
     from wild_drive.training.run import build_phase
@@ -165,16 +181,23 @@ def check_size(size: str, args: argparse.Namespace, weights: Path, cache: Path, 
     started = time.perf_counter()
     write_stand_ins(weights, cache, size, tiny=args.tiny)
     experiment = {"0_5b": "wild_drive_0_5b", "3b": "wild_drive_3b"}[size]
-    overrides = [f"paths.weights_dir={weights}", f"paths.cache_dir={cache}", "paths.data_dir=/nonexistent",
-                 *(TINY_OVERRIDES if args.tiny else [])]
+    overrides = [
+        f"paths.weights_dir={weights}",
+        f"paths.cache_dir={cache}",
+        "paths.data_dir=/nonexistent",
+        *(TINY_OVERRIDES if args.tiny else []),
+    ]
     cfg = compose_experiment(experiment, overrides)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Lightning's self.log outside a Trainer
         module, _ = build_phase(cfg, 1)
         module = module.to(device)
         train_batch = training_batch(size, args.train_batch or int(cfg.data.batch_size), args.tiny).to(device)
-        result: dict[str, Any] = {"experiment": experiment, "stand_in_s": time.perf_counter() - started,
-                                  "train": time_training(module, train_batch, args.steps, device)}
+        result: dict[str, Any] = {
+            "experiment": experiment,
+            "stand_in_s": time.perf_counter() - started,
+            "train": time_training(module, train_batch, args.steps, device),
+        }
         del train_batch
         model = module.model.eval()
         model.set_routing("hard")
@@ -225,10 +248,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         weights = Path(args.weights or Path(scratch) / "weights")
         cache = Path(args.cache or Path(scratch) / "cache")
-        report: dict[str, Any] = {"machine": machine_line(), "device": str(device), "tiny": args.tiny,
-                                  "gemm_tflops": {k: v / 1e12 for k, v in gemm_rates(
-                                      device, size=256 if args.tiny else 4096, seconds=0.1 if args.tiny else 1.0).items()},
-                                  "paper_s_per_sample": PAPER_S_PER_SAMPLE, "sizes": {}, "skipped": []}
+        report: dict[str, Any] = {
+            "machine": machine_line(),
+            "device": str(device),
+            "tiny": args.tiny,
+            "gemm_tflops": {
+                k: v / 1e12
+                for k, v in gemm_rates(
+                    device, size=256 if args.tiny else 4096, seconds=0.1 if args.tiny else 1.0
+                ).items()
+            },
+            "paper_s_per_sample": PAPER_S_PER_SAMPLE,
+            "sizes": {},
+            "skipped": [],
+        }
         for size in args.sizes:
             report["sizes"][size] = check_size(size, args, weights, cache, device, report["skipped"])
             print(json.dumps({size: report["sizes"][size]}), flush=True)

@@ -16,8 +16,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-WAYS = {"list": "read_manifest(path): every record parsed and held (the dataset before streaming)",
-        "dataset": "ORC2PDataset(path): records read from the file when asked (ManifestRecords)"}
+WAYS = {
+    "list": "read_manifest(path): every record parsed and held (the dataset before streaming)",
+    "dataset": "ORC2PDataset(path): records read from the file when asked (ManifestRecords)",
+}
 
 
 def synthetic_record(index: int, sequences: int) -> dict:
@@ -31,18 +33,34 @@ def synthetic_record(index: int, sequences: int) -> dict:
     vocab = vocabularies()
     rng = np.random.default_rng(index)
     sequence, timestamp = f"seq{index % sequences:04d}", 1_600_000_000_000 + 100 * index
-    paths = {kind: f"training/{sequence}/{folder}/{timestamp}{suffix}" for kind, folder, suffix in (
-        ("calib", "calib", ".txt"), ("image", "image_data", ".png"), ("lidar", "lidar_data", ".bin"),
-        ("scene", "scene_data", ".txt"), ("freespace", "gt_image", "_fillcolor.png"))}
+    paths = {
+        kind: f"training/{sequence}/{folder}/{timestamp}{suffix}"
+        for kind, folder, suffix in (
+            ("calib", "calib", ".txt"),
+            ("image", "image_data", ".png"),
+            ("lidar", "lidar_data", ".bin"),
+            ("scene", "scene_data", ".txt"),
+            ("freespace", "gt_image", "_fillcolor.png"),
+        )
+    }
     partial = {
-        "split": "training", "sequence": sequence, "timestamp": timestamp, "frame_index": index // sequences,
-        "time_s": round(0.1 * (index // sequences), 3), "paths": paths,
-        "calib": {"cam_K": rng.normal(size=(3, 3)).round(6).tolist(), "cam_RT": rng.normal(size=(4, 4)).round(6).tolist(),
-                  "lidar_R": rng.normal(size=(3, 3)).round(6).tolist(), "lidar_T": rng.normal(size=3).round(6).tolist()},
+        "split": "training",
+        "sequence": sequence,
+        "timestamp": timestamp,
+        "frame_index": index // sequences,
+        "time_s": round(0.1 * (index // sequences), 3),
+        "paths": paths,
+        "calib": {
+            "cam_K": rng.normal(size=(3, 3)).round(6).tolist(),
+            "cam_RT": rng.normal(size=(4, 4)).round(6).tolist(),
+            "lidar_R": rng.normal(size=(3, 3)).round(6).tolist(),
+            "lidar_T": rng.normal(size=3).round(6).tolist(),
+        },
         "labels": {slot: vocab[slot][index % len(vocab[slot])] for slot in SLOTS if slot != "action"},
         "annotator_action": None,
         "waypoints": rng.normal(0, 10, (len(HORIZONS_S), 2)).round(4).tolist(),
-        "waypoint_mask": [True] * len(HORIZONS_S), "velocity": rng.normal(size=2).round(4).tolist(),
+        "waypoint_mask": [True] * len(HORIZONS_S),
+        "velocity": rng.normal(size=2).round(4).tolist(),
         "pose": rng.normal(size=(4, 4)).round(5).tolist(),
     }
     return finish_record(partial, ACTIONS[index % len(ACTIONS)], "kmeans")
@@ -98,8 +116,9 @@ def main() -> None:
         size_mb = manifest.stat().st_size / 2**20
         print(f"manifest: {args.records} synthetic records, {size_mb:.1f} MB on disk")
         for way, what in WAYS.items():
-            run = subprocess.run([sys.executable, __file__, "--measure", way, str(manifest)], capture_output=True,
-                                 text=True, check=True)
+            run = subprocess.run(
+                [sys.executable, __file__, "--measure", way, str(manifest)], capture_output=True, text=True, check=True
+            )
             m = json.loads(run.stdout.strip().splitlines()[-1])
             grown = m["rss_after_mb"] - m["rss_before_mb"]
             print(f"{way:8s} resident {m['rss_after_mb']:.1f} MB, +{grown:.1f} MB for {m['records']} records: {what}")

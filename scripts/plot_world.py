@@ -46,13 +46,18 @@ def plot_world(root: Path, out: Path, n_frames: int = 6) -> Path:
         row[1].scatter(uv[valid, 0], uv[valid, 1], c=np.minimum(depth[valid], 40), s=0.4, cmap="turbo")
         row[1].set_xlim(0, image.shape[1])
         row[1].set_ylim(image.shape[0], 0)
-        row[1].set_title(f"terrain {labels['terrain']} ({labels['difficulty']}), {labels['availability']} -> {labels['free_space']}", fontsize=8)
+        row[1].set_title(
+            f"terrain {labels['terrain']} ({labels['difficulty']}), {labels['availability']} -> {labels['free_space']}",
+            fontsize=8,
+        )
         near = (np.abs(pts[:, 0]) < 40) & (pts[:, 1] > -20) & (pts[:, 1] < 60)
         row[2].scatter(pts[near, 0], pts[near, 1], c=pts[near, 3], s=0.2, cmap="viridis", vmin=0, vmax=255)
         row[2].set_aspect("equal")
         row[2].set_xlim(-40, 40)
         row[2].set_ylim(-20, 60)
-        row[2].set_title(f"BEV: {labels['obstacle']} {labels['obstacle_direction']} {labels['obstacle_distance']}", fontsize=8)
+        row[2].set_title(
+            f"BEV: {labels['obstacle']} {labels['obstacle_direction']} {labels['obstacle_distance']}", fontsize=8
+        )
         for ax in row[:2]:
             ax.axis("off")
     fig.tight_layout()
@@ -73,8 +78,15 @@ def main() -> None:
         from wild_drive.synth import make_world
 
         tmp = tempfile.mkdtemp(prefix="wild_drive_world_")
-        args.root = make_world(tmp, preset=args.preset, seed=args.seed, splits={"training": 6, "validation": 0, "testing": 0},
-                               duration_s=1.0, image_width=320, image_height=180)
+        args.root = make_world(
+            tmp,
+            preset=args.preset,
+            seed=args.seed,
+            splits={"training": 6, "validation": 0, "testing": 0},
+            duration_s=1.0,
+            image_width=320,
+            image_height=180,
+        )
     print(plot_world(args.root, args.out, args.frames))
 
 

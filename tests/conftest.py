@@ -33,7 +33,9 @@ def tiny_orc2p(tiny_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
     data_dir = tmp_path_factory.mktemp("tiny_data")
     subprocess.run(
         [sys.executable, "-m", "wild_drive.build", f"root={tiny_world}", f"out_dir={data_dir / 'orc2p'}", "poses=file"],
-        check=True, capture_output=True, text=True,
+        check=True,
+        capture_output=True,
+        text=True,
     )
     return data_dir
 
@@ -69,8 +71,15 @@ def smoke_config(tmp_path_factory: pytest.TempPathFactory):
 
     def build(*overrides: str):
         with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-            return compose("train", overrides=["+experiment=smoke", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent",
-                                               *overrides])
+            return compose(
+                "train",
+                overrides=[
+                    "+experiment=smoke",
+                    f"paths.cache_dir={cache_dir}",
+                    "paths.data_dir=/nonexistent",
+                    *overrides,
+                ],
+            )
 
     return build
 
@@ -87,8 +96,9 @@ def _at_epoch(module, epoch: int):
     import lightning as L
 
     if module._trainer is None:
-        module.trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                                   enable_model_summary=False)
+        module.trainer = L.Trainer(
+            logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False
+        )
     module.trainer.fit_loop.epoch_progress.current.completed = epoch  # what Lightning's current_epoch reads
     return module
 

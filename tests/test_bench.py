@@ -9,19 +9,29 @@ from wild_drive.inference.timing import STAGES
 
 @pytest.mark.slow  # ~20 s: the tiny model's build and a few decodes
 def test_bench_prints_llm_and_pipeline_rows_at_the_tiny_size(pytestconfig, one_thread, capsys):
-    from wild_drive.inference.bench import run_bench
-
     from hydra import compose, initialize_config_dir
 
     from wild_drive.config import config_dir
+    from wild_drive.inference.bench import run_bench
 
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("bench", overrides=[
-            "sizes=[tiny]", "variants=[structured,speculative_hit]", "pipeline_variants=[structured]", "quantize=[none]",
-            "dtypes=[fp32]", "batch_sizes=[1,2]", "repeats=1", "device=cpu", "output_file=null", "gemm_size=256",
-            "gemm_seconds=0.1",
-            f"cache_dir={pytestconfig.cache.mkdir('wild_drive_qwen_tokenizer')}",
-        ])
+        cfg = compose(
+            "bench",
+            overrides=[
+                "sizes=[tiny]",
+                "variants=[structured,speculative_hit]",
+                "pipeline_variants=[structured]",
+                "quantize=[none]",
+                "dtypes=[fp32]",
+                "batch_sizes=[1,2]",
+                "repeats=1",
+                "device=cpu",
+                "output_file=null",
+                "gemm_size=256",
+                "gemm_seconds=0.1",
+                f"cache_dir={pytestconfig.cache.mkdir('wild_drive_qwen_tokenizer')}",
+            ],
+        )
     rows = run_bench(cfg)
     llm = {(r["variant"], r["batch"]): r for r in rows if r["table"] == "llm"}
     assert set(llm) == {("structured", 1), ("speculative_hit", 1), ("structured", 2)}

@@ -27,13 +27,34 @@ def test_bridge_fit_prints_each_readers_slots(tiny_orc2p, tmp_path, monkeypatch,
     ckpt = tmp_path / "encoders.ckpt"
     torch.save({"state_dict": module.state_dict(), "hyper_parameters": dict(module.hparams)}, ckpt)
     monkeypatch.syspath_prepend(str(BENCHMARK.parent))
-    monkeypatch.setattr(sys, "argv", ["bridge_fit.py", "--ckpt", str(ckpt), "--data-dir", str(tiny_orc2p), "--steps", "2",
-                                      "--readers", "probe", "qformer_tiny", "moroformer_tiny@expert_layers=1"])
+    monkeypatch.setattr(
+        sys,
+        "argv",
+        [
+            "bridge_fit.py",
+            "--ckpt",
+            str(ckpt),
+            "--data-dir",
+            str(tiny_orc2p),
+            "--steps",
+            "2",
+            "--readers",
+            "probe",
+            "qformer_tiny",
+            "moroformer_tiny@expert_layers=1",
+        ],
+    )
     runpy.run_path(str(BENCHMARK), run_name="__main__")
     out = capsys.readouterr().out
     for split in ("training", "testing"):
-        table = out.split(f"\n{split} split, slot accuracy")[1].splitlines()[1:len(SLOTS) + 3]
-        assert table[0].split() == ["slot", "majority", "probe", "qformer_tiny", "moroformer_tiny@expert_layers=1/stacked",
-                                    "moroformer_tiny@expert_layers=1"]  # MoRo-Former read stacked, then routed
+        table = out.split(f"\n{split} split, slot accuracy")[1].splitlines()[1 : len(SLOTS) + 3]
+        assert table[0].split() == [
+            "slot",
+            "majority",
+            "probe",
+            "qformer_tiny",
+            "moroformer_tiny@expert_layers=1/stacked",
+            "moroformer_tiny@expert_layers=1",
+        ]  # MoRo-Former read stacked, then routed
         assert [row.split()[0] for row in table[1:]] == [*SLOTS, "mean"]
         assert all(0.0 <= float(v) <= 100.0 for row in table[1:] for v in row.split()[1:])

@@ -17,7 +17,8 @@ CONF = Path(config_dir())
 # Groups that are not part of the train app's composition (primary configs of other apps; table: the tables' sweeps,
 # appended with +table=NAME and composed in tests/test_tables_multirun.py).
 TRAIN_GROUPS = sorted(
-    p.name for p in CONF.iterdir()
+    p.name
+    for p in CONF.iterdir()
     if p.is_dir() and p.name not in {"experiment", "local", "hydra", "benchmark", "preset", "corruption", "table"}
 )
 
@@ -77,7 +78,9 @@ def test_eval_config_composes():
 
 def test_train_help_is_fast_and_lists_groups():
     start = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "wild_drive.train", "--help"], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "wild_drive.train", "--help"], capture_output=True, text=True, check=True
+    ).stdout
     elapsed = time.perf_counter() - start
     assert "bridge: " in out and "moroformer" in out and "experiment: " in out
     # --help must not import the heavy stack (torch, transformers): a generous bound, not a benchmark.
@@ -86,14 +89,21 @@ def test_train_help_is_fast_and_lists_groups():
 
 def test_cfg_job_prints_the_composed_config():
     out = subprocess.run(
-        [sys.executable, "-m", "wild_drive.train", "bridge=qformer", "--cfg", "job"], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "wild_drive.train", "bridge=qformer", "--cfg", "job"],
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout
     assert OmegaConf.create(out).bridge.name == "qformer"
 
 
 def test_configs_are_found_from_another_directory(tmp_path):
     out = subprocess.run(
-        [sys.executable, "-m", "wild_drive.eval", "ckpt=x", "--cfg", "job"], capture_output=True, text=True, check=True, cwd=tmp_path
+        [sys.executable, "-m", "wild_drive.eval", "ckpt=x", "--cfg", "job"],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=tmp_path,
     ).stdout
     assert "ckpt: x" in out
 
@@ -101,14 +111,22 @@ def test_configs_are_found_from_another_directory(tmp_path):
 def test_list_prints_one_line_per_kind():
     from wild_drive import registry
 
-    out = subprocess.run([sys.executable, "-m", "wild_drive", "list"], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "wild_drive", "list"], capture_output=True, text=True, check=True
+    ).stdout
     lines = dict(line.split(":", 1) for line in out.strip().splitlines())
     assert list(lines) == registry.kinds()
     assert "straight_line" in lines["planner"]
 
 
 def test_phase_settings_are_overridable_from_the_command_line():
-    cfg = _compose(["+experiment=wild_drive_tiny", "phase.settings.phase1.loss_weights.slots=3.0", "phase.settings.phase2.max_epochs=2"])
+    cfg = _compose(
+        [
+            "+experiment=wild_drive_tiny",
+            "phase.settings.phase1.loss_weights.slots=3.0",
+            "phase.settings.phase2.max_epochs=2",
+        ]
+    )
     assert cfg.phase.settings.phase1.loss_weights.slots == 3.0
     assert cfg.phase.settings.phase2.max_epochs == 2
     assert cfg.phase.settings.phase1.optimizer.lr == 1.0e-3  # the experiment's own phase-1 settings stay

@@ -13,8 +13,15 @@ def llm(pytestconfig):
     """One tiny LLM for the module; the int8 test, last, quantises it."""
     from wild_drive.models.llm.qwen_models import Qwen2Tiny
 
-    return Qwen2Tiny(cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")), hidden_size=64,
-                     num_layers=2, num_heads=4, num_kv_heads=2, intermediate_size=128, seed=0).eval()
+    return Qwen2Tiny(
+        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
+        hidden_size=64,
+        num_layers=2,
+        num_heads=4,
+        num_kv_heads=2,
+        intermediate_size=128,
+        seed=0,
+    ).eval()
 
 
 def test_decoders_by_name():
@@ -40,8 +47,16 @@ def test_hf_generate_of_a_trimmed_vocabulary_writes_qwen_ids_as_our_greedy_loop_
     from wild_drive.inference.bench import HFGenerate
     from wild_drive.models.llm.qwen_models import Qwen2Tiny
 
-    llm = Qwen2Tiny(cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")), hidden_size=64, num_layers=2,
-                    num_heads=4, num_kv_heads=2, intermediate_size=128, seed=0, vocab="trimmed").eval()
+    llm = Qwen2Tiny(
+        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
+        hidden_size=64,
+        num_layers=2,
+        num_heads=4,
+        num_kv_heads=2,
+        intermediate_size=128,
+        seed=0,
+        vocab="trimmed",
+    ).eval()
     torch.manual_seed(3)
     prefix, mask = torch.randn(2, 3, llm.hidden_size), torch.tensor([[1, 1, 1], [0, 1, 1]], dtype=torch.bool)
     ours, _ = llm.generate(prefix, mask, max_new_tokens=6)
@@ -72,7 +87,9 @@ def test_int8_quantises_every_linear_layer_and_keeps_the_hidden_states_close(llm
     linears = [m for m in llm.causal_lm.modules() if isinstance(m, torch.nn.Linear)]
     assert not [m for m in linears if not isinstance(m, DynamicQuantizedLinear)]
     with torch.no_grad():
-        hidden, layout, _ = llm._teacher_forced(prefix, mask, [llm.tokenizer.encode("Suggestion: stop.")] * 2, plan=True)
+        hidden, layout, _ = llm._teacher_forced(
+            prefix, mask, [llm.tokenizer.encode("Suggestion: stop.")] * 2, plan=True
+        )
     after = hidden[torch.arange(2), layout.plan_index]
     assert torch.nn.functional.cosine_similarity(before, after, dim=-1).min() > 0.99
     texts, _ = StructuredDecoder()(llm, prefix, mask)  # the quantised head's rows are dequantised for the decisions

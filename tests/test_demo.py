@@ -22,7 +22,10 @@ def test_a_world_written_before_an_option_existed_matches_where_the_option_is_at
     world = tmp_path / "world"
     shutil.copytree(tiny_world, world)
     meta = json.loads((world / "world.json").read_text())
-    del meta["config"]["world"]["first_event_m"], meta["config"]["world"]["block_offset_m"]  # as an older generator wrote it
+    del (
+        meta["config"]["world"]["first_event_m"],
+        meta["config"]["world"]["block_offset_m"],
+    )  # as an older generator wrote it
     (world / "world.json").write_text(json.dumps(meta))
     assert stale_world(world, "tiny", 0) is None
     meta["config"]["world"]["block_probability"] = 0.9  # a value the preset does not give
@@ -81,9 +84,14 @@ def test_every_step_runs_its_own_command_and_a_refusal_stops_the_demo(tmp_path, 
             raise subprocess.CalledProcessError(1, args)  # the second demo: its run folder holds another experiment
         for arg in args:
             if arg.startswith("output_file="):
-                report = {"slot_accuracy": None, "planning": {"fde_10s": 1.0},
-                          "baselines": {"majority_class": {"slot_accuracy": None},
-                                        "constant_velocity": {"planning": {"fde_10s": 2.0}}}}
+                report = {
+                    "slot_accuracy": None,
+                    "planning": {"fde_10s": 1.0},
+                    "baselines": {
+                        "majority_class": {"slot_accuracy": None},
+                        "constant_velocity": {"planning": {"fde_10s": 2.0}},
+                    },
+                }
                 output = tmp_path / arg.split("=", 1)[1]
                 output.parent.mkdir(parents=True, exist_ok=True)
                 output.write_text(json.dumps(report))
@@ -97,8 +105,14 @@ def test_every_step_runs_its_own_command_and_a_refusal_stops_the_demo(tmp_path, 
     common = ["--data-dir", str(tmp_path / "data"), "--run-dir", "run"]
     monkeypatch.chdir(tmp_path)
     assert main(common) == 0
-    assert ran == ["wild_drive.synth", "wild_drive.build", "wild_drive.train", "wild_drive.train", "wild_drive.eval",
-                   "wild_drive.eval"]
+    assert ran == [
+        "wild_drive.synth",
+        "wild_drive.build",
+        "wild_drive.train",
+        "wild_drive.train",
+        "wild_drive.eval",
+        "wild_drive.eval",
+    ]
     assert main([*common, "--experiment", "qformer_tiny"]) == 1  # the same steps again; the training refuses
     assert ran[6:] == ["wild_drive.synth", "wild_drive.build", "wild_drive.train", "wild_drive.train"]
     assert "[demo] stopped" in capsys.readouterr().err

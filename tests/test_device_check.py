@@ -17,15 +17,32 @@ STAGES = ("camera_encoder", "lidar_encoder", "bridge", "llm_prefill", "llm_decod
 @pytest.mark.slow  # stand-in weights at a toy shape, two training steps and a predict per size
 def test_the_device_check_writes_every_number_at_the_tiny_size(pytestconfig, tmp_path):
     out = tmp_path / "check.json"
-    env = {**os.environ, "WANDB_MODE": "offline",
-           "PYTHONPATH": os.pathsep.join(filter(None, (str(ROOT / "src"), os.environ.get("PYTHONPATH"))))}
+    env = {
+        **os.environ,
+        "WANDB_MODE": "offline",
+        "PYTHONPATH": os.pathsep.join(filter(None, (str(ROOT / "src"), os.environ.get("PYTHONPATH")))),
+    }
     result = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "device_check.py"), "--tiny", "--out", str(out),
-         "--cache", str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer"))],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1800)
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "device_check.py"),
+            "--tiny",
+            "--out",
+            str(out),
+            "--cache",
+            str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1800,
+    )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     report = json.loads(out.read_text())
-    assert {"machine", "device", "tiny", "gemm_tflops", "paper_s_per_sample", "sizes", "skipped", "tiny_suite"} <= set(report)
+    assert {"machine", "device", "tiny", "gemm_tflops", "paper_s_per_sample", "sizes", "skipped", "tiny_suite"} <= set(
+        report
+    )
     assert report["tiny"] is True and report["gemm_tflops"]["fp32"] > 0
     assert set(report["sizes"]) == {"0_5b", "3b"}
     for size, row in report["sizes"].items():

@@ -14,14 +14,27 @@ from wild_drive.inference.figure import prediction_figure
 
 CX = 32.0  # the test camera's principal point (pixels): a path straight ahead ends on this column
 # three modes (x right, y forward, metres): left, straight ahead, right; the middle one scores highest
-TRAJS = [[[-1.0, 5.0], [-3.0, 10.0], [-6.0, 15.0]], [[0.0, 5.0], [0.0, 10.0], [0.0, 15.0]],
-         [[1.0, 5.0], [3.0, 10.0], [6.0, 15.0]]]
+TRAJS = [
+    [[-1.0, 5.0], [-3.0, 10.0], [-6.0, 15.0]],
+    [[0.0, 5.0], [0.0, 10.0], [0.0, 15.0]],
+    [[1.0, 5.0], [3.0, 10.0], [6.0, 15.0]],
+]
 SCORES = [0.2, 0.7, 0.1]
 
 
 def record(known: bool) -> dict:
-    rec = {"trajs": TRAJS, "mode_scores": SCORES, "known": known, "camera_present": True, "lidar_present": False,
-           "sequence": "seq", "timestamp": 1, "slots": {}, "routing": {}, "seconds": {}}
+    rec = {
+        "trajs": TRAJS,
+        "mode_scores": SCORES,
+        "known": known,
+        "camera_present": True,
+        "lidar_present": False,
+        "sequence": "seq",
+        "timestamp": 1,
+        "slots": {},
+        "routing": {},
+        "seconds": {},
+    }
     if known:  # the truth is the chosen mode's path: where they agree, both must stay visible
         rec.update(waypoints=TRAJS[1], waypoint_mask=[True, True, True], labels={})
     return rec

@@ -60,5 +60,7 @@ def test_gemm_rate_is_positive_and_the_fraction_is_the_achieved_rate_over_it():
     rates = {"fp32": 1e9, "int8": 4e9}
     assert bound_fraction(2e9, 4.0, rates, "fp32") == pytest.approx(0.5)
     assert bound_fraction(2e9, 4.0, rates, "bf16") == pytest.approx(0.5)  # bf16 not measured: fp32's rate
-    assert bound_dtype("fp32", "int8", "llm_prefill") == "int8" and bound_dtype("fp32", "int8", "camera_encoder") == "fp32"
+    assert (
+        bound_dtype("fp32", "int8", "llm_prefill") == "int8" and bound_dtype("fp32", "int8", "camera_encoder") == "fp32"
+    )
     assert bound_dtype("bf16", "none", "bridge") == "bf16"

@@ -26,7 +26,9 @@ def test_corpus_bleu_is_sacrebleus_without_smoothing():
 
     ours = bleu(HYPOTHESES, REFERENCES, orders=(1, 2, 4))
     for n in (1, 2, 4):
-        theirs = BLEU(max_ngram_order=n, smooth_method="none", tokenize="13a").corpus_score(HYPOTHESES, [REFERENCES]).score
+        theirs = (
+            BLEU(max_ngram_order=n, smooth_method="none", tokenize="13a").corpus_score(HYPOTHESES, [REFERENCES]).score
+        )
         assert ours[f"bleu{n}"] == pytest.approx(theirs, abs=1e-3)
     assert ours["bleu1"] > ours["bleu2"] > ours["bleu4"] > 0.0
     # corpus-level: the n-gram counts are pooled, not the sentences' scores averaged
@@ -42,11 +44,25 @@ def _labels(**changes: str) -> dict[str, str]:
 def test_slot_macro_f1_is_sklearns_over_the_true_values():
     from sklearn.metrics import f1_score
 
-    truth = [_labels(weather=w, terrain=t) for w, t in
-             [("sunny", "dirt"), ("sunny", "mud"), ("rainy", "mud"), ("foggy", "sand"), ("rainy", "dirt"), ("sunny", "rock")]]
-    predicted = [_labels(weather="sunny", terrain="dirt"), _labels(weather="rainy", terrain="dirt"), None,
-                 _labels(weather="snowy", terrain="sand"), {**_labels(weather="rainy"), "terrain": None},
-                 _labels(weather="sunny", terrain="rock")]
+    truth = [
+        _labels(weather=w, terrain=t)
+        for w, t in [
+            ("sunny", "dirt"),
+            ("sunny", "mud"),
+            ("rainy", "mud"),
+            ("foggy", "sand"),
+            ("rainy", "dirt"),
+            ("sunny", "rock"),
+        ]
+    ]
+    predicted = [
+        _labels(weather="sunny", terrain="dirt"),
+        _labels(weather="rainy", terrain="dirt"),
+        None,
+        _labels(weather="snowy", terrain="sand"),
+        {**_labels(weather="rainy"), "terrain": None},
+        _labels(weather="sunny", terrain="rock"),
+    ]
     ours = slot_macro_f1(predicted, truth)
     for slot in ("weather", "terrain"):
         true = [t[slot] for t in truth]
@@ -60,9 +76,18 @@ def test_slot_macro_f1_is_sklearns_over_the_true_values():
 def test_parse_rate_counts_captions_that_fit_the_templates():
     from wild_drive.build.qa import render_caption
 
-    labels = {"weather": "sunny", "illumination": "daylight", "availability": "clear", "free_space": "front",
-              "terrain": "dirt", "difficulty": "easy", "obstacle": "rock", "obstacle_direction": "front",
-              "obstacle_distance": "mid", "action": "go_straight"}
+    labels = {
+        "weather": "sunny",
+        "illumination": "daylight",
+        "availability": "clear",
+        "free_space": "front",
+        "terrain": "dirt",
+        "difficulty": "easy",
+        "obstacle": "rock",
+        "obstacle_direction": "front",
+        "obstacle_distance": "mid",
+        "action": "go_straight",
+    }
     whole = render_caption(labels)
     chatty = "Here is the scene. " + whole  # every answer there, but not the caption alone
     rates = parse_rate([whole, whole[: len(whole) // 2], "no caption at all", whole])

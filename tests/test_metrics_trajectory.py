@@ -7,7 +7,17 @@ import math
 import pytest
 import torch
 
-from wild_drive.metrics.trajectory import ade_at, aggregate, fde, fde_at, hit_rate, min_ade, min_fde, miss_rate, top_modes
+from wild_drive.metrics.trajectory import (
+    ade_at,
+    aggregate,
+    fde,
+    fde_at,
+    hit_rate,
+    min_ade,
+    min_fde,
+    miss_rate,
+    top_modes,
+)
 
 # Two samples, two modes, four horizons. Target of both: straight ahead 1 m per step.
 TARGET = torch.tensor([[[0.0, 1.0], [0.0, 2.0], [0.0, 3.0], [0.0, 4.0]]] * 2)
@@ -71,7 +81,12 @@ def test_ade_at_each_horizon_averages_the_steps_up_to_it():
     pred = {"trajs": curved, "logits": LOGITS}
     by_horizon = {h: ade_at(pred, TARGET, MASK, horizon=h) for h in (1.0, 2.0, 5.0, 10.0)}
     assert [float(by_horizon[h][0][1]) for h in (1.0, 2.0, 5.0, 10.0)] == [1.0, 1.5, 2.0, 2.5]
-    assert [bool(by_horizon[h][1][0]) for h in (1.0, 2.0, 5.0, 10.0)] == [True, True, False, False]  # sample 0 ends at 2 s
+    assert [bool(by_horizon[h][1][0]) for h in (1.0, 2.0, 5.0, 10.0)] == [
+        True,
+        True,
+        False,
+        False,
+    ]  # sample 0 ends at 2 s
     assert float(by_horizon[2.0][0][0]) == 3.0
     assert aggregate(by_horizon[2.0]) == pytest.approx((3.0 + 1.5) / 2)
     assert aggregate(by_horizon[10.0]) == 2.5  # sample 0 has no 10 s waypoint

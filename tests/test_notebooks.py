@@ -88,7 +88,6 @@ def execute(kernel_specs, work: Path, tmp_path: Path, monkeypatch: pytest.Monkey
     return run
 
 
-
 @pytest.mark.slow
 def test_explore_data_shows_the_slots_the_frames_and_the_trajectories(execute):
     notebook = execute("01_explore_data")

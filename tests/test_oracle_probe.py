@@ -16,11 +16,13 @@ BENCHMARK = Path(__file__).resolve().parents[1] / "benchmarks" / "diagnostics" /
 
 def test_oracle_probe_answers_every_slot(monkeypatch, capsys):
     monkeypatch.syspath_prepend(str(BENCHMARK.parent))
-    monkeypatch.setattr(sys, "argv", ["oracle_probe.py", "--preset", "tiny", "--split", "testing", "--train-stride", "2"])
+    monkeypatch.setattr(
+        sys, "argv", ["oracle_probe.py", "--preset", "tiny", "--split", "testing", "--train-stride", "2"]
+    )
     runpy.run_path(str(BENCHMARK), run_name="__main__")
     out = capsys.readouterr().out.splitlines()
     header = next(i for i, line in enumerate(out) if "oracle agreement with the labels" in line)
-    rows = dict(line.split()[:2] for line in out[header + 1:header + 11])
+    rows = dict(line.split()[:2] for line in out[header + 1 : header + 11])
     module = runpy.run_path(str(BENCHMARK))
     assert list(rows) == list(module["SLOT_ORDER"])
     assert all(0.0 <= float(v) <= 100.0 for v in rows.values())

@@ -66,7 +66,9 @@ def test_folder_plugin_is_discovered(tmp_path):
 def test_broken_plugin_error_names_it(tmp_path):
     _write_plugin(tmp_path, "broken_thing", "import not_a_real_module_xyz\n")
     try:
-        with pytest.raises(PluginImportError, match=r"plugin 'broken_thing' .*ModuleNotFoundError.*not_a_real_module_xyz"):
+        with pytest.raises(
+            PluginImportError, match=r"plugin 'broken_thing' .*ModuleNotFoundError.*not_a_real_module_xyz"
+        ):
             plugins.discover(tmp_path)
     finally:
         plugins._configured_dir = None
@@ -75,7 +77,9 @@ def test_broken_plugin_error_names_it(tmp_path):
 def test_entry_point_plugin_is_discovered(tmp_path, monkeypatch):
     module_dir = tmp_path / "site"
     (module_dir / "ep_plugin_pkg").mkdir(parents=True)
-    (module_dir / "ep_plugin_pkg" / "__init__.py").write_text(textwrap.dedent(PLANNER_PLUGIN.format(name="test_ep_zero")))
+    (module_dir / "ep_plugin_pkg" / "__init__.py").write_text(
+        textwrap.dedent(PLANNER_PLUGIN.format(name="test_ep_zero"))
+    )
     monkeypatch.syspath_prepend(str(module_dir))
     entry = importlib.metadata.EntryPoint(name="ep_zero", value="ep_plugin_pkg", group=plugins.ENTRY_POINT_GROUP)
     monkeypatch.setattr(plugins, "_entry_points", lambda: [entry])
@@ -87,7 +91,9 @@ def test_entry_point_plugin_is_discovered(tmp_path, monkeypatch):
 
 
 def test_broken_entry_point_error_names_it(monkeypatch):
-    entry = importlib.metadata.EntryPoint(name="ghost", value="ghost_pkg_does_not_exist", group=plugins.ENTRY_POINT_GROUP)
+    entry = importlib.metadata.EntryPoint(
+        name="ghost", value="ghost_pkg_does_not_exist", group=plugins.ENTRY_POINT_GROUP
+    )
     monkeypatch.setattr(plugins, "_entry_points", lambda: [entry])
     with pytest.raises(PluginImportError, match="entry-point plugin 'ghost'"):
         plugins.discover()
@@ -102,7 +108,11 @@ def test_plugin_configs_are_selectable_through_hydra(tmp_path):
     env = {**__import__("os").environ, "WILD_DRIVE_PLUGINS": str(tmp_path)}
     out = subprocess.run(
         [sys.executable, "-m", "wild_drive.train", "planner=zero", "--cfg", "job"],
-        capture_output=True, text=True, env=env, cwd=tmp_path, check=True,
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        check=True,
     ).stdout
     assert "name: test_cfg_zero" in out
     listing = subprocess.run(

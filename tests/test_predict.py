@@ -24,8 +24,14 @@ def random_ckpt(smoke_components, tmp_path_factory: pytest.TempPathFactory) -> P
     torch.manual_seed(0)
     module = WildDriveModule(components=smoke_components(), phase=2)
     path = tmp_path_factory.mktemp("ckpt") / "random.ckpt"
-    torch.save({"state_dict": module.state_dict(), "hyper_parameters": dict(module.hparams),
-                "pytorch-lightning_version": L.__version__}, path)
+    torch.save(
+        {
+            "state_dict": module.state_dict(),
+            "hyper_parameters": dict(module.hparams),
+            "pytorch-lightning_version": L.__version__,
+        },
+        path,
+    )
     return path
 
 
@@ -49,8 +55,9 @@ def check_figures(records: list[dict], out_dir: Path) -> None:
             assert image.size[0] > 800 and image.size[1] > 300
 
 
-def test_orc2p_samples_get_captions_trajectories_routing_timings_and_figures(random_ckpt, tiny_orc2p, tmp_path,
-                                                                               one_thread):
+def test_orc2p_samples_get_captions_trajectories_routing_timings_and_figures(
+    random_ckpt, tiny_orc2p, tmp_path, one_thread
+):
     records = predict(random_ckpt, tmp_path, "input=testing", f"paths.data_dir={tiny_orc2p}", "limit=3", "batch_size=2")
     assert len(records) == 3
     for record in records:
@@ -109,18 +116,42 @@ def test_two_processes_predict_whole_sequences_and_rank_zero_writes_all_in_order
     import subprocess
     import sys
 
-    common = [f"ckpt={random_ckpt}", "input=training", f"paths.data_dir={tiny_orc2p}", "figures=false", "gif=false",
-              "threads=1", "warmup=false"]
+    common = [
+        f"ckpt={random_ckpt}",
+        "input=training",
+        f"paths.data_dir={tiny_orc2p}",
+        "figures=false",
+        "gif=false",
+        "threads=1",
+        "warmup=false",
+    ]
     alone = predict(random_ckpt, tmp_path / "one", *common[1:])
     assert len({r["sequence"] for r in alone}) == 2  # both training sequences: each rank gets one
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     out = tmp_path / "two"
-    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr",
-                          "127.0.0.1", "--master_port", str(port), "-m", "wild_drive.predict", *common,
-                          f"out_dir={out}", f"hydra.run.dir={tmp_path / 'hydra'}"],
-                         capture_output=True, text=True, timeout=600)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "torch.distributed.run",
+            "--nproc_per_node",
+            "2",
+            "--master_addr",
+            "127.0.0.1",
+            "--master_port",
+            str(port),
+            "-m",
+            "wild_drive.predict",
+            *common,
+            f"out_dir={out}",
+            f"hydra.run.dir={tmp_path / 'hydra'}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     assert f"{len(alone)} frames of orc2p training by 2 processes" in run.stdout
     both = [json.loads(line) for line in (out / "predictions.jsonl").read_text().splitlines()]

@@ -23,8 +23,13 @@ from hydra import compose, initialize_config_dir
 from wild_drive.config import config_dir
 
 README = Path(__file__).resolve().parents[1] / "README.md"
-HYDRA_APPS = {"wild_drive.train": "train", "wild_drive.eval": "eval", "wild_drive.predict": "predict",
-              "wild_drive.bench": "bench", "wild_drive.build": "build"}
+HYDRA_APPS = {
+    "wild_drive.train": "train",
+    "wild_drive.eval": "eval",
+    "wild_drive.predict": "predict",
+    "wild_drive.bench": "bench",
+    "wild_drive.build": "build",
+}
 ARGPARSE_TOOLS = ("wild_drive", "wild_drive.tables", "wild_drive.tables.suite", "wild_drive.demo")
 HYDRA_FLAGS = {"--multirun", "-m", "--resolve"}
 

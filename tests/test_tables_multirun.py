@@ -23,9 +23,16 @@ from wild_drive.tables.multirun import register_resolver, training_overrides
 from wild_drive.tables.spec import TABLES, TRAINING
 
 CONF = Path(config_dir())
-TRAIN = ["trainer.max_epochs=2", "phase.phase1_encoder_epochs=1", "+trainer.limit_train_batches=2",
-         "+trainer.limit_val_batches=1", "phase.settings.phase2.max_epochs=1", "data.batch_size=2",
-         "callbacks.progress_bar=null", "+max_new_tokens=8"]
+TRAIN = [
+    "trainer.max_epochs=2",
+    "phase.phase1_encoder_epochs=1",
+    "+trainer.limit_train_batches=2",
+    "+trainer.limit_val_batches=1",
+    "phase.settings.phase2.max_epochs=1",
+    "data.batch_size=2",
+    "callbacks.progress_bar=null",
+    "+max_new_tokens=8",
+]
 EVAL = ["+trainer.limit_test_batches=1", "data.batch_size=2"]
 ENV = {**os.environ, "WANDB_MODE": "offline", "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"}  # one thread: same sums
 
@@ -47,14 +54,28 @@ def test_each_table_config_sweeps_the_experiments_of_its_rows():
         assert len(swept) == len(set(swept)) and all((CONF / "experiment" / f"{e}.yaml").is_file() for e in swept)
     assert len(_sweep("+table=all")[1]) == 18  # the 18 experiments docs/tables.md lists
     _, clean_only = _sweep("+table=bridges", "table.evaluations=[shuffled_bridge]")
-    assert sorted(clean_only) == ["qformer_tiny", "qformer_tiny_sensor_drop", "wild_drive_tiny", "wild_drive_tiny_route_loss"]
+    assert sorted(clean_only) == [
+        "qformer_tiny",
+        "qformer_tiny_sensor_drop",
+        "wild_drive_tiny",
+        "wild_drive_tiny_route_loss",
+    ]
     _, robust = _sweep("+table=robustness", "table.evaluations=[haze_s3]")
     assert len(robust) == 4  # every robustness model has a haze row
 
 
 def test_a_jobs_trainings_take_its_overrides_but_the_tables_own():
-    task = ["+table=bridges", "+experiment=qformer_tiny", "seed=2", "table.evaluations=[clean]", "paths.data_dir=/d",
-            "trainer.max_epochs=2", "+trainer.limit_train_batches=2", "ckpt_path=last", "data.batch_size=2"]
+    task = [
+        "+table=bridges",
+        "+experiment=qformer_tiny",
+        "seed=2",
+        "table.evaluations=[clean]",
+        "paths.data_dir=/d",
+        "trainer.max_epochs=2",
+        "+trainer.limit_train_batches=2",
+        "ckpt_path=last",
+        "data.batch_size=2",
+    ]
     assert training_overrides(task) == ["trainer.max_epochs=2", "+trainer.limit_train_batches=2", "data.batch_size=2"]
 
 
@@ -64,8 +85,11 @@ def _rows(path: Path) -> dict[tuple[str, str], dict[str, str]]:
 
 
 def _report(code: str, manifests: str = "m1") -> dict:
-    return {"samples": 4, "slot_accuracy": {"mean": 0.5},
-            "fingerprint": {"step": "eval", "code": code, "inputs": {"checkpoint": "c", "manifests": manifests}}}
+    return {
+        "samples": 4,
+        "slot_accuracy": {"mean": 0.5},
+        "fingerprint": {"step": "eval", "code": code, "inputs": {"checkpoint": "c", "manifests": manifests}},
+    }
 
 
 def _job(folder: Path, table: str, experiment: str, seed: int, *extra: str) -> None:
@@ -79,41 +103,69 @@ def test_the_collector_reads_multirun_jobs_and_refuses_mixed_code_or_data(tmp_pa
     runs = tmp_path / "runs"
     for seed in (0, 1):
         write_json(runs / f"seed{seed}" / "wild_drive_tiny" / "clean.json", _report("source aaa"))
-        _job(runs / "jobs" / "captioning" / f"seed{seed}_wild_drive_tiny", "captioning", "wild_drive_tiny", seed,
-             "trainer.max_epochs=2")
+        _job(
+            runs / "jobs" / "captioning" / f"seed{seed}_wild_drive_tiny",
+            "captioning",
+            "wild_drive_tiny",
+            seed,
+            "trainer.max_epochs=2",
+        )
     assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "out"), "--tables", "captioning"]) == 0
-    ours = _rows(tmp_path / "out" / "captioning.csv")[("wild_drive_tiny", "clean/Wild-Drive (MoRo-Former, camera + LiDAR)")]
+    ours = _rows(tmp_path / "out" / "captioning.csv")[
+        ("wild_drive_tiny", "clean/Wild-Drive (MoRo-Former, camera + LiDAR)")
+    ]
     assert ours["seeds"] == "0 1" and ours["slot acc. % mean"] == "50"  # the seeds come from the jobs' .hydra/
     header = (tmp_path / "out" / "captioning.md").read_text()
     assert "python -m wild_drive.train --multirun +table=captioning trainer.max_epochs=2 seed=0,1" in header
     assert "code revision source aaa" in header
 
-    write_json(runs / "seed1" / "wild_drive_tiny" / "train" / "fingerprint.json",
-               {"step": "train", "code": "source bbb", "inputs": {"manifests": "m1"}})
+    write_json(
+        runs / "seed1" / "wild_drive_tiny" / "train" / "fingerprint.json",
+        {"step": "train", "code": "source bbb", "inputs": {"manifests": "m1"}},
+    )
     capsys.readouterr()
     assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "out2"), "--tables", "captioning"]) == 2
     error = capsys.readouterr().err
     assert str(runs) in error and "2 code revisions" in error
-    assert "source bbb: seed1/wild_drive_tiny/train/fingerprint.json" in error and "source aaa: seed0/wild_drive_tiny/clean.json" in error
+    assert (
+        "source bbb: seed1/wild_drive_tiny/train/fingerprint.json" in error
+        and "source aaa: seed0/wild_drive_tiny/clean.json" in error
+    )
     assert not (tmp_path / "out2" / "captioning.csv").exists()
 
-    write_json(runs / "seed1" / "wild_drive_tiny" / "train" / "fingerprint.json",
-               {"step": "train", "code": "source aaa", "inputs": {"manifests": "m1"}})
+    write_json(
+        runs / "seed1" / "wild_drive_tiny" / "train" / "fingerprint.json",
+        {"step": "train", "code": "source aaa", "inputs": {"manifests": "m1"}},
+    )
     write_json(runs / "seed1" / "wild_drive_tiny" / "clean.json", _report("source aaa", manifests="m2"))
     assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "out3"), "--tables", "captioning"]) == 2
     error = capsys.readouterr().err
-    assert "2 data fingerprints" in error and "m2: seed1/wild_drive_tiny/clean.json" in error and "code revision" not in error
-    assert write_tables(["--runs", str(runs), "--out", str(tmp_path / "out3"), "--tables", "captioning",
-                         "--allow-mixed"]) == 0
+    assert (
+        "2 data fingerprints" in error
+        and "m2: seed1/wild_drive_tiny/clean.json" in error
+        and "code revision" not in error
+    )
+    assert (
+        write_tables(["--runs", str(runs), "--out", str(tmp_path / "out3"), "--tables", "captioning", "--allow-mixed"])
+        == 0
+    )
     assert "data fingerprint m1, m2" in (tmp_path / "out3" / "captioning.md").read_text()
 
 
 def _multirun(*overrides: str, env=ENV, timeout=3600) -> subprocess.CompletedProcess:
     """The multirun in a session of its own: whatever it started (workers, submitit's local jobs) ends with it."""
-    command = [sys.executable, "-m", "wild_drive.train", "--multirun", *TRAIN,
-               "table.eval_overrides=[" + ",".join(f'"{o}"' for o in EVAL) + "]", *overrides]  # the last of a key wins
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                               start_new_session=True)
+    command = [
+        sys.executable,
+        "-m",
+        "wild_drive.train",
+        "--multirun",
+        *TRAIN,
+        "table.eval_overrides=[" + ",".join(f'"{o}"' for o in EVAL) + "]",
+        *overrides,
+    ]  # the last of a key wins
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True
+    )
     try:
         stdout, stderr = process.communicate(timeout=timeout)
     finally:
@@ -130,8 +182,12 @@ def _timings(runs: Path) -> list[tuple[str, bool]]:
 
 
 def _collect(runs: Path, out: Path) -> dict:
-    result = subprocess.run([sys.executable, "-m", "wild_drive.tables", "--runs", str(runs), "--out", str(out),
-                             "--tables", "bridges"], capture_output=True, text=True, env=ENV)
+    result = subprocess.run(
+        [sys.executable, "-m", "wild_drive.tables", "--runs", str(runs), "--out", str(out), "--tables", "bridges"],
+        capture_output=True,
+        text=True,
+        env=ENV,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     return _rows(out / "bridges.csv")
 
@@ -140,23 +196,59 @@ def _collect(runs: Path, out: Path) -> dict:
 def test_a_joblib_multirun_and_the_suite_give_the_same_cells(tiny_orc2p: Path, tmp_path: Path):
     # two jobs at once, both needing the stage, one needing the other's training: each is made once
     sweep = tmp_path / "multirun"
-    result = _multirun("hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "+table=bridges", "seed=0",
-                       "+experiment=wild_drive_tiny,wild_drive_tiny_route_loss", "table.evaluations=[clean]",
-                       f"paths.data_dir={tiny_orc2p}", f"hydra.sweep.dir={sweep}")
+    result = _multirun(
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        "+table=bridges",
+        "seed=0",
+        "+experiment=wild_drive_tiny,wild_drive_tiny_route_loss",
+        "table.evaluations=[clean]",
+        f"paths.data_dir={tiny_orc2p}",
+        f"hydra.sweep.dir={sweep}",
+    )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert "Joblib.Parallel(n_jobs=2" in result.stdout + result.stderr
-    assert sorted(_timings(sweep)) == sorted([
-        ("seed 0 encoder stage", True), ("seed 0 wild_drive_tiny training", True),
-        ("seed 0 wild_drive_tiny_route_loss training", True), ("seed 0 wild_drive_tiny clean", True),
-        ("seed 0 wild_drive_tiny_route_loss clean", True)])
+    assert sorted(_timings(sweep)) == sorted(
+        [
+            ("seed 0 encoder stage", True),
+            ("seed 0 wild_drive_tiny training", True),
+            ("seed 0 wild_drive_tiny_route_loss training", True),
+            ("seed 0 wild_drive_tiny clean", True),
+            ("seed 0 wild_drive_tiny_route_loss clean", True),
+        ]
+    )
     assert sorted(p.name for p in (sweep / "jobs" / "bridges").iterdir()) == [
-        "seed0_wild_drive_tiny", "seed0_wild_drive_tiny_route_loss"]
+        "seed0_wild_drive_tiny",
+        "seed0_wild_drive_tiny_route_loss",
+    ]
 
     suite = tmp_path / "suite"
-    result = subprocess.run([sys.executable, "-m", "wild_drive.tables.suite", "--data-dir", str(tiny_orc2p), "--runs",
-                             str(suite), "--seeds", "0", "--out", str(tmp_path / "suite_tables"), "--tables", "bridges",
-                             "--evaluations", "clean", "--train", *TRAIN, "--eval", *EVAL],
-                            capture_output=True, text=True, env=ENV)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "wild_drive.tables.suite",
+            "--data-dir",
+            str(tiny_orc2p),
+            "--runs",
+            str(suite),
+            "--seeds",
+            "0",
+            "--out",
+            str(tmp_path / "suite_tables"),
+            "--tables",
+            "bridges",
+            "--evaluations",
+            "clean",
+            "--train",
+            *TRAIN,
+            "--eval",
+            *EVAL,
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+    )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
 
     from_multirun, from_suite = _collect(sweep, tmp_path / "a"), _collect(suite, tmp_path / "b")
@@ -193,11 +285,23 @@ def test_a_submitit_local_multirun_completes_a_table_and_resumes_a_killed_job(ti
     drill.mkdir()
     (drill / "kill_drill.py").write_text(KILL_DRILL)
     sweep, src = tmp_path / "multirun", Path(__file__).resolve().parents[1] / "src"
-    common = ["hydra/launcher=submitit_local", "+table=bridges", "seed=0", "table.evaluations=[clean]",
-              f"paths.data_dir={tiny_orc2p}", f"hydra.sweep.dir={sweep}", "trainer.max_epochs=3"]  # phase 1: 2 epochs
+    common = [
+        "hydra/launcher=submitit_local",
+        "+table=bridges",
+        "seed=0",
+        "table.evaluations=[clean]",
+        f"paths.data_dir={tiny_orc2p}",
+        f"hydra.sweep.dir={sweep}",
+        "trainer.max_epochs=3",
+    ]  # phase 1: 2 epochs
     env = {**ENV, "PYTHONPATH": os.pathsep.join([str(drill), str(src), ENV.get("PYTHONPATH", "")])}
-    killed = _multirun(*common, "+experiment=qformer_tiny", "+callbacks.kill._target_=kill_drill.KillAtEpoch",
-                       "+callbacks.kill.epoch=1", env=env)
+    killed = _multirun(
+        *common,
+        "+experiment=qformer_tiny",
+        "+callbacks.kill._target_=kill_drill.KillAtEpoch",
+        "+callbacks.kill.epoch=1",
+        env=env,
+    )
     assert killed.returncode != 0
     train = sweep / "seed0" / "qformer_tiny" / "train"
     assert (train / "phase1" / "checkpoints" / "last.ckpt").is_file() and not (train / "metrics.json").exists()

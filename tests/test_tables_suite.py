@@ -17,15 +17,40 @@ from wild_drive.tables.spec import TABLES
 
 pytestmark = pytest.mark.slow
 
-TRAIN = ["trainer.max_epochs=2", "phase.phase1_encoder_epochs=1", "+trainer.limit_train_batches=2",
-         "+trainer.limit_val_batches=1", "phase.settings.phase2.max_epochs=1", "data.batch_size=2",
-         "callbacks.progress_bar=null", "+max_new_tokens=8"]
+TRAIN = [
+    "trainer.max_epochs=2",
+    "phase.phase1_encoder_epochs=1",
+    "+trainer.limit_train_batches=2",
+    "+trainer.limit_val_batches=1",
+    "phase.settings.phase2.max_epochs=1",
+    "data.batch_size=2",
+    "callbacks.progress_bar=null",
+    "+max_new_tokens=8",
+]
 EVAL = ["+trainer.limit_test_batches=1", "data.batch_size=2"]
 
 
 def _suite(data: Path, runs: Path, out: Path, *eval_overrides: str) -> subprocess.CompletedProcess:
-    args = [sys.executable, "-m", "wild_drive.tables.suite", "--data-dir", str(data), "--runs", str(runs), "--seeds", "0",
-            "--out", str(out), "--evaluations", "clean", "--train", *TRAIN, "--eval", *EVAL, *eval_overrides]
+    args = [
+        sys.executable,
+        "-m",
+        "wild_drive.tables.suite",
+        "--data-dir",
+        str(data),
+        "--runs",
+        str(runs),
+        "--seeds",
+        "0",
+        "--out",
+        str(out),
+        "--evaluations",
+        "clean",
+        "--train",
+        *TRAIN,
+        "--eval",
+        *EVAL,
+        *eval_overrides,
+    ]
     env = {**os.environ, "WANDB_MODE": "offline", "HF_HUB_OFFLINE": "1"}
     result = subprocess.run(args, capture_output=True, text=True, env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
@@ -71,12 +96,19 @@ def test_each_tables_runs_give_its_files_and_a_rerun_resumes_only_what_is_missin
     # interrupted: covernet's training had not finished (no done.json / metrics.json); wild_drive_tiny's clean
     # evaluation fails this time (a scorer that does not exist)
     row = runs / "seed0" / "covernet_tiny"
-    for stale in (row / "train" / "metrics.json", row / "train" / "phase1" / "done.json", row / "clean.json",
-                  runs / "seed0" / "wild_drive_tiny" / "clean.json"):
+    for stale in (
+        row / "train" / "metrics.json",
+        row / "train" / "phase1" / "done.json",
+        row / "clean.json",
+        runs / "seed0" / "wild_drive_tiny" / "clean.json",
+    ):
         stale.unlink()
     _suite(tiny_orc2p, runs, out, "bertscore.model=/nonexistent/scorer")
-    assert sorted(_jobs(runs)[len(first):]) == ["seed 0 covernet_tiny clean", "seed 0 covernet_tiny training",
-                                                "seed 0 wild_drive_tiny clean"]
+    assert sorted(_jobs(runs)[len(first) :]) == [
+        "seed 0 covernet_tiny clean",
+        "seed 0 covernet_tiny training",
+        "seed 0 wild_drive_tiny clean",
+    ]
     assert (row / "train" / "metrics.json").is_file()
     captioning = {r["experiment"]: r for r in _rows(out / "captioning.csv")}
     assert captioning["wild_drive_tiny"]["status"].startswith("FAILED: evaluation clean failed")

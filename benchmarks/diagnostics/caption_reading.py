@@ -14,9 +14,8 @@ so slots that follow from them (the obstacle's direction and distance after "Obs
 
 from __future__ import annotations
 
-import time
-
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/: the shared helpers (common.py)
@@ -49,8 +48,9 @@ def main() -> None:
             for i, labels in enumerate(batch.labels):
                 prefixes = [caption_prefix({**labels, slot: value}, slot, spec) for slot, value in candidates]
                 n = len(prefixes)
-                scores = model.llm.text_log_likelihood(bridged.tokens[i:i + 1].expand(n, -1, -1),
-                                                       bridged.mask[i:i + 1].expand(n, -1), prefixes)  # (n,)
+                scores = model.llm.text_log_likelihood(
+                    bridged.tokens[i : i + 1].expand(n, -1, -1), bridged.mask[i : i + 1].expand(n, -1), prefixes
+                )  # (n,)
                 best: dict[str, tuple[float, str]] = {}
                 for (slot, value), score in zip(candidates, scores.tolist()):
                     if slot not in best or score > best[slot][0]:
@@ -58,8 +58,11 @@ def main() -> None:
                 forced.append({slot: value for slot, (_, value) in best.items()})
             truth += list(batch.labels)
     majority = majority_labels(read_manifest_labels(data.manifest("training")))
-    rows = {"greedy captions": slot_accuracy(greedy, truth), "teacher-forced": slot_accuracy(forced, truth),
-            "majority class": slot_accuracy([majority] * len(truth), truth)}
+    rows = {
+        "greedy captions": slot_accuracy(greedy, truth),
+        "teacher-forced": slot_accuracy(forced, truth),
+        "majority class": slot_accuracy([majority] * len(truth), truth),
+    }
     print(f"{args.split} slot accuracy over {len(truth)} samples ({time.perf_counter() - start:.0f} s):")
     print(f"  {'slot':20s} " + " ".join(f"{name:>16s}" for name in rows))
     for slot in (*SLOTS, "mean"):

@@ -27,8 +27,13 @@ from common import always_fusion, checkpoint_parser, encode_split, tiny_config
 def main() -> None:
     parser = checkpoint_parser(__doc__, "a phase-1 checkpoint with slot_head and scene_slot_head")
     parser.add_argument("--layout", choices=("fusion", "stacked"), default="fusion")
-    parser.add_argument("--confusion", action="append", default=[], metavar="SLOT",
-                        help="also print each head's confusion {true value: {answer: count}} for SLOT (repeatable)")
+    parser.add_argument(
+        "--confusion",
+        action="append",
+        default=[],
+        metavar="SLOT",
+        help="also print each head's confusion {true value: {answer: count}} for SLOT (repeatable)",
+    )
     args = parser.parse_args()
 
     import torch
@@ -59,8 +64,9 @@ def main() -> None:
     encoder_side, bridge_side, located, truth, decoded = [], [], [], [], []
     with torch.no_grad():
         for scene, labels in encoded:
-            encoder_side += model.scene_slot_head.predict(scene.fused_tokens, scene.fused_valid,
-                                                          positions=scene.token_positions())
+            encoder_side += model.scene_slot_head.predict(
+                scene.fused_tokens, scene.fused_valid, positions=scene.token_positions()
+            )
             if model.routed:  # decode once: the collapse reads the queries, the slot head the tokens made of them
                 routed = model.bridge.route_and_decode(scene)
                 decoded.append(routed.expert_outputs[:, FUSION_EXPERT])  # (B, Q, C)
@@ -71,7 +77,10 @@ def main() -> None:
             if model.obstacle_head is not None:  # (B, 2) x, y of the head's cell, NaN: no obstacle
                 located += [location_bins(*xy) for xy in model.obstacle_head.locate(scene).tolist()]
             truth += labels
-    answers = {"encoder tokens": encoder_side, f"bridge tokens, {args.layout}": bridge_side}  # scene_slot_head, slot_head
+    answers = {
+        "encoder tokens": encoder_side,
+        f"bridge tokens, {args.layout}": bridge_side,
+    }  # scene_slot_head, slot_head
     if located:
         answers["obstacle head's location"] = located
     answers["majority class"] = [majority] * len(truth)
@@ -83,18 +92,28 @@ def main() -> None:
     print(f"{args.split} slot accuracy over {len(truth)} samples:")
     print(f"  {'slot':20s} " + " ".join(f"{name[:24]:>24s}" for name in rows))
     for slot in (*SLOTS, "mean"):
-        print(f"  {slot:20s} " + " ".join(f"{100 * scores[slot]:24.1f}" if answered(name, slot) else f"{'-':>24s}"
-                                         for name, scores in rows.items()))
-    tables = {name: slot_confusion(given, truth) for name, given in answers.items()
-              if name != "majority class"} if args.confusion else {}
+        print(
+            f"  {slot:20s} "
+            + " ".join(
+                f"{100 * scores[slot]:24.1f}" if answered(name, slot) else f"{'-':>24s}"
+                for name, scores in rows.items()
+            )
+        )
+    tables = (
+        {name: slot_confusion(given, truth) for name, given in answers.items() if name != "majority class"}
+        if args.confusion
+        else {}
+    )
     for slot in args.confusion:
         for name, table in tables.items():
             if answered(name, slot):
                 print(f"{slot} confusion, {name}: {table[slot]}")
     if decoded:
         collapse = query_collapse(torch.cat(decoded), model.bridge.task_of_query)
-        print("query collapse of the fusion expert (1 = a task's queries vary together): "
-              + ", ".join(f"{task} {float(value):.3f}" for task, value in zip(model.bridge.tasks, collapse)))
+        print(
+            "query collapse of the fusion expert (1 = a task's queries vary together): "
+            + ", ".join(f"{task} {float(value):.3f}" for task, value in zip(model.bridge.tasks, collapse))
+        )
 
 
 if __name__ == "__main__":

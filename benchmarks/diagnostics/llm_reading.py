@@ -22,7 +22,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=150)
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--val-batches", type=int, default=4)
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml (+experiment=wild_drive_tiny applied first)")
+    parser.add_argument(
+        "overrides", nargs="*", help="Hydra overrides of conf/train.yaml (+experiment=wild_drive_tiny applied first)"
+    )
     args = parser.parse_args()
 
     import torch
@@ -40,7 +42,9 @@ def main() -> None:
     torch.manual_seed(0)
     discover(None)
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = compose("train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}", *args.overrides])
+        cfg = compose(
+            "train", overrides=["+experiment=wild_drive_tiny", f"paths.data_dir={args.data_dir}", *args.overrides]
+        )
     data = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=0)
     data.setup("fit")
     llm = registry.build("llm", cfg.llm)

@@ -38,8 +38,10 @@ def main() -> None:
     for name, counts in points.items():
         if counts:
             q25, q50, q75 = np.percentile(counts, [25, 50, 75])
-            print(f"  {name:4s}: {len(counts):4d} frames, median {q50:.0f} (quartiles {q25:.0f} / {q75:.0f}), "
-                  f"{sum(c == 0 for c in counts)} with none, {sum(c <= 5 for c in counts)} with 5 or fewer")
+            print(
+                f"  {name:4s}: {len(counts):4d} frames, median {q50:.0f} (quartiles {q25:.0f} / {q75:.0f}), "
+                f"{sum(c == 0 for c in counts)} with none, {sum(c <= 5 for c in counts)} with 5 or fewer"
+            )
 
 
 if __name__ == "__main__":

@@ -28,8 +28,18 @@ from collections import Counter
 
 import numpy as np
 
-SLOT_ORDER = ("weather", "illumination", "availability", "free_space", "terrain", "difficulty", "obstacle",
-              "obstacle_direction", "obstacle_distance", "action")
+SLOT_ORDER = (
+    "weather",
+    "illumination",
+    "availability",
+    "free_space",
+    "terrain",
+    "difficulty",
+    "obstacle",
+    "obstacle_direction",
+    "obstacle_distance",
+    "action",
+)
 LABEL_KEYS = {"action": "suggested_action"}  # the world's labels/<ts>.json name for the slot (the builder maps it)
 
 
@@ -57,8 +67,12 @@ def condition_features(frame) -> np.ndarray:
     for band in np.array_split(image, 3, axis=0):
         for c in range(3):
             stats += [band[..., c].mean(), band[..., c].std(), *np.quantile(band[..., c], (0.05, 0.95))]
-        stats += [np.abs(np.diff(band.mean(-1), axis=1)).mean(), band.min(-1).mean(),
-                  (band[..., 2] - band[..., 0]).mean(), (band.max(-1) - band.min(-1)).mean()]
+        stats += [
+            np.abs(np.diff(band.mean(-1), axis=1)).mean(),
+            band.min(-1).mean(),
+            (band[..., 2] - band[..., 0]).mean(),
+            (band.max(-1) - band.min(-1)).mean(),
+        ]
     pts = frame.lidar.points_raw[:, :3]
     rng_m = np.linalg.norm(pts, axis=1)
     lidar = [len(pts) / 1e4, (rng_m > 30).mean() if len(pts) else 0.0, (frame.lidar.obstacle == -2).mean()]
@@ -76,7 +90,9 @@ def terrain_answer(seq, frame, s: float, world_xyz: np.ndarray) -> tuple[str, st
     if seq.impassable_from is not None and (ps[near] >= seq.impassable_from).mean() >= 0.5:
         material = seq.hf.lookup("material", world_xyz[ground][near, 0], world_xyz[ground][near, 1]).astype(int)
         return MATERIALS[int(np.bincount(material).argmax())].name, "impassable"
-    pairs = Counter((seq.track.segment_at(float(x)).material, seq.track.segment_at(float(x)).difficulty) for x in ps[near])
+    pairs = Counter(
+        (seq.track.segment_at(float(x)).material, seq.track.segment_at(float(x)).difficulty) for x in ps[near]
+    )
     return pairs.most_common(1)[0][0]
 
 
@@ -126,8 +142,9 @@ def oracle(seq, frame, cfg) -> dict[str, str | None]:
     seen = shown_obstacles(frame.camera, frame.lidar, spec.weather, spec.illumination)
     seen_list = [ob for ob in seq.obstacles if ob.index in seen]
     world_xyz = lidar_world(frame.lidar, seq.calib, pose)
-    answers: dict[str, str | None] = {k: v for k, v in obstacle_labels(seen_list, seq.track, s, pose).items()
-                                      if k in SLOT_ORDER}
+    answers: dict[str, str | None] = {
+        k: v for k, v in obstacle_labels(seen_list, seq.track, s, pose).items() if k in SLOT_ORDER
+    }
     availability, free_space = drivable_labels(seen_list, seq.track, s, pose, seq.impassable_from)
     if availability == "blocked" and seq.impassable_from is None:
         free_space = blocked_side(seq, frame, s, world_xyz, seen)
@@ -152,7 +169,9 @@ def main() -> None:
     parser.add_argument("--preset", default="mini")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--split", choices=("training", "validation", "testing"), default="testing")
-    parser.add_argument("--train-stride", type=int, default=4, help="every n-th training frame fits the condition probe")
+    parser.add_argument(
+        "--train-stride", type=int, default=4, help="every n-th training frame fits the condition probe"
+    )
     parser.add_argument("--confusions", nargs="*", default=(), help="slots whose (label, oracle) disagreements to list")
     args = parser.parse_args()
 
@@ -165,8 +184,10 @@ def main() -> None:
     cfg = load_config(args.preset)
     train = [(condition_features(f), f.labels) for _, f in frames(cfg, args.seed, "training", args.train_stride)]
     x = np.stack([feat for feat, _ in train])
-    probes = {slot: make_pipeline(StandardScaler(), SVC(C=10.0)).fit(x, [lab[slot] for _, lab in train])
-              for slot in ("weather", "illumination")}
+    probes = {
+        slot: make_pipeline(StandardScaler(), SVC(C=10.0)).fit(x, [lab[slot] for _, lab in train])
+        for slot in ("weather", "illumination")
+    }
     right: Counter[str] = Counter()
     wrong: dict[str, Counter] = {slot: Counter() for slot in SLOT_ORDER}
     n = 0

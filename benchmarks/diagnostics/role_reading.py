@@ -16,7 +16,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/: the shared helpers (common.py)
 
 from common import checkpoint_parser, tiny_config
-
 from wild_drive.data.obstacle_location import ROLE_CODES
 
 ROLES = ("none", *ROLE_CODES)  # by code: 0 none, 1 corridor, 2 beside, 3 off
@@ -38,8 +37,12 @@ def main() -> None:
     model = load_module(args.ckpt).model.eval()
     if not hasattr(model.obstacle_head, "role_logits"):
         raise SystemExit(f"{args.ckpt}: the model has no obstacle_head cells_roles to read")
-    data = ORC2PDataModule(**OmegaConf.to_container(tiny_config(args.data_dir).data, resolve=True), seed=0,
-                           test_split=args.split, obstacle_location=True)
+    data = ORC2PDataModule(
+        **OmegaConf.to_container(tiny_config(args.data_dir).data, resolve=True),
+        seed=0,
+        test_split=args.split,
+        obstacle_location=True,
+    )
     data.setup("test")
     counts = torch.zeros(len(ROLES), len(RANGES), len(ROLES), dtype=torch.long)  # [true role, range bin, answer]
     with torch.no_grad():
@@ -61,8 +64,10 @@ def main() -> None:
         for r, (name, low, high) in enumerate(RANGES):
             row = counts[role, r]
             if int(row.sum()):
-                print(f"  {ROLES[role]:8s} {name:4s} ({low:.0f}-{min(high, 40):.0f} m): {int(row.sum()):5d} -> "
-                      + ", ".join(f"{ROLES[a]} {int(row[a])}" for a in range(len(ROLES))))
+                print(
+                    f"  {ROLES[role]:8s} {name:4s} ({low:.0f}-{min(high, 40):.0f} m): {int(row.sum()):5d} -> "
+                    + ", ".join(f"{ROLES[a]} {int(row[a])}" for a in range(len(ROLES)))
+                )
 
 
 if __name__ == "__main__":

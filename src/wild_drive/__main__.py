@@ -20,7 +20,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m wild_drive", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
     listing = commands.add_parser("list", help="print each component kind with its registered names")
-    listing.add_argument("--plugins-dir", default=None, help="plugin folder (default: $WILD_DRIVE_PLUGINS or ./plugins)")
+    listing.add_argument(
+        "--plugins-dir", default=None, help="plugin folder (default: $WILD_DRIVE_PLUGINS or ./plugins)"
+    )
     args = parser.parse_args(argv)
     if args.command == "list":
         return _list(args.plugins_dir)

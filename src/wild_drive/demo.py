@@ -76,8 +76,10 @@ def stale_world(world: Path, preset: str, seed: int) -> str | None:
 
     labels_format = written.get("labels_format", 1)  # 1: written before world.json recorded it
     if labels_format != LABELS_FORMAT:
-        return (f"labels format {labels_format} where this version writes {LABELS_FORMAT} "
-                "(wild_drive.synth.labels.LABELS_FORMAT)")
+        return (
+            f"labels format {labels_format} where this version writes {LABELS_FORMAT} "
+            "(wild_drive.synth.labels.LABELS_FORMAT)"
+        )
     return None
 
 
@@ -88,10 +90,14 @@ def kernels_note(device: str, bf16_fast: bool) -> str:
     if device != "cpu":
         return f"[demo] training on {device} (Lightning's accelerator=auto)"
     if bf16_fast:
-        return ("[demo] this CPU has bf16 matmul hardware (AMX / AVX512-BF16): the LM head and the BEV CNN run in bf16 "
-                "(`auto`); docs/experiments.md says what the demo took on 2 cores")
-    return ("[demo] this CPU has no bf16 matmul hardware (AMX / AVX512-BF16), so every kernel runs in float32: "
-            "slower than the 2-core timings with bf16 in docs/experiments.md")
+        return (
+            "[demo] this CPU has bf16 matmul hardware (AMX / AVX512-BF16): the LM head and the BEV CNN run in bf16 "
+            "(`auto`); docs/experiments.md says what the demo took on 2 cores"
+        )
+    return (
+        "[demo] this CPU has no bf16 matmul hardware (AMX / AVX512-BF16), so every kernel runs in float32: "
+        "slower than the 2-core timings with bf16 in docs/experiments.md"
+    )
 
 
 def _kernels_note() -> str:
@@ -116,8 +122,12 @@ def final_checkpoint(train_dir: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m wild_drive.demo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--data-dir", default="data", help="where the world and the benchmark are written (default: data)")
+    parser = argparse.ArgumentParser(
+        prog="python -m wild_drive.demo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--data-dir", default="data", help="where the world and the benchmark are written (default: data)"
+    )
     parser.add_argument("--run-dir", default="logs/demo", help="training / evaluation output (default: logs/demo)")
     parser.add_argument("--preset", default="mini")
     parser.add_argument("--experiment", default="wild_drive_tiny")
@@ -134,25 +144,55 @@ def main(argv: list[str] | None = None) -> int:
     if (world / "world.json").is_file() and not args.overwrite:
         reason = stale_world(world, args.preset, args.seed)
         if reason:
-            parser.error(f"the world in {world} was written with other settings ({reason}); "
-                         f"pass --overwrite to replace it and {benchmark} (built from it), or another --data-dir")
+            parser.error(
+                f"the world in {world} was written with other settings ({reason}); "
+                f"pass --overwrite to replace it and {benchmark} (built from it), or another --data-dir"
+            )
     try:
         build_synthetic(data, args.preset, args.seed, overwrite=args.overwrite)
-        train = [py, "-m", "wild_drive.train", f"+experiment={args.experiment}", f"paths.data_dir={data}",
-                 f"seed={args.seed}", "test=false", *args.overrides]
+        train = [
+            py,
+            "-m",
+            "wild_drive.train",
+            f"+experiment={args.experiment}",
+            f"paths.data_dir={data}",
+            f"seed={args.seed}",
+            "test=false",
+            *args.overrides,
+        ]
         encoders_dir, train_dir = run / "encoders", run / "train"
         _run([*train, "phase=encoders", f"hydra.run.dir={encoders_dir}", "ckpt_path=auto"])
-        _run([*train, f"encoders_from='{encoders_dir / 'phase1' / 'checkpoints' / 'last.ckpt'}'",
-              f"hydra.run.dir={train_dir}", "ckpt_path=auto"])
+        _run(
+            [
+                *train,
+                f"encoders_from='{encoders_dir / 'phase1' / 'checkpoints' / 'last.ckpt'}'",
+                f"hydra.run.dir={train_dir}",
+                "ckpt_path=auto",
+            ]
+        )
     except subprocess.CalledProcessError as failed:
-        print(f"[demo] stopped: {shlex.join(['python', *failed.cmd[1:]])} failed (exit {failed.returncode}); "
-              "its error is above", file=sys.stderr)
+        print(
+            f"[demo] stopped: {shlex.join(['python', *failed.cmd[1:]])} failed (exit {failed.returncode}); "
+            "its error is above",
+            file=sys.stderr,
+        )
         return failed.returncode or 1
     best = final_checkpoint(train_dir)
     outputs = {"own": run / "test_metrics.json", "shuffled": run / "test_metrics_shuffled_bridge.json"}
     for tokens, output in outputs.items():
-        _run([py, "-m", "wild_drive.eval", f"ckpt='{best}'", f"paths.data_dir={data}", "split=testing",
-              f"bridge_tokens={tokens}", f"output_file={output}", f"hydra.run.dir={run / ('eval' if tokens == 'own' else 'eval_shuffled')}"])
+        _run(
+            [
+                py,
+                "-m",
+                "wild_drive.eval",
+                f"ckpt='{best}'",
+                f"paths.data_dir={data}",
+                "split=testing",
+                f"bridge_tokens={tokens}",
+                f"output_file={output}",
+                f"hydra.run.dir={run / ('eval' if tokens == 'own' else 'eval_shuffled')}",
+            ]
+        )
     print("\n" + summary_table({name: json.loads(path.read_text()) for name, path in outputs.items()}))
     print(f"\n[demo] finished in {(time.perf_counter() - total) / 60:.1f} min; metrics: {outputs['own']}")
     return 0
@@ -163,10 +203,12 @@ def summary_table(reports: dict) -> str:
     from wild_drive.batch import SLOTS
 
     own = reports["own"]
-    rows = [("Wild-Drive (tiny)", own["slot_accuracy"], own["planning"]["fde_10s"]),
-            ("  bridge tokens shuffled", reports["shuffled"]["slot_accuracy"], reports["shuffled"]["planning"]["fde_10s"]),
-            ("majority class", own["baselines"]["majority_class"]["slot_accuracy"], None),
-            ("constant velocity", None, own["baselines"]["constant_velocity"]["planning"]["fde_10s"])]
+    rows = [
+        ("Wild-Drive (tiny)", own["slot_accuracy"], own["planning"]["fde_10s"]),
+        ("  bridge tokens shuffled", reports["shuffled"]["slot_accuracy"], reports["shuffled"]["planning"]["fde_10s"]),
+        ("majority class", own["baselines"]["majority_class"]["slot_accuracy"], None),
+        ("constant velocity", None, own["baselines"]["constant_velocity"]["planning"]["fde_10s"]),
+    ]
     lines = [" | ".join(["test split", *SLOTS, "mean", "FDE@10s (m)"])]
     for name, accuracy, fde in rows:
         cells = [f"{100 * accuracy[s]:.1f}" if accuracy else "-" for s in (*SLOTS, "mean")]

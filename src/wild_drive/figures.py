@@ -36,8 +36,16 @@ def checkpoint_file(ckpt: Path) -> Path:
 def draw_figure(name: str, ckpt: Path, data_dir: Path, out: Path) -> Path:
     """Predict the frame of ``FIGURES[name]`` with ``ckpt`` and copy its figure to ``out / name``."""
     with tempfile.TemporaryDirectory(prefix="wild-drive-figure-") as work:
-        args = [sys.executable, "-m", "wild_drive.predict", f"ckpt='{ckpt}'", f"paths.data_dir='{data_dir}'",
-                *FIGURES[name], "gif=false", f"hydra.run.dir='{work}'"]
+        args = [
+            sys.executable,
+            "-m",
+            "wild_drive.predict",
+            f"ckpt='{ckpt}'",
+            f"paths.data_dir='{data_dir}'",
+            *FIGURES[name],
+            "gif=false",
+            f"hydra.run.dir='{work}'",
+        ]
         print(f"\n$ {shlex.join(['python', *args[1:]])}", flush=True)
         subprocess.run(args, check=True)
         drawn = sorted(Path(work).glob("*.png"))
@@ -48,18 +56,24 @@ def draw_figure(name: str, ckpt: Path, data_dir: Path, out: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m wild_drive.figures", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--ckpt", default="logs/demo/train",
-                        help="a checkpoint, or a training run's folder (its final checkpoint); default: the demo's run")
+    parser = argparse.ArgumentParser(
+        prog="python -m wild_drive.figures", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--ckpt",
+        default="logs/demo/train",
+        help="a checkpoint, or a training run's folder (its final checkpoint); default: the demo's run",
+    )
     parser.add_argument("--data-dir", default="data", help="the folder holding orc2p/ (default: data, the demo's)")
     parser.add_argument("--out", default="docs/images", help="where the pictures go (default: docs/images)")
     args = parser.parse_args(argv)
     try:
         ckpt = checkpoint_file(Path(args.ckpt)).resolve()
     except FileNotFoundError as missing:
-        parser.error(f"no checkpoint to draw from ({missing}): run `make demo` first, or pass a checkpoint "
-                     "(make figures CKPT=RUN/phase2/checkpoints/last.ckpt)")
+        parser.error(
+            f"no checkpoint to draw from ({missing}): run `make demo` first, or pass a checkpoint "
+            "(make figures CKPT=RUN/phase2/checkpoints/last.ckpt)"
+        )
     try:
         for name in FIGURES:
             print(f"[figures] {draw_figure(name, ckpt, Path(args.data_dir).resolve(), Path(args.out))}", flush=True)

@@ -45,8 +45,9 @@ def code_revision() -> str:
 
 def make(step: str, config: Mapping[str, Any], inputs: Mapping[str, str | None] | None = None) -> dict[str, Any]:
     """The fingerprint of ``step`` run with ``config`` (plain data) on ``inputs`` (name -> :func:`input_digest`)."""
-    return json.loads(json.dumps({"step": step, "config": dict(config), "code": code_revision(),
-                                  "inputs": dict(inputs or {})}))  # plain JSON: tuples become lists, as when read back
+    return json.loads(
+        json.dumps({"step": step, "config": dict(config), "code": code_revision(), "inputs": dict(inputs or {})})
+    )  # plain JSON: tuples become lists, as when read back
 
 
 def digest(fingerprint: Mapping[str, Any]) -> str:
@@ -60,7 +61,9 @@ def read(folder: str | Path) -> dict[str, Any] | None:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise StaleOutputError(f"{path}: unreadable fingerprint ({exc}); delete the folder or pass overwrite=true") from None
+        raise StaleOutputError(
+            f"{path}: unreadable fingerprint ({exc}); delete the folder or pass overwrite=true"
+        ) from None
     if not isinstance(data, dict):
         raise StaleOutputError(f"{path}: a fingerprint is a JSON object, got {type(data).__name__}")
     return data
@@ -109,17 +112,26 @@ def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
 def differences(old: Mapping[str, Any], new: Mapping[str, Any], limit: int = 8) -> list[str]:
     """``key: old -> new`` for each dotted key whose value differs (at most ``limit``, then a count)."""
     a, b = _flatten(old), _flatten(new)
-    keys = sorted((k for k in a.keys() | b.keys() if a.get(k, "<absent>") != b.get(k, "<absent>")),
-                  key=lambda k: (not k.endswith(".name"), k))  # a component's name says more than its arguments
+    keys = sorted(
+        (k for k in a.keys() | b.keys() if a.get(k, "<absent>") != b.get(k, "<absent>")),
+        key=lambda k: (not k.endswith(".name"), k),
+    )  # a component's name says more than its arguments
     lines = [f"{k}: {a.get(k, '<absent>')!r} -> {b.get(k, '<absent>')!r}" for k in keys[:limit]]
     if len(keys) > limit:
         lines.append(f"... and {len(keys) - limit} more")
     return lines
 
 
-def claim(folder: str | Path, fingerprint: Mapping[str, Any], *, what: str, overwrite: bool = False,
-          clean: Callable[[Path], None] | None = None, owned: Callable[[Path], bool] | None = None,
-          hint: str = "pass overwrite=true to replace it") -> bool:
+def claim(
+    folder: str | Path,
+    fingerprint: Mapping[str, Any],
+    *,
+    what: str,
+    overwrite: bool = False,
+    clean: Callable[[Path], None] | None = None,
+    owned: Callable[[Path], bool] | None = None,
+    hint: str = "pass overwrite=true to replace it",
+) -> bool:
     """Make ``folder`` the output of ``fingerprint``; True when it already was (the step may reuse what is there).
 
     Refuses (``StaleOutputError``) a folder made by another fingerprint, with the keys that differ, or one holding
@@ -132,8 +144,10 @@ def claim(folder: str | Path, fingerprint: Mapping[str, Any], *, what: str, over
     occupied = folder.is_dir() and any(p.name != FILE and (owned is None or owned(p)) for p in folder.iterdir())
     if occupied and not overwrite:
         if have is None:
-            raise StaleOutputError(f"{folder} holds files but no {FILE}: not {what} of this version, or written before "
-                                   f"fingerprints; {hint}, or use another folder")
+            raise StaleOutputError(
+                f"{folder} holds files but no {FILE}: not {what} of this version, or written before "
+                f"fingerprints; {hint}, or use another folder"
+            )
         diff = "; ".join(differences(have, fingerprint))
         raise StaleOutputError(f"{folder} holds {what} made otherwise ({diff}); {hint}, or use another folder")
     if occupied and clean is not None:

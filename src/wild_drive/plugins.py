@@ -113,7 +113,9 @@ def _import_folder_plugin(name: str, file: Path) -> None:
     if module_name in sys.modules:
         return
     if PLUGIN_PACKAGE not in sys.modules:
-        namespace = importlib.util.module_from_spec(importlib.machinery.ModuleSpec(PLUGIN_PACKAGE, None, is_package=True))
+        namespace = importlib.util.module_from_spec(
+            importlib.machinery.ModuleSpec(PLUGIN_PACKAGE, None, is_package=True)
+        )
         namespace.__path__ = []  # type: ignore[attr-defined]
         sys.modules[PLUGIN_PACKAGE] = namespace
     locations = [str(file.parent)] if file.name == "__init__.py" else None
@@ -125,7 +127,9 @@ def _import_folder_plugin(name: str, file: Path) -> None:
         spec.loader.exec_module(module)
     except Exception as error:
         del sys.modules[module_name]
-        raise PluginImportError(f"plugin {name!r} ({file}) failed to import: {type(error).__name__}: {error}") from error
+        raise PluginImportError(
+            f"plugin {name!r} ({file}) failed to import: {type(error).__name__}: {error}"
+        ) from error
 
 
 def discover(plugins_dir: str | os.PathLike | None = None, *, force: bool = False) -> None:

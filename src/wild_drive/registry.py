@@ -74,8 +74,7 @@ def register(kind: str, name: str) -> Callable[[type], type]:
         base = base_class(kind)
         if not (isinstance(cls, type) and issubclass(cls, base)):
             raise RegistryError(
-                f"cannot register {cls!r} as {kind} {name!r}: it must subclass "
-                f"{base.__module__}.{base.__qualname__}"
+                f"cannot register {cls!r} as {kind} {name!r}: it must subclass {base.__module__}.{base.__qualname__}"
             )
         existing = _ENTRIES[kind].get(name)
         if existing is not None and existing is not cls:

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from _build_motion import arc_ego_offset
 from wild_drive.batch import ACTIONS
 from wild_drive.build.actions import ActionRule, ActionVocabulary, geometric_action
-
-from _build_motion import arc_ego_offset
 
 STEPS = np.arange(1, 21) * 0.5  # the builder's dense future: 0.5 s .. 10 s
 
@@ -20,10 +19,10 @@ def future(speed: float, yaw_rate: float) -> np.ndarray:
 def training_futures(rng: np.random.Generator) -> np.ndarray:
     out = []
     for _ in range(60):
-        out.append(future(rng.uniform(2, 6), rng.normal(0, 0.01)))      # straight
-        out.append(future(rng.uniform(2, 5), rng.uniform(0.08, 0.2)))   # left (yaw rate > 0)
+        out.append(future(rng.uniform(2, 6), rng.normal(0, 0.01)))  # straight
+        out.append(future(rng.uniform(2, 5), rng.uniform(0.08, 0.2)))  # left (yaw rate > 0)
         out.append(future(rng.uniform(2, 5), -rng.uniform(0.08, 0.2)))  # right
-        out.append(future(rng.uniform(0, 0.1), rng.normal(0, 0.05)))    # stopped
+        out.append(future(rng.uniform(0, 0.1), rng.normal(0, 0.05)))  # stopped
     return np.stack(out) + rng.normal(0, 0.05, (240, 20, 2))
 
 
@@ -60,11 +59,17 @@ def test_rule_thresholds():
     rule = ActionRule(stop_speed=0.5, turn_angle_deg=10.0)
     ends = np.array([[0.0, 30.0], [-8.0, 20.0], [8.0, 20.0], [1.0, 2.0]])
     assert [ACTIONS[a] for a in rule(ends, np.full(4, 10.0))] == ["go_straight", "turn_left", "turn_right", "stop"]
-    assert [ACTIONS[a] for a in geometric_action(ends[:, None], np.ones((4, 1), bool), 10.0, rule)] == \
-        ["go_straight", "turn_left", "turn_right", "stop"]
+    assert [ACTIONS[a] for a in geometric_action(ends[:, None], np.ones((4, 1), bool), 10.0, rule)] == [
+        "go_straight",
+        "turn_left",
+        "turn_right",
+        "stop",
+    ]
 
 
 def test_round_trip_through_metadata(vocab):
     again = ActionVocabulary.from_dict(vocab.to_dict())
     probes = np.stack([future(4, 0), future(3, 0.15), future(3, -0.15), future(0.01, 0)])
-    np.testing.assert_array_equal(again.assign(probes, np.ones((4, 20), bool))[0], vocab.assign(probes, np.ones((4, 20), bool))[0])
+    np.testing.assert_array_equal(
+        again.assign(probes, np.ones((4, 20), bool))[0], vocab.assign(probes, np.ones((4, 20), bool))[0]
+    )

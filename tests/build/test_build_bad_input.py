@@ -6,9 +6,8 @@ import json
 
 import pytest
 
-from wild_drive.build.pipeline import build_benchmark
-
 from _build_world import copy_world, first_sequence
+from wild_drive.build.pipeline import build_benchmark
 
 
 @pytest.fixture()
@@ -31,8 +30,10 @@ def test_broken_frames_are_skipped_and_counted(broken_root, tmp_path, capsys):
     assert any(str(bad_lidar) in e for e in meta["skipped_examples"])
     stamps = [json.loads(line)["timestamp"] for line in (out / "training.jsonl").read_text().splitlines()]
     assert bad_lidar not in stamps and bad_label not in stamps
-    frames = sum(len(list((root / "training" / s / "image_data").iterdir())) for s in
-                 [p.name for p in (root / "training").iterdir()])
+    frames = sum(
+        len(list((root / "training" / s / "image_data").iterdir()))
+        for s in [p.name for p in (root / "training").iterdir()]
+    )
     assert len(stamps) == frames - 2
 
 
@@ -46,5 +47,9 @@ def test_broken_scan_is_left_out_of_the_odometry(broken_root, tmp_path):
 
 def test_missing_split_is_a_clear_error(tiny_world, tmp_path):
     with pytest.raises(ValueError, match="validation"):
-        build_benchmark(copy_world(tiny_world, tmp_path / "r", {"training": None}), tmp_path / "o",
-                        splits=["training", "validation"], progress=False)
+        build_benchmark(
+            copy_world(tiny_world, tmp_path / "r", {"training": None}),
+            tmp_path / "o",
+            splits=["training", "validation"],
+            progress=False,
+        )

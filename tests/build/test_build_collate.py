@@ -11,11 +11,24 @@ from wild_drive.data.collate import Collate, collate
 def sample(n_points: int, ts: int, camera: bool = True, lidar: bool = True) -> dict:
     pts = torch.arange(n_points * 5, dtype=torch.float32).reshape(n_points, 5)
     t = len(HORIZONS_S)
-    return {"image": torch.rand(3, 8, 12), "points": pts, "cam_K": torch.eye(3), "cam_RT": torch.eye(4),
-            "waypoints": torch.ones(t, 2), "waypoint_mask": torch.tensor([True] * (t - 1) + [False]),
-            "velocity": torch.tensor([0.0, 2.0]), "action": 1, "caption": "c", "labels": {"weather": "sunny"},
-            "weather": "sunny", "illumination": "daylight", "sequence": "s", "timestamp": ts,
-            "camera_present": camera, "lidar_present": lidar}
+    return {
+        "image": torch.rand(3, 8, 12),
+        "points": pts,
+        "cam_K": torch.eye(3),
+        "cam_RT": torch.eye(4),
+        "waypoints": torch.ones(t, 2),
+        "waypoint_mask": torch.tensor([True] * (t - 1) + [False]),
+        "velocity": torch.tensor([0.0, 2.0]),
+        "action": 1,
+        "caption": "c",
+        "labels": {"weather": "sunny"},
+        "weather": "sunny",
+        "illumination": "daylight",
+        "sequence": "s",
+        "timestamp": ts,
+        "camera_present": camera,
+        "lidar_present": lidar,
+    }
 
 
 def test_pads_points_and_drops_the_ring():

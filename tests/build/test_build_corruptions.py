@@ -16,7 +16,9 @@ LIDAR = ["beam_loss", "point_dropout", "sparse_beams", "crosstalk", "lidar_failu
 def make_sample(seed: int = 0) -> dict:
     g = torch.Generator().manual_seed(seed)
     xy = torch.linspace(0, 1, 96)
-    image = torch.stack([xy[None, :].expand(54, 96), xy[:54, None].expand(54, 96), torch.rand(54, 96, generator=g)])  # (3, 54, 96)
+    image = torch.stack(
+        [xy[None, :].expand(54, 96), xy[:54, None].expand(54, 96), torch.rand(54, 96, generator=g)]
+    )  # (3, 54, 96)
     ring = torch.arange(40).repeat_interleave(50).float()[:, None]
     xyz = torch.randn(2000, 3, generator=g) * 15
     points = torch.cat([xyz, torch.rand(2000, 1, generator=g) * 255, ring], dim=1)  # (2000, 5)
@@ -60,8 +62,11 @@ def test_severity_increases_damage(name):
     for severity in (1, 5):
         out = build_corruption(name, severity)(sample, seed=3)
         key = build_corruption(name, severity).modality
-        damage.append((out["image"] - sample["image"]).abs().mean().item() if key == "camera"
-                      else len(sample["points"]) - len(out["points"]))
+        damage.append(
+            (out["image"] - sample["image"]).abs().mean().item()
+            if key == "camera"
+            else len(sample["points"]) - len(out["points"])
+        )
     assert damage[1] > damage[0]
 
 
@@ -111,6 +116,10 @@ def test_modality_drop_keeps_an_already_missing_modality_missing():
 
 
 def test_availability_label_order():
-    assert [availability_label(False, True), availability_label(True, False), availability_label(True, True)] == [0, 1, 2]
+    assert [availability_label(False, True), availability_label(True, False), availability_label(True, True)] == [
+        0,
+        1,
+        2,
+    ]
     with pytest.raises(ValueError):
         availability_label(False, False)

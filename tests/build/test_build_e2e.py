@@ -10,14 +10,13 @@ import numpy as np
 import pytest
 import torch
 
+from _build_world import copy_world
 from wild_drive.batch import HORIZONS_S, SLOTS, Batch
 from wild_drive.build import qa
 from wild_drive.build.pipeline import build_benchmark
 from wild_drive.data.collate import collate
 from wild_drive.data.dataset import ORC2PDataset
 from wild_drive.data.orad3d import ORAD3D, read_poses
-
-from _build_world import copy_world
 
 SPLITS = ("training", "validation", "testing")
 
@@ -26,9 +25,20 @@ SPLITS = ("training", "validation", "testing")
 def built(tiny_world, tmp_path_factory):
     out = tmp_path_factory.mktemp("orc2p")
     run = subprocess.run(
-        [sys.executable, "-m", "wild_drive.build", f"root={tiny_world}", f"out_dir={out}", "poses=file",
-         "build.progress=false", f"hydra.run.dir={out / 'hydra'}"],
-        cwd=out, capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "wild_drive.build",
+            f"root={tiny_world}",
+            f"out_dir={out}",
+            "poses=file",
+            "build.progress=false",
+            f"hydra.run.dir={out / 'hydra'}",
+        ],
+        cwd=out,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert run.returncode == 0, run.stderr[-3000:]
     return out, run.stdout
@@ -81,13 +91,17 @@ def test_waypoints_match_poses_txt_to_centimetres(built, tiny_world):
 @pytest.mark.slow
 def test_dataset_and_collate_make_a_batch(built):
     out, _ = built
-    ds = ORC2PDataset(out / "training.jsonl", image_size=(36, 64), transforms=["modality_drop", {"name": "beam_loss", "severity": 2}])
+    ds = ORC2PDataset(
+        out / "training.jsonl", image_size=(36, 64), transforms=["modality_drop", {"name": "beam_loss", "severity": 2}]
+    )
     s = ds[0]
     assert s["image"].shape == (3, 36, 64) and s["image"].dtype == torch.float32
     assert s["points"].shape[1] == 5 and 0.0 <= float(s["image"].min()) <= float(s["image"].max()) <= 1.0
     raw = ORC2PDataset(out / "training.jsonl")[0]
     scale = np.array([64 / raw["image"].shape[2], 36 / raw["image"].shape[1]])
-    np.testing.assert_allclose(s["cam_K"][[0, 1], [0, 1]].numpy(), raw["cam_K"][[0, 1], [0, 1]].numpy() * scale, rtol=1e-5)
+    np.testing.assert_allclose(
+        s["cam_K"][[0, 1], [0, 1]].numpy(), raw["cam_K"][[0, 1], [0, 1]].numpy() * scale, rtol=1e-5
+    )
     batch = collate([ds[i] for i in range(4)], max_points=2000)
     assert isinstance(batch, Batch) and batch.size == 4
     assert batch.points.shape[0] == 4 and batch.points.shape[2] == 4 and batch.points.shape[1] <= 2000
@@ -100,24 +114,43 @@ def test_dataset_and_collate_make_a_batch(built):
 def test_kiss_icp_poses_on_one_sequence(tiny_world, tmp_path):
     root = copy_world(tiny_world, tmp_path / "root", {"testing": None})
     vocab = tmp_path / "vocab.json"  # no training split here: reuse a rule-only vocabulary
-    vocab.write_text(json.dumps({"action_vocabulary": {"centres": [], "centre_actions": [], "step_s": 0.5,
-                                                      "future_steps": 20, "rule": {"stop_speed": 0.5, "turn_angle_deg": 12.0}}}))
-    meta = build_benchmark(root, tmp_path / "out", poses="kiss_icp", vocab_from=vocab, progress=False, log=lambda *_: None)
-    (key, ate), = meta["ate"].items()
+    vocab.write_text(
+        json.dumps(
+            {
+                "action_vocabulary": {
+                    "centres": [],
+                    "centre_actions": [],
+                    "step_s": 0.5,
+                    "future_steps": 20,
+                    "rule": {"stop_speed": 0.5, "turn_angle_deg": 12.0},
+                }
+            }
+        )
+    )
+    meta = build_benchmark(
+        root, tmp_path / "out", poses="kiss_icp", vocab_from=vocab, progress=False, log=lambda *_: None
+    )
+    ((key, ate),) = meta["ate"].items()
     print(f"KISS-ICP on {key}: ATE {ate['ate_rmse_m']:.3f} m over {ate['path_length_m']:.1f} m")
     seq = ORAD3D(root).sequences("testing")[0]
     assert ate["frames"] == len(seq.timestamps)
     # The odometry path (reader -> vehicle-frame points -> KISS-ICP -> poses) must move the right way
     # and beat standing still; a wrong frame (raw LiDAR X left / Y back) reverses the direction.
     reference = np.stack([seq.poses()[t] for t in seq.timestamps])[:, :3, 3]
-    estimate = np.array([r["pose"] for r in (json.loads(line) for line in (tmp_path / "out" / "testing.jsonl").read_text().splitlines())])[:, :3, 3]
+    estimate = np.array(
+        [
+            r["pose"]
+            for r in (json.loads(line) for line in (tmp_path / "out" / "testing.jsonl").read_text().splitlines())
+        ]
+    )[:, :3, 3]
     direction = reference[-1] / np.linalg.norm(reference[-1])
     assert estimate[-1] @ direction / np.linalg.norm(estimate[-1]) > 0.95
     assert ate["ate_rmse_m"] < np.sqrt(np.mean(np.sum(reference**2, axis=1)))  # standing still's ATE
     records = [json.loads(line) for line in (tmp_path / "out" / "testing.jsonl").read_text().splitlines()]
     times = np.array([r["time_s"] for r in records])
     remaining = times[-1] - times
-    np.testing.assert_array_equal(np.array([r["waypoint_mask"] for r in records]),
-                                  remaining[:, None] >= np.array(HORIZONS_S)[None] - 1e-6)
+    np.testing.assert_array_equal(
+        np.array([r["waypoint_mask"] for r in records]), remaining[:, None] >= np.array(HORIZONS_S)[None] - 1e-6
+    )
     assert records[-1]["action_source"] == "none" and not any(records[-1]["waypoint_mask"])
     assert records[0]["velocity"] == [0.0, 0.0]

@@ -65,8 +65,11 @@ def test_two_workers_write_what_one_writes(tiny_world, serial, tmp_path, monkeyp
     meta = _build(tiny_world, tmp_path / "orc2p", workers=2)
     _same_benchmark(tmp_path / "orc2p", serial)
     ran = _passes(calls)
-    assert sorted(line.split()[1] for line in ran) == ["testing/syn000_te000", "training/syn000_tr000",
-                                                        "training/syn000_tr001"]
+    assert sorted(line.split()[1] for line in ran) == [
+        "testing/syn000_te000",
+        "training/syn000_tr000",
+        "training/syn000_tr001",
+    ]
     assert str(os.getpid()) not in {line.split()[0] for line in ran}  # the passes ran in the workers
     assert meta["timing"]["workers"] == 2
 

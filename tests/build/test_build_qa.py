@@ -94,11 +94,11 @@ def test_caption_prefix_ends_at_the_slot_and_its_punctuation(slot):
         prefix = qa.caption_prefix(labels, slot)
         caption = qa.render_caption(labels)
         assert caption.startswith(prefix)
-        rest = caption[len(prefix):]
+        rest = caption[len(prefix) :]
         assert rest == "" or rest[0].isspace()  # the value's closing punctuation is in the prefix
         assert prefix.rstrip(",.").endswith(value.replace("_", spec.underscore_as))
         parsed = qa.parse_caption(prefix, strict=False)  # every later slot is missing from it
-        assert all(parsed[later] is None for later in SLOTS[SLOTS.index(slot) + 1:])
+        assert all(parsed[later] is None for later in SLOTS[SLOTS.index(slot) + 1 :])
         prefixes.add(prefix)
     # "front" and "front left" (and every other pair) are told apart: no prefix is the start of another
     assert not any(a != b and b.startswith(a) for a in prefixes for b in prefixes)

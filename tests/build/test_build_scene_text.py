@@ -14,24 +14,57 @@ from wild_drive.vocab import vocabularies
 # Hand-written in the wording of ORAD-3D's Qwen2.5-VL answers (not the synthetic generator's), with
 # the labels a reader would give them.
 WRITTEN = [
-    ("1.Weather: Clear and sunny, daytime with good visibility. 2.Passable Area: A dirt road extends ahead, "
-     "slightly uneven but unobstructed, the passable area is in front-left. 3.Obstacles Affecting Vehicle "
-     "Movement: A large tree close by on the right side. 4.Recommended Driving Decision: Go straight slowly.",
-     {"weather": "sunny", "illumination": "daylight", "availability": "clear", "free_space": "front_left",
-      "terrain": "dirt", "difficulty": "moderate", "obstacle": "tree", "obstacle_direction": "right",
-      "obstacle_distance": "near", "action": "go_straight"}),
-    ("1. Weather: Overcast, dusk. 2. Passable Area: Muddy grassland, difficult to drive; partially blocked by "
-     "bushes, free space to the right. 3. Obstacles Affecting Vehicle Movement: No obvious obstacles. "
-     "4. Recommended Driving Decision: Turn right carefully.",
-     {"weather": "cloudy", "illumination": "twilight", "availability": "partially_blocked", "free_space": "right",
-      "terrain": "mud", "difficulty": "hard", "obstacle": "none", "obstacle_direction": "none",
-      "obstacle_distance": "none", "action": "turn_right"}),
-    ("1.Weather: Light snow at night. 2.Passable Area: Snow-covered track, smooth, open towards the front. "
-     "3.Obstacles Affecting Vehicle Movement: A parked truck in the distance ahead to the left. "
-     "4.Recommended Driving Decision: Stop and wait.",
-     {"weather": "snowy", "illumination": "darkness", "availability": "clear", "free_space": "front",
-      "terrain": "snow", "difficulty": "easy", "obstacle": "vehicle", "obstacle_direction": "front_left",
-      "obstacle_distance": "far", "action": "stop"}),
+    (
+        "1.Weather: Clear and sunny, daytime with good visibility. 2.Passable Area: A dirt road extends ahead, "
+        "slightly uneven but unobstructed, the passable area is in front-left. 3.Obstacles Affecting Vehicle "
+        "Movement: A large tree close by on the right side. 4.Recommended Driving Decision: Go straight slowly.",
+        {
+            "weather": "sunny",
+            "illumination": "daylight",
+            "availability": "clear",
+            "free_space": "front_left",
+            "terrain": "dirt",
+            "difficulty": "moderate",
+            "obstacle": "tree",
+            "obstacle_direction": "right",
+            "obstacle_distance": "near",
+            "action": "go_straight",
+        },
+    ),
+    (
+        "1. Weather: Overcast, dusk. 2. Passable Area: Muddy grassland, difficult to drive; partially blocked by "
+        "bushes, free space to the right. 3. Obstacles Affecting Vehicle Movement: No obvious obstacles. "
+        "4. Recommended Driving Decision: Turn right carefully.",
+        {
+            "weather": "cloudy",
+            "illumination": "twilight",
+            "availability": "partially_blocked",
+            "free_space": "right",
+            "terrain": "mud",
+            "difficulty": "hard",
+            "obstacle": "none",
+            "obstacle_direction": "none",
+            "obstacle_distance": "none",
+            "action": "turn_right",
+        },
+    ),
+    (
+        "1.Weather: Light snow at night. 2.Passable Area: Snow-covered track, smooth, open towards the front. "
+        "3.Obstacles Affecting Vehicle Movement: A parked truck in the distance ahead to the left. "
+        "4.Recommended Driving Decision: Stop and wait.",
+        {
+            "weather": "snowy",
+            "illumination": "darkness",
+            "availability": "clear",
+            "free_space": "front",
+            "terrain": "snow",
+            "difficulty": "easy",
+            "obstacle": "vehicle",
+            "obstacle_direction": "front_left",
+            "obstacle_distance": "far",
+            "action": "stop",
+        },
+    ),
 ]
 
 
@@ -66,10 +99,14 @@ def test_recovers_every_value_from_the_synthetic_generator():
     n = 600
     for _ in range(n):
         labels = random_labels(rng)
-        text = compose({**labels, "suggested_action": str(rng.choice(vocabularies()["action"])), "obstacle_range_m": 9.0}, rng)
+        text = compose(
+            {**labels, "suggested_action": str(rng.choice(vocabularies()["action"])), "obstacle_range_m": 9.0}, rng
+        )
         got = annotator.from_text(text)
         wrong.update(s for s in SCENE_SLOTS if got[s] != labels[s])
-    print(f"scene_text agreement on {n} generated texts: {100 * (1 - sum(wrong.values()) / (n * len(SCENE_SLOTS))):.2f} %")
+    print(
+        f"scene_text agreement on {n} generated texts: {100 * (1 - sum(wrong.values()) / (n * len(SCENE_SLOTS))):.2f} %"
+    )
     assert not wrong, wrong
 
 

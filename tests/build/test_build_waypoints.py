@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from _build_motion import arc_ego_offset, arc_poses
 from wild_drive.batch import HORIZONS_S
 from wild_drive.build.trajectory import fit_path, future_points, past_velocity, planning_targets
-
-from _build_motion import arc_ego_offset, arc_poses
 
 
 @pytest.mark.parametrize("yaw_rate", [0.0, 0.12, -0.2])

@@ -28,7 +28,9 @@ def test_the_tiny_recipe_builds_where_the_default_data_folder_has_no_manifest(tm
     cfg = train_config("+experiment=wild_drive_tiny", f"paths.root_dir={tmp_path}")
     assert cfg.build_if_missing == "mini" and Path(cfg.data.manifest_dir) == tmp_path / "data" / "orc2p"
     assert should_build(cfg)
-    assert not should_build(train_config("+experiment=wild_drive_0_5b", f"paths.root_dir={tmp_path}"))  # real weights, real data
+    assert not should_build(
+        train_config("+experiment=wild_drive_0_5b", f"paths.root_dir={tmp_path}")
+    )  # real weights, real data
 
 
 @pytest.mark.slow

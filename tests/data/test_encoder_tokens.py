@@ -21,9 +21,17 @@ MADE_BY = {"step": "encoder_tokens", "config": {"kind": "lidar"}, "inputs": {"we
 
 
 def _store(made_by=MADE_BY, frames: int = 3) -> EncoderTokens:
-    tokens = torch.arange(2 * frames * 2 * 3 * 4, dtype=torch.float32).reshape(2, frames, 2, 3, 4) / 7.0  # not bf16-exact
-    return EncoderTokens(kind="lidar", fingerprint=made_by, states=("plain", "mirrored"), tokens=tokens,
-                         dropped=torch.full((2, 3, 4), -1.0), dtype=torch.float32)
+    tokens = (
+        torch.arange(2 * frames * 2 * 3 * 4, dtype=torch.float32).reshape(2, frames, 2, 3, 4) / 7.0
+    )  # not bf16-exact
+    return EncoderTokens(
+        kind="lidar",
+        fingerprint=made_by,
+        states=("plain", "mirrored"),
+        tokens=tokens,
+        dropped=torch.full((2, 3, 4), -1.0),
+        dtype=torch.float32,
+    )
 
 
 def test_the_states_cover_the_mirror_and_the_drop_and_nothing_else():
@@ -36,11 +44,26 @@ def test_the_states_cover_the_mirror_and_the_drop_and_nothing_else():
 
 
 def test_mirror_says_which_state_a_sample_is_in():
-    sample = {"image": torch.rand(3, 4, 6), "points": torch.rand(5, 5), "cam_K": torch.eye(3), "cam_RT": torch.eye(4),
-              "waypoints": torch.rand(4, 2), "velocity": torch.rand(2),
-              "labels": {"weather": "sunny", "illumination": "bright_light", "availability": "blocked", "free_space": "right",
-                         "terrain": "sand", "difficulty": "hard", "obstacle": "rock", "obstacle_direction": "front",
-                         "obstacle_distance": "mid", "action": "turn_left"}}
+    sample = {
+        "image": torch.rand(3, 4, 6),
+        "points": torch.rand(5, 5),
+        "cam_K": torch.eye(3),
+        "cam_RT": torch.eye(4),
+        "waypoints": torch.rand(4, 2),
+        "velocity": torch.rand(2),
+        "labels": {
+            "weather": "sunny",
+            "illumination": "bright_light",
+            "availability": "blocked",
+            "free_space": "right",
+            "terrain": "sand",
+            "difficulty": "hard",
+            "obstacle": "rock",
+            "obstacle_direction": "front",
+            "obstacle_distance": "mid",
+            "action": "turn_left",
+        },
+    }
     once = Mirror(p=1.0)(sample, seed=0)
     assert once["mirrored"] is True and encoder_tokens.state_of(once) == "mirrored"
     assert Mirror(p=1.0)(once, seed=0)["mirrored"] is False
@@ -56,8 +79,14 @@ def test_a_sample_gets_its_states_grid_and_a_dropped_sensor_the_dropped_grid():
     dropped.add_(5.0)
     store.grid(0, {}).add_(5.0)
     assert torch.equal(store.dropped, torch.full((2, 3, 4), -1.0)) and torch.equal(store.tokens, _store().tokens)
-    plain_only = EncoderTokens(kind="lidar", fingerprint=MADE_BY, states=("plain",), tokens=store.tokens[:1],
-                               dropped=store.dropped, dtype=torch.float32)
+    plain_only = EncoderTokens(
+        kind="lidar",
+        fingerprint=MADE_BY,
+        states=("plain",),
+        tokens=store.tokens[:1],
+        dropped=store.dropped,
+        dtype=torch.float32,
+    )
     with pytest.raises(ValueError, match="mirrored sample"):
         plain_only.grid(0, {"mirrored": True})
 
@@ -84,8 +113,9 @@ def test_a_store_is_read_back_only_under_its_own_fingerprint(tmp_path):
 
 def test_bf16_exact_tokens_come_back_in_the_encoders_dtype(tmp_path):
     tokens = torch.tensor([0.5, -2.0, 3.0]).repeat(24).reshape(1, 3, 2, 3, 4)
-    EncoderTokens(kind="camera", fingerprint=MADE_BY, states=("plain",), tokens=tokens, dropped=tokens[0, 0],
-                  dtype=torch.float32).save(tmp_path / "c.pt")
+    EncoderTokens(
+        kind="camera", fingerprint=MADE_BY, states=("plain",), tokens=tokens, dropped=tokens[0, 0], dtype=torch.float32
+    ).save(tmp_path / "c.pt")
     back = load(tmp_path / "c.pt", MADE_BY, frames=3)
     assert back.tokens.dtype == torch.bfloat16  # half the file
     grid = back.grid(1, {})

@@ -47,8 +47,7 @@ def copied_world(tiny_orc2p, tmp_path):
 def test_cached_frames_are_read_once_and_stay_as_read(copied_world):
     manifest, world = copied_world
     plain = ORC2PDataset(manifest, freespace=True, obstacle_location=True)
-    cached = ORC2PDataset(manifest, freespace=True, obstacle_location=True, cache_frames=True,
-                          transforms=[_scribble])
+    cached = ORC2PDataset(manifest, freespace=True, obstacle_location=True, cache_frames=True, transforms=[_scribble])
     reference = ORC2PDataset(manifest, freespace=True, obstacle_location=True, transforms=[_scribble])
     first = [cached[i] for i in range(len(cached))]  # fills the cache, each sample scribbled on
     assert all(_same(a, reference[i]) for i, a in enumerate(first))

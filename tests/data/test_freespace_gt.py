@@ -21,7 +21,9 @@ SHORT = {"duration_s": 0.3, "write_pcd": False, "write_car_bin": False, "write_d
 
 # ----------------------------------------------------------------------------------------- colours
 def test_road_mask_reads_both_road_conventions():
-    rgb = np.array([[[255, 255, 255], [255, 0, 255], [0, 0, 0], [128, 128, 128], [0, 0, 200], [0, 0, 201]]], dtype=np.uint8)
+    rgb = np.array(
+        [[[255, 255, 255], [255, 0, 255], [0, 0, 0], [128, 128, 128], [0, 0, 200], [0, 0, 201]]], dtype=np.uint8
+    )
     # white (here) and magenta (SNE-RoadSeg) are road; black, the grey sky and blue 200 (the threshold) are not
     assert road_mask(rgb).tolist() == [[True, True, False, False, False, True]]
     assert road_mask(rgb).dtype == bool
@@ -74,7 +76,10 @@ def test_written_mask_is_the_cameras_road(short_world):
         truth = render_frame(sim, int(tick), cfg.world).camera
         frame = seq.frame(int(sim.stamps[tick]))
         mask = frame.freespace()
-        assert mask.dtype == bool and mask.shape == truth.image.shape[:2] == (cfg.world.image_height, cfg.world.image_width)
+        assert mask.dtype == bool and mask.shape == truth.image.shape[:2] == (
+            cfg.world.image_height,
+            cfg.world.image_width,
+        )
         assert np.array_equal(mask, truth.surface == ROAD)
         stored = np.asarray(Image.open(frame.paths["gt_image"]).convert("RGB"))
         assert np.array_equal(stored, fillcolor(truth.surface))  # lossless: sky and non-road kept apart too
@@ -85,7 +90,7 @@ def test_written_mask_is_the_cameras_road(short_world):
         assert set(np.unique(truth.surface[0]).tolist()) <= {SKY, NON_ROAD} and (truth.surface[0] == SKY).any()
         assert not mask[0].any()
         h, w = mask.shape
-        assert mask[-1, w // 2 - 4: w // 2 + 4].all()
+        assert mask[-1, w // 2 - 4 : w // 2 + 4].all()
         assert 0.05 < mask.mean() < 0.6
 
 
@@ -186,8 +191,11 @@ def three_records(tiny_orc2p, tmp_path) -> tuple[Path, Path, list[dict]]:
     records = [r for r in records if r["sequence"] == name][:3]
     assert len(records) == 3
     root = tmp_path / "root"
-    shutil.copytree(manifest_root(manifest) / "training" / name, root / "training" / name,
-                    ignore=shutil.ignore_patterns("lidar_data_car_cord*", "dense_depth"))
+    shutil.copytree(
+        manifest_root(manifest) / "training" / name,
+        root / "training" / name,
+        ignore=shutil.ignore_patterns("lidar_data_car_cord*", "dense_depth"),
+    )
     out = tmp_path / "three.jsonl"
     out.write_text("".join(json.dumps(r) + "\n" for r in records))
     return out, root, records
@@ -238,7 +246,9 @@ def test_collate_marks_the_samples_without_a_mask(three_records):
     samples = [dataset[i] for i in range(3)]
     assert samples[1]["freespace"] is None
     expected = dataset.frame(records[0]).freespace()
-    assert samples[0]["freespace"].dtype == torch.float32 and torch.equal(samples[0]["freespace"], torch.from_numpy(expected).float())
+    assert samples[0]["freespace"].dtype == torch.float32 and torch.equal(
+        samples[0]["freespace"], torch.from_numpy(expected).float()
+    )
     batch = collate(samples)
     assert batch.extras["freespace_present"].tolist() == [True, False, True]
     assert batch.extras["freespace_present"].dtype == torch.bool
@@ -256,7 +266,9 @@ def test_resized_mask_is_the_road_fraction_per_pixel(three_records, size):
     from wild_drive.data.dataset import ORC2PDataset
 
     manifest, root, records = three_records
-    full = torch.from_numpy(ORC2PDataset(manifest, root=root, freespace=True).frame(records[0]).freespace()).float()  # (72, 128)
+    full = torch.from_numpy(
+        ORC2PDataset(manifest, root=root, freespace=True).frame(records[0]).freespace()
+    ).float()  # (72, 128)
     sample = ORC2PDataset(manifest, root=root, image_size=size, freespace=True)[0]
     fraction = sample["freespace"]
     assert fraction.shape == sample["image"].shape[-2:] == size

@@ -82,8 +82,14 @@ def test_forked_and_pickled_readers_read_the_same_records(manifest):
 
 def test_memory_benchmark_prints_both_ways(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, (str(REPO / "src"), os.environ.get("PYTHONPATH"))))}
-    run = subprocess.run([sys.executable, str(REPO / "benchmarks" / "manifest_memory.py"), "--records", "300"],
-                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "manifest_memory.py"), "--records", "300"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     lines = run.stdout.splitlines()
     assert lines[0].startswith("manifest: 300 synthetic records")

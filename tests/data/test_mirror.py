@@ -17,14 +17,28 @@ def test_side_values_swap_and_others_stay():
     assert mirror_value("turn_right") == "turn_left"
     assert mirror_value("left") == "right"
     assert mirror_value("front") == "front" and mirror_value("partially_blocked") == "partially_blocked"
-    labels = {"weather": "rainy", "free_space": "front_left", "obstacle_direction": "right", "action": "turn_left", "terrain": "dirt"}
+    labels = {
+        "weather": "rainy",
+        "free_space": "front_left",
+        "obstacle_direction": "right",
+        "action": "turn_left",
+        "terrain": "dirt",
+    }
     mirrored = mirror_labels(labels)
-    assert mirrored == {"weather": "rainy", "free_space": "front_right", "obstacle_direction": "left", "action": "turn_right", "terrain": "dirt"}
+    assert mirrored == {
+        "weather": "rainy",
+        "free_space": "front_right",
+        "obstacle_direction": "left",
+        "action": "turn_right",
+        "terrain": "dirt",
+    }
     assert mirror_labels(mirrored) == labels
 
 
 def pixels(points: np.ndarray, cam_K: np.ndarray, cam_RT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    uv, in_front = project_to_pixels(torch.as_tensor(points)[None], torch.as_tensor(cam_K)[None], torch.as_tensor(cam_RT)[None])
+    uv, in_front = project_to_pixels(
+        torch.as_tensor(points)[None], torch.as_tensor(cam_K)[None], torch.as_tensor(cam_RT)[None]
+    )
     return uv[0].numpy(), in_front[0].numpy()
 
 
@@ -67,8 +81,12 @@ def test_mirrored_sample_is_consistent(dataset):
     sample = side_sample(dataset)
     out = Mirror(p=1.0)(sample, seed=3)
     assert torch.equal(out["image"], sample["image"].flip(-1))
-    assert torch.equal(out["points"][:, 0], -sample["points"][:, 0]) and torch.equal(out["points"][:, 1:], sample["points"][:, 1:])
-    assert torch.equal(out["waypoints"][:, 0], -sample["waypoints"][:, 0]) and torch.equal(out["waypoints"][:, 1], sample["waypoints"][:, 1])
+    assert torch.equal(out["points"][:, 0], -sample["points"][:, 0]) and torch.equal(
+        out["points"][:, 1:], sample["points"][:, 1:]
+    )
+    assert torch.equal(out["waypoints"][:, 0], -sample["waypoints"][:, 0]) and torch.equal(
+        out["waypoints"][:, 1], sample["waypoints"][:, 1]
+    )
     assert torch.equal(out["velocity"], sample["velocity"] * torch.tensor([-1.0, 1.0]))
     assert out["labels"] == mirror_labels(sample["labels"]) != sample["labels"]
     assert parse_caption(out["caption"]) == out["labels"] and out["caption"] == render_caption(out["labels"])
@@ -79,8 +97,12 @@ def test_mirrored_sample_is_consistent(dataset):
 
     # every LiDAR point that lands in the image sees the same pixel before and after the reflection
     h, w = sample["image"].shape[-2:]
-    uv, front = pixels(sample["points"][:, :3].double().numpy(), sample["cam_K"].double().numpy(), sample["cam_RT"].double().numpy())
-    uv_m, front_m = pixels(out["points"][:, :3].double().numpy(), out["cam_K"].double().numpy(), out["cam_RT"].double().numpy())
+    uv, front = pixels(
+        sample["points"][:, :3].double().numpy(), sample["cam_K"].double().numpy(), sample["cam_RT"].double().numpy()
+    )
+    uv_m, front_m = pixels(
+        out["points"][:, :3].double().numpy(), out["cam_K"].double().numpy(), out["cam_RT"].double().numpy()
+    )
     inside = front & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
     inside &= np.abs(uv[:, 0] - np.round(uv[:, 0])) > 1e-3  # away from pixel borders (floor is exact there)
     assert inside.sum() > 100 and np.array_equal(front, front_m)
@@ -111,5 +133,7 @@ def test_datamodule_mirrors_only_the_training_split(tiny_orc2p):
     assert dm.dataset("validation").transforms == [] and dm.dataset("testing").transforms == []
     plain = ORC2PDataset(tiny_orc2p / "orc2p" / "training.jsonl")
     assert torch.equal(dm.dataset("training")[0]["image"], plain[0]["image"].flip(-1))
-    evaluating_training = ORC2PDataModule(manifest_dir=str(tiny_orc2p / "orc2p"), augmentations=["mirror"], test_split="training")
+    evaluating_training = ORC2PDataModule(
+        manifest_dir=str(tiny_orc2p / "orc2p"), augmentations=["mirror"], test_split="training"
+    )
     assert evaluating_training.dataset("training").transforms == []

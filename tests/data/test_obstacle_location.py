@@ -44,7 +44,9 @@ def test_every_sample_locates_the_obstacle_its_answers_name(located):
     assert all(s["obstacle_xy"] is not None and s["obstacle_xy"].shape == (2,) for s in samples)
     assert {bins(s["obstacle_xy"]) for s in samples} - {("none", "none")}, "the tiny world has no obstacle"
     for s in samples:
-        assert bins(s["obstacle_xy"]) == (s["labels"]["obstacle_direction"], s["labels"]["obstacle_distance"]), s["timestamp"]
+        assert bins(s["obstacle_xy"]) == (s["labels"]["obstacle_direction"], s["labels"]["obstacle_distance"]), s[
+            "timestamp"
+        ]
     assert ORC2PDataset(located.manifest_path)[0]["obstacle_xy"] is None  # read only when asked
 
 
@@ -88,14 +90,23 @@ def test_real_orfd_frames_have_no_location(orfd_sample, tmp_path):
 def test_the_obstacles_ahead_become_rows_of_x_y_and_role_code():
     from wild_drive.data.obstacle_location import ROLE_CODES, obstacle_roles
 
-    labels = {"obstacles_ahead": [{"class": "rock", "x": -1.5, "y": 12.0, "range_m": 11.8, "role": "corridor"},
-                                  {"class": "tree", "x": 9.0, "y": 30.0, "range_m": 31.0, "role": "off"}]}
+    labels = {
+        "obstacles_ahead": [
+            {"class": "rock", "x": -1.5, "y": 12.0, "range_m": 11.8, "role": "corridor"},
+            {"class": "tree", "x": 9.0, "y": 30.0, "range_m": 31.0, "role": "off"},
+        ]
+    }
     rows = obstacle_roles(labels, "f.json")
-    assert rows.dtype.name == "float32" and rows.tolist() == [[-1.5, 12.0, ROLE_CODES["corridor"]], [9.0, 30.0, ROLE_CODES["off"]]]
+    assert rows.dtype.name == "float32" and rows.tolist() == [
+        [-1.5, 12.0, ROLE_CODES["corridor"]],
+        [9.0, 30.0, ROLE_CODES["off"]],
+    ]
     assert obstacle_roles({"obstacles_ahead": []}).shape == (0, 3)
     assert obstacle_roles(None) is None and obstacle_roles({"obstacle": "rock"}) is None  # the labels do not say
     with pytest.raises(ValueError, match=r"f\.json: obstacles_ahead\[1\] .* is not \{x, y, role in"):
-        obstacle_roles({"obstacles_ahead": [labels["obstacles_ahead"][0], {"x": 1.0, "y": 2.0, "role": "nearby"}]}, "f.json")
+        obstacle_roles(
+            {"obstacles_ahead": [labels["obstacles_ahead"][0], {"x": 1.0, "y": 2.0, "role": "nearby"}]}, "f.json"
+        )
     with pytest.raises(ValueError, match=r"f\.json: obstacles_ahead\[0\] has no finite x, y"):
         obstacle_roles({"obstacles_ahead": [{"x": float("nan"), "y": 2.0, "role": "off"}]}, "f.json")
 
@@ -113,7 +124,7 @@ def test_the_listed_obstacles_hold_the_chosen_one_and_follow_the_mirror(located)
             assert len(counting) == 0, s["timestamp"]  # no answer: nothing that counts is in view
             continue
         # the answer's obstacle is one that counts: its centre has the answer's bearing bin
-        assert (s["labels"]["obstacle_direction"] in {bins(xy)[0] for xy in counting[:, :2]}), s["timestamp"]
+        assert s["labels"]["obstacle_direction"] in {bins(xy)[0] for xy in counting[:, :2]}, s["timestamp"]
         if (counting[:, 2] == 1).any():  # one on the corridor comes first
             on = counting[counting[:, 2] == 1]
             assert bins(s["obstacle_xy"])[0] in {bins(xy)[0] for xy in on[:, :2]}, s["timestamp"]

@@ -9,8 +9,16 @@ import numpy as np
 import pytest
 
 from wild_drive.data.orad3d import (
-    ORAD3D, AnnotationError, CalibrationError, ImageError, LayoutError, ORAD3DError, PointCloudError, PoseError,
-    TimestampError, write_bin,
+    ORAD3D,
+    AnnotationError,
+    CalibrationError,
+    ImageError,
+    LayoutError,
+    ORAD3DError,
+    PointCloudError,
+    PoseError,
+    TimestampError,
+    write_bin,
 )
 
 
@@ -78,13 +86,16 @@ def test_good_sequence_reads(seq_dir):
     assert frame.local_path() is None and frame.labels() is None and frame.scene_text() is None
 
 
-@pytest.mark.parametrize("payload, fault", [
-    (b"\x00" * 22, "truncated"),
-    (np.zeros(7, np.float32).tobytes(), "multiple of 5"),
-    (np.array([[1, 2, np.nan, 4, 5]], np.float32).tobytes(), "NaN"),
-    (np.array([[1, 2, np.inf, 4, 5]], np.float32).tobytes(), "NaN or inf"),
-    (b"", "empty"),
-])
+@pytest.mark.parametrize(
+    "payload, fault",
+    [
+        (b"\x00" * 22, "truncated"),
+        (np.zeros(7, np.float32).tobytes(), "multiple of 5"),
+        (np.array([[1, 2, np.nan, 4, 5]], np.float32).tobytes(), "NaN"),
+        (np.array([[1, 2, np.inf, 4, 5]], np.float32).tobytes(), "NaN or inf"),
+        (b"", "empty"),
+    ],
+)
 def test_bad_point_clouds(seq_dir, payload, fault):
     path = seq_dir / "lidar_data" / "1623721491895.bin"
     path.write_bytes(payload)
@@ -93,12 +104,15 @@ def test_bad_point_clouds(seq_dir, payload, fault):
     assert str(path) in str(info.value)
 
 
-@pytest.mark.parametrize("edit, fault", [
-    (lambda t: "\n".join(line for line in t.splitlines() if not line.startswith("cam_K")), "missing key cam_K"),
-    (lambda t: t.replace("cam_RT: 0.9990242442017794", "cam_RT: abc"), "not a number"),
-    (lambda t: t.replace("lidar_R: -0.996479 ", "lidar_R: "), "8 values, expected 9"),
-    (lambda t: t.replace("lidar_R: -0.996479", "lidar_R: 3.0"), "not a rotation"),
-])
+@pytest.mark.parametrize(
+    "edit, fault",
+    [
+        (lambda t: "\n".join(line for line in t.splitlines() if not line.startswith("cam_K")), "missing key cam_K"),
+        (lambda t: t.replace("cam_RT: 0.9990242442017794", "cam_RT: abc"), "not a number"),
+        (lambda t: t.replace("lidar_R: -0.996479 ", "lidar_R: "), "8 values, expected 9"),
+        (lambda t: t.replace("lidar_R: -0.996479", "lidar_R: 3.0"), "not a rotation"),
+    ],
+)
 def test_bad_calibration(seq_dir, edit, fault):
     path = seq_dir / "calib" / "1623721491895.txt"
     path.write_text(edit(path.read_text()))
@@ -117,12 +131,15 @@ def test_image_of_unexpected_size(seq_dir):
     assert str(path) in str(info.value)
 
 
-@pytest.mark.parametrize("text, error, fault", [
-    ("1623721491991,0,0,0,0,0,0\n1623721491895,0,0,0,0,0,0\n", TimestampError, "not increasing"),
-    ("1623721491895,0,0,0,0,0,0\n1623721491895,0,0,0,0,0,0\n", TimestampError, "duplicate"),
-    ("1623721491895,0,0,0,0,0,0\n", PoseError, "no pose for 1 frame"),
-    ("1623721491895,0,0,0,0,0\n", PoseError, "6 fields"),
-])
+@pytest.mark.parametrize(
+    "text, error, fault",
+    [
+        ("1623721491991,0,0,0,0,0,0\n1623721491895,0,0,0,0,0,0\n", TimestampError, "not increasing"),
+        ("1623721491895,0,0,0,0,0,0\n1623721491895,0,0,0,0,0,0\n", TimestampError, "duplicate"),
+        ("1623721491895,0,0,0,0,0,0\n", PoseError, "no pose for 1 frame"),
+        ("1623721491895,0,0,0,0,0\n", PoseError, "6 fields"),
+    ],
+)
 def test_bad_poses(seq_dir, text, error, fault):
     path = seq_dir / "poses.txt"
     path.write_text(text)

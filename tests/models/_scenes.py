@@ -26,8 +26,15 @@ def calibration(batch: int, image_width: int = 256, image_height: int = 144):
 
 
 def random_scene(
-    batch: int = 2, dim: int = 32, lidar_grid=(6, 6), camera_grid=(9, 16), *, lidar_present=None, camera_present=None,
-    point_cloud_range=(-24.0, -8.0, -3.0, 24.0, 40.0, 1.0), generator=None,
+    batch: int = 2,
+    dim: int = 32,
+    lidar_grid=(6, 6),
+    camera_grid=(9, 16),
+    *,
+    lidar_present=None,
+    camera_present=None,
+    point_cloud_range=(-24.0, -8.0, -3.0, 24.0, 40.0, 1.0),
+    generator=None,
 ):
     """A scene of random tokens; the BEV cell follows from the range and the grid size."""
     cam_K, cam_RT = calibration(batch, camera_grid[1] * 16, camera_grid[0] * 16)
@@ -35,8 +42,13 @@ def random_scene(
     camera = torch.randn(batch, *camera_grid, dim, generator=generator) if camera_grid else None
     bev_cell = (point_cloud_range[4] - point_cloud_range[1]) / lidar_grid[0] if lidar_grid else None
     return scene_features(
-        lidar_bev=lidar, camera_features=camera, cam_K=cam_K, cam_RT=cam_RT,
+        lidar_bev=lidar,
+        camera_features=camera,
+        cam_K=cam_K,
+        cam_RT=cam_RT,
         lidar_present=torch.ones(batch, dtype=torch.bool) if lidar_present is None else lidar_present,
         camera_present=torch.ones(batch, dtype=torch.bool) if camera_present is None else camera_present,
-        camera_stride=16, point_cloud_range=point_cloud_range, bev_cell=bev_cell,
+        camera_stride=16,
+        point_cloud_range=point_cloud_range,
+        bev_cell=bev_cell,
     )

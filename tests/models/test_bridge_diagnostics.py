@@ -25,4 +25,3 @@ def test_single_query_task_is_nan_and_one_sample_is_refused():
     assert torch.isfinite(scores[0]) and torch.isnan(scores[1])
     with pytest.raises(ValueError, match="at least two samples"):
         query_collapse(outputs[:1], torch.tensor([0, 0, 1]))
-

@@ -11,17 +11,36 @@ from wild_drive import registry
 TINY = {
     "mlp": {"name": "mlp", "lidar_pool": 2, "camera_pool": 2},
     "qformer_tiny": {"name": "qformer", "dim": 64, "heads": 4, "num_queries": 40, "layers": 2},
-    "moroformer_tiny": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
-                        "compressed_tokens": 2},
+    "moroformer_tiny": {
+        "name": "moroformer",
+        "dim": 64,
+        "heads": 4,
+        "queries_per_task": 8,
+        "expert_layers": 1,
+        "compressed_tokens": 2,
+    },
     # every query a token (moroformer_tiny.yaml's compression)
-    "moroformer_tiny_none": {"name": "moroformer", "dim": 64, "heads": 4, "queries_per_task": 8, "expert_layers": 1,
-                             "compressed_tokens": 8, "compression": "none"},
+    "moroformer_tiny_none": {
+        "name": "moroformer",
+        "dim": 64,
+        "heads": 4,
+        "queries_per_task": 8,
+        "expert_layers": 1,
+        "compressed_tokens": 8,
+        "compression": "none",
+    },
 }
 PAPER = {
     "mlp": {"name": "mlp", "lidar_pool": 2, "camera_pool": 2},
     "qformer": {"name": "qformer", "dim": 256, "heads": 8, "num_queries": 320, "layers": 4},
-    "moroformer": {"name": "moroformer", "dim": 256, "heads": 8, "queries_per_task": 64, "expert_layers": 2,
-                   "compressed_tokens": 8},
+    "moroformer": {
+        "name": "moroformer",
+        "dim": 256,
+        "heads": 8,
+        "queries_per_task": 64,
+        "expert_layers": 2,
+        "compressed_tokens": 8,
+    },
 }
 
 
@@ -77,7 +96,9 @@ def test_mlp_masks_an_absent_modality():
 def test_qformer_ignores_masked_tokens():
     torch.manual_seed(0)
     scene = random_scene(1, 32, lidar_grid=(4, 4), camera_grid=(3, 4), camera_present=torch.tensor([False]))
-    bridge = registry.build("bridge", {"name": "qformer", "dim": 32, "heads": 2, "num_queries": 6, "layers": 2}, in_dim=32, d_llm=8).eval()
+    bridge = registry.build(
+        "bridge", {"name": "qformer", "dim": 32, "heads": 2, "num_queries": 6, "layers": 2}, in_dim=32, d_llm=8
+    ).eval()
     from dataclasses import replace
 
     other = replace(scene, camera_tokens=torch.randn_like(scene.camera_tokens) * 10)
@@ -101,8 +122,19 @@ def test_token_positions_place_each_fused_token_on_its_own_grid():
 def test_moroformer_group_embedding_is_added_to_every_query_of_its_task():
     """Eq. 1: ``q~_{t,k} = q_{t,k} + E_g[t]``, checked query by query."""
     torch.manual_seed(0)
-    bridge = registry.build("bridge", {"name": "moroformer", "dim": 32, "heads": 2, "queries_per_task": 4,
-                                       "expert_layers": 1, "compressed_tokens": 2}, in_dim=16, d_llm=24)
+    bridge = registry.build(
+        "bridge",
+        {
+            "name": "moroformer",
+            "dim": 32,
+            "heads": 2,
+            "queries_per_task": 4,
+            "expert_layers": 1,
+            "compressed_tokens": 2,
+        },
+        in_dim=16,
+        d_llm=24,
+    )
     grouped = bridge.grouped_queries()
     for q in range(bridge.num_queries):
         torch.testing.assert_close(grouped[q], bridge.queries[q] + bridge.group_embed[q // 4])
@@ -111,5 +143,9 @@ def test_moroformer_group_embedding_is_added_to_every_query_of_its_task():
 
 def test_moroformer_unknown_fixed_expert_is_named():
     with pytest.raises(ValueError, match="fixed_expert"):
-        registry.build("bridge", {"name": "moroformer", "dim": 32, "heads": 2, "queries_per_task": 4,
-                                  "fixed_expert": "radar"}, in_dim=16, d_llm=24)
+        registry.build(
+            "bridge",
+            {"name": "moroformer", "dim": 32, "heads": 2, "queries_per_task": 4, "fixed_expert": "radar"},
+            in_dim=16,
+            d_llm=24,
+        )

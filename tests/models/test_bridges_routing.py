@@ -9,7 +9,12 @@ import torch
 
 from _scenes import random_scene
 from wild_drive.models.bridges.moroformer import (
-    CAMERA_EXPERT, FUSION_EXPERT, LIDAR_EXPERT, MoRoFormer, expert_availability, route_targets,
+    CAMERA_EXPERT,
+    FUSION_EXPERT,
+    LIDAR_EXPERT,
+    MoRoFormer,
+    expert_availability,
+    route_targets,
 )
 
 TASKS3 = ("terrain", "obstacle", "suggestion")
@@ -19,8 +24,17 @@ pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def tiny_bridge(**overrides) -> MoRoFormer:
-    kwargs = dict(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2,
-                  window_lidar=3, window_camera=5)
+    kwargs = dict(
+        in_dim=16,
+        d_llm=24,
+        dim=32,
+        heads=2,
+        queries_per_task=4,
+        expert_layers=1,
+        compressed_tokens=2,
+        window_lidar=3,
+        window_camera=5,
+    )
     kwargs.update(overrides)
     return MoRoFormer(**kwargs)
 
@@ -78,8 +92,10 @@ def test_dropped_camera_changes_nothing_in_the_lidar_expert():
     bridge = tiny_bridge(routing="hard").eval()
     scene = random_scene(2, 16)
     dropped = replace(
-        scene, camera_tokens=torch.randn_like(scene.camera_tokens) * 10,
-        camera_valid=torch.zeros_like(scene.camera_valid), camera_present=torch.zeros_like(scene.camera_present),
+        scene,
+        camera_tokens=torch.randn_like(scene.camera_tokens) * 10,
+        camera_valid=torch.zeros_like(scene.camera_valid),
+        camera_present=torch.zeros_like(scene.camera_present),
     )
     with torch.no_grad():
         full, drop = bridge.route_and_decode(scene), bridge.route_and_decode(dropped)
@@ -97,8 +113,12 @@ def test_dropped_lidar_changes_nothing_in_the_camera_expert():
     torch.manual_seed(0)
     bridge = tiny_bridge(routing="all").eval()
     scene = random_scene(2, 16)
-    dropped = replace(scene, lidar_valid=torch.zeros_like(scene.lidar_valid), lidar_present=torch.zeros_like(scene.lidar_present),
-                      lidar_tokens=torch.randn_like(scene.lidar_tokens))
+    dropped = replace(
+        scene,
+        lidar_valid=torch.zeros_like(scene.lidar_valid),
+        lidar_present=torch.zeros_like(scene.lidar_present),
+        lidar_tokens=torch.randn_like(scene.lidar_tokens),
+    )
     with torch.no_grad():
         full, drop = bridge.route_and_decode(scene), bridge.route_and_decode(dropped)
         out = bridge(dropped)
@@ -119,7 +139,11 @@ def test_route_targets_and_availability():
     camera = torch.tensor([False, True, True, False])
     assert route_targets(lidar, camera).tolist() == [LIDAR_EXPERT, CAMERA_EXPERT, FUSION_EXPERT, -100]
     assert expert_availability(lidar, camera).tolist() == [
-        [True, False, True], [False, True, True], [True, True, True], [False, False, False]]
+        [True, False, True],
+        [False, True, True],
+        [True, True, True],
+        [False, False, False],
+    ]
 
 
 def test_router_parameters_are_the_routing_function_only():
@@ -160,8 +184,9 @@ def test_router_learns_to_leave_the_noise_expert(noisy, noisy_expert, windowed, 
     (the experts over every token as the paper builds them, and the windowed-experts departure)."""
     torch.manual_seed(0)
     dim, batch = 16, 8
-    bridge = tiny_bridge(tasks=TASKS3, routed_tasks=TASKS3, compressed_tokens=1, routing="all",
-                         expert_windows=windowed).train()
+    bridge = tiny_bridge(
+        tasks=TASKS3, routed_tasks=TASKS3, compressed_tokens=1, routing="all", expert_windows=windowed
+    ).train()
     head = torch.nn.Linear(32, 4)
     embed = torch.randn(4, dim)
     optimizer = torch.optim.Adam([*bridge.parameters(), *head.parameters()], lr=3e-3)
@@ -226,8 +251,19 @@ def test_expert_windows_keep_routed_queries_inside_their_window(windowed):
     outputs only without the experts' windows; the fixed-expert tasks always see the whole sequence."""
     torch.manual_seed(0)
     tasks = ("weather", "terrain")
-    kwargs = dict(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2,
-                  window_lidar=3, window_camera=5, tasks=tasks, routed_tasks=("terrain",))
+    kwargs = dict(
+        in_dim=16,
+        d_llm=24,
+        dim=32,
+        heads=2,
+        queries_per_task=4,
+        expert_layers=1,
+        compressed_tokens=2,
+        window_lidar=3,
+        window_camera=5,
+        tasks=tasks,
+        routed_tasks=("terrain",),
+    )
     bridge = MoRoFormer(**kwargs, expert_windows=windowed).eval()
     scene = random_scene(1, 16, lidar_grid=(12, 12))
     local = bridge.router_mask(scene)[0, :, : scene.num_lidar]  # (Q_r, N_l)
@@ -259,14 +295,17 @@ def test_located_fixed_task_keeps_the_router_to_the_routed_queries_and_can_be_wi
     torch.manual_seed(0)
     tasks = ("weather", "drivable", "terrain")
     plain = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), expert_windows=True).eval()
-    located = tiny_bridge(tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"),
-                          expert_windows=True).eval()
+    located = tiny_bridge(
+        tasks=tasks, routed_tasks=("terrain",), located_tasks=("drivable", "terrain"), expert_windows=True
+    ).eval()
     located.load_state_dict(plain.state_dict())
     scene = random_scene(2, 16, lidar_grid=(12, 12))
     assert torch.equal(plain.router_mask(scene), located.router_mask(scene))
     assert located.local_windows(scene).shape[1] == 2 * located.queries_per_task
     with torch.no_grad():
-        assert torch.allclose(plain.route_and_decode(scene).route_logits, located.route_and_decode(scene).route_logits, atol=1e-6)
+        assert torch.allclose(
+            plain.route_and_decode(scene).route_logits, located.route_and_decode(scene).route_logits, atol=1e-6
+        )
     # the drivable queries (indices 4..7) now see only their windows: a LiDAR token outside all of them is invisible
     local = located.local_windows(scene)[0, : located.queries_per_task, : scene.num_lidar]  # drivable (K, N_l)
     outside = (~local.any(0)).nonzero().squeeze(1)

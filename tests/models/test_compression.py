@@ -68,8 +68,8 @@ def test_none_keeps_each_query_as_its_own_token():
 @pytest.mark.parametrize("name", sorted(COMPRESSIONS))
 def test_token_mask_names_the_tokens_that_exist(name):
     _, mask = branch_values()
-    mask[:, 0, 1] = False       # a branch with no query: none of its tokens exist
-    mask[:, 1, 2, 1:] = False   # a branch with one query left
+    mask[:, 0, 1] = False  # a branch with no query: none of its tokens exist
+    mask[:, 1, 2, 1:] = False  # a branch with one query left
     tokens = compression(name).token_mask(mask)
     assert tokens.shape == (2, SIZES["tasks"], SIZES["branches"], sizes(name)["tokens"])
     assert not tokens[:, 0, 1].any() and tokens[:, 0, 0].all()
@@ -87,14 +87,27 @@ def test_moroformer_without_compression_masks_the_queries_routed_elsewhere():
     from torch.nn import functional as F
 
     torch.manual_seed(0)
-    bridge = MoRoFormer(in_dim=16, d_llm=8, dim=16, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=4,
-                        compression="none", routing="hard").eval()
+    bridge = MoRoFormer(
+        in_dim=16,
+        d_llm=8,
+        dim=16,
+        heads=2,
+        queries_per_task=4,
+        expert_layers=1,
+        compressed_tokens=4,
+        compression="none",
+        routing="hard",
+    ).eval()
     with torch.no_grad():
         routed = bridge.route_and_decode(random_scene(2, 16))
         assignment = (torch.arange(bridge.num_queries) % 3)[None].expand(2, -1)  # query i -> expert i mod 3
         onehot = F.one_hot(assignment, 3).permute(0, 2, 1)  # (B, 3, Q)
-        split = replace(routed, assignment=assignment, branch_inputs=routed.aggregated[:, None] * onehot[..., None],
-                        branch_mask=onehot.bool())
+        split = replace(
+            routed,
+            assignment=assignment,
+            branch_inputs=routed.aggregated[:, None] * onehot[..., None],
+            branch_mask=onehot.bool(),
+        )
         out = bridge.output(split)
     assert out.mask.shape == (2, 5 * 3 * 4)
     assert out.mask.sum(1).tolist() == [bridge.num_queries] * 2  # one token per query

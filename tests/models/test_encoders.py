@@ -10,15 +10,29 @@ from wild_drive.models.encoders.base import bev_to_metric
 from wild_drive.models.encoders.dinov3 import MissingWeightsError
 from wild_drive.models.encoders.voxelize import voxelize
 
-SMALL = dict(point_cloud_range=[-24.0, -8.0, -3.0, 24.0, 40.0, 1.0], voxel_size=[0.5, 0.5, 0.5], max_points_per_voxel=16,
-             max_voxels=20000, vfe_widths=[16, 32], bev_widths=[32, 64, 64])
-PAPER = dict(point_cloud_range=[-32.0, -16.0, -3.0, 32.0, 32.0, 1.0], voxel_size=[0.16, 0.16, 0.4], max_points_per_voxel=32,
-             max_voxels=60000, vfe_widths=[32, 64], bev_widths=[64, 64, 128, 128])
+SMALL = dict(
+    point_cloud_range=[-24.0, -8.0, -3.0, 24.0, 40.0, 1.0],
+    voxel_size=[0.5, 0.5, 0.5],
+    max_points_per_voxel=16,
+    max_voxels=20000,
+    vfe_widths=[16, 32],
+    bev_widths=[32, 64, 64],
+)
+PAPER = dict(
+    point_cloud_range=[-32.0, -16.0, -3.0, 32.0, 32.0, 1.0],
+    voxel_size=[0.16, 0.16, 0.4],
+    max_points_per_voxel=32,
+    max_voxels=60000,
+    vfe_widths=[32, 64],
+    bev_widths=[64, 64, 128, 128],
+)
 
 
 def cloud(batch: int, num: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
-    points = torch.randn(batch, num, 4, generator=g) * torch.tensor([12.0, 12.0, 0.8, 0.3]) + torch.tensor([0.0, 12.0, -1.0, 0.5])
+    points = torch.randn(batch, num, 4, generator=g) * torch.tensor([12.0, 12.0, 0.8, 0.3]) + torch.tensor(
+        [0.0, 12.0, -1.0, 0.5]
+    )
     return points, torch.ones(batch, num, dtype=torch.bool)
 
 
@@ -109,17 +123,28 @@ def brute_force_voxels(points, mask, low, size, grid):
 
 def test_voxelize_matches_brute_force_and_caps():
     g = torch.Generator().manual_seed(1)
-    points = torch.rand(2, 300, 4, generator=g) * torch.tensor([4.0, 4.0, 2.0, 1.0]) - torch.tensor([0.5, 0.5, 0.5, 0.0])
+    points = torch.rand(2, 300, 4, generator=g) * torch.tensor([4.0, 4.0, 2.0, 1.0]) - torch.tensor(
+        [0.5, 0.5, 0.5, 0.0]
+    )
     mask = torch.rand(2, 300, generator=g) > 0.2
     low, size, grid = (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (3, 3, 1)
     expected = brute_force_voxels(points, mask, low, size, grid)
-    v = voxelize(points, mask, point_cloud_range=(*low, 3.0, 3.0, 1.0), voxel_size=size, max_points_per_voxel=1000, max_voxels=1000)
+    v = voxelize(
+        points,
+        mask,
+        point_cloud_range=(*low, 3.0, 3.0, 1.0),
+        voxel_size=size,
+        max_points_per_voxel=1000,
+        max_voxels=1000,
+    )
     assert {tuple(c) for c in v.coords.tolist()} == set(expected)
     for i, c in enumerate(v.coords.tolist()):
         assert v.num_points[i] == len(expected[tuple(c)])
         kept = v.point_features[v.point_voxel == i]
         assert torch.equal(kept, points[c[0], expected[tuple(c)]])
-    capped = voxelize(points, mask, point_cloud_range=(*low, 3.0, 3.0, 1.0), voxel_size=size, max_points_per_voxel=3, max_voxels=2)
+    capped = voxelize(
+        points, mask, point_cloud_range=(*low, 3.0, 3.0, 1.0), voxel_size=size, max_points_per_voxel=3, max_voxels=2
+    )
     per_sample = torch.bincount(capped.coords[:, 0], minlength=2)
     assert per_sample.tolist() == [2, 2]
     assert (torch.bincount(capped.point_voxel) == 3).all()
@@ -146,7 +171,9 @@ def test_scatter_max_matches_scatter_reduce_and_gives_ties_the_whole_gradient():
     index = torch.randint(0, 7, (50,), generator=g)
     index[:2] = 8  # group 8 is hit, groups 9 and up stay empty
     upstream = torch.randn(12, 4, generator=g)
-    reference = values.new_zeros(12, 4).scatter_reduce(0, index[:, None].expand(-1, 4), values, reduce="amax", include_self=True)
+    reference = values.new_zeros(12, 4).scatter_reduce(
+        0, index[:, None].expand(-1, 4), values, reduce="amax", include_self=True
+    )
     expected = torch.autograd.grad(reference, values, upstream)[0]
     out = scatter_max(values, index, 12)
     torch.testing.assert_close(out, reference)

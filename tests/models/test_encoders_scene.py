@@ -15,13 +15,22 @@ def make_batch(batch=2, camera_present=None, lidar_present=None) -> Batch:
     cam_K, cam_RT = calibration(batch)
     points = torch.randn(batch, 500, 4) * torch.tensor([10.0, 10.0, 0.5, 0.2]) + torch.tensor([0.0, 15.0, -1.0, 0.5])
     return Batch(
-        image=torch.rand(batch, 3, 144, 256), points=points, points_mask=torch.ones(batch, 500, dtype=torch.bool),
-        cam_K=cam_K, cam_RT=cam_RT,
+        image=torch.rand(batch, 3, 144, 256),
+        points=points,
+        points_mask=torch.ones(batch, 500, dtype=torch.bool),
+        cam_K=cam_K,
+        cam_RT=cam_RT,
         camera_present=torch.ones(batch, dtype=torch.bool) if camera_present is None else camera_present,
         lidar_present=torch.ones(batch, dtype=torch.bool) if lidar_present is None else lidar_present,
-        waypoints=torch.zeros(batch, 4, 2), waypoint_mask=torch.ones(batch, 4, dtype=torch.bool),
-        velocity=torch.zeros(batch, 2), action=torch.zeros(batch, dtype=torch.long), caption=[""] * batch,
-        labels=[{}] * batch, sequence=["s"] * batch, timestamp=[0] * batch, weather=["sunny"] * batch,
+        waypoints=torch.zeros(batch, 4, 2),
+        waypoint_mask=torch.ones(batch, 4, dtype=torch.bool),
+        velocity=torch.zeros(batch, 2),
+        action=torch.zeros(batch, dtype=torch.long),
+        caption=[""] * batch,
+        labels=[{}] * batch,
+        sequence=["s"] * batch,
+        timestamp=[0] * batch,
+        weather=["sunny"] * batch,
         illumination=["daytime"] * batch,
     )
 
@@ -29,9 +38,17 @@ def make_batch(batch=2, camera_present=None, lidar_present=None) -> Batch:
 @pytest.fixture(scope="module")
 def encoders():
     camera = registry.build("camera_encoder", {"name": "tiny_cnn"}, out_dim=16).eval()
-    lidar = registry.build("lidar_encoder", {
-        "name": "voxelnet", "point_cloud_range": [-24, -8, -3, 24, 40, 1], "voxel_size": [0.5, 0.5, 0.5],
-        "vfe_widths": [8, 16], "bev_widths": [16, 16, 16]}, out_dim=16).eval()
+    lidar = registry.build(
+        "lidar_encoder",
+        {
+            "name": "voxelnet",
+            "point_cloud_range": [-24, -8, -3, 24, 40, 1],
+            "voxel_size": [0.5, 0.5, 0.5],
+            "vfe_widths": [8, 16],
+            "bev_widths": [16, 16, 16],
+        },
+        out_dim=16,
+    ).eval()
     return camera, lidar
 
 
@@ -44,16 +61,18 @@ def test_fused_sequence_is_lidar_then_camera(encoders):
     assert scene.lidar_grid == (24, 24) and scene.camera_grid == (9, 16)
     assert scene.fused_tokens.shape == (2, 24 * 24 + 9 * 16, 16)
     torch.testing.assert_close(scene.fused_tokens[:, : 24 * 24], bev.reshape(2, -1, 16))
-    torch.testing.assert_close(scene.fused_tokens[:, 24 * 24:].reshape(2, 9, 16, 16), image)
-    assert (scene.token_modality[: 24 * 24] == LIDAR).all() and (scene.token_modality[24 * 24:] == CAMERA).all()
+    torch.testing.assert_close(scene.fused_tokens[:, 24 * 24 :].reshape(2, 9, 16, 16), image)
+    assert (scene.token_modality[: 24 * 24] == LIDAR).all() and (scene.token_modality[24 * 24 :] == CAMERA).all()
     # token -> grid coordinate maps, row-major
     assert scene.camera_coords[17].tolist() == [1.0, 1.0] and scene.lidar_coords[25].tolist() == [1.0, 1.0]
     # the absent camera of sample 1 is masked, its LiDAR is not
     assert scene.camera_valid[0].all() and not scene.camera_valid[1].any()
     assert scene.lidar_valid.all()
     # BEV projection follows the encoder's grid
-    torch.testing.assert_close(scene.project_to_bev(torch.tensor([[[0.0, 16.0, 0.0]]]).expand(2, 1, 3)),
-                               lidar.metric_to_bev(torch.tensor([[0.0, 16.0]])).expand(2, 1, 2))
+    torch.testing.assert_close(
+        scene.project_to_bev(torch.tensor([[[0.0, 16.0, 0.0]]]).expand(2, 1, 3)),
+        lidar.metric_to_bev(torch.tensor([[0.0, 16.0]])).expand(2, 1, 2),
+    )
 
 
 @pytest.mark.parametrize("which", ["camera", "lidar"])
@@ -81,9 +100,22 @@ def test_a_missing_encoder_gives_zero_tokens_of_that_modality(encoders, which):
 def test_scene_features_rejects_bad_input():
     k, rt = calibration(1)
     with pytest.raises(ValueError, match="at least one"):
-        scene_features(lidar_bev=None, camera_features=None, cam_K=k, cam_RT=rt,
-                       lidar_present=torch.ones(1, dtype=torch.bool), camera_present=torch.ones(1, dtype=torch.bool))
+        scene_features(
+            lidar_bev=None,
+            camera_features=None,
+            cam_K=k,
+            cam_RT=rt,
+            lidar_present=torch.ones(1, dtype=torch.bool),
+            camera_present=torch.ones(1, dtype=torch.bool),
+        )
     with pytest.raises(ValueError, match="width"):
-        scene_features(lidar_bev=torch.zeros(1, 2, 2, 8), camera_features=torch.zeros(1, 2, 2, 4), cam_K=k, cam_RT=rt,
-                       lidar_present=torch.ones(1, dtype=torch.bool), camera_present=torch.ones(1, dtype=torch.bool),
-                       point_cloud_range=(0, 0, 0, 1, 1, 1), bev_cell=0.5)
+        scene_features(
+            lidar_bev=torch.zeros(1, 2, 2, 8),
+            camera_features=torch.zeros(1, 2, 2, 4),
+            cam_K=k,
+            cam_RT=rt,
+            lidar_present=torch.ones(1, dtype=torch.bool),
+            camera_present=torch.ones(1, dtype=torch.bool),
+            point_cloud_range=(0, 0, 0, 1, 1, 1),
+            bev_cell=0.5,
+        )

@@ -32,18 +32,42 @@ def pinhole(batch: int, height: int, width: int, focal: float):
     return k.expand(batch, 3, 3).clone(), VEHICLE_TO_CAMERA.expand(batch, 4, 4).clone()
 
 
-def make_batch(points: torch.Tensor, points_mask: torch.Tensor, cam_K, cam_RT, height: int, width: int,
-               freespace: torch.Tensor | None = None, present: torch.Tensor | None = None) -> Batch:
+def make_batch(
+    points: torch.Tensor,
+    points_mask: torch.Tensor,
+    cam_K,
+    cam_RT,
+    height: int,
+    width: int,
+    freespace: torch.Tensor | None = None,
+    present: torch.Tensor | None = None,
+) -> Batch:
     b = points.shape[0]
     extras = {}
     if freespace is not None:
-        extras = {"freespace": freespace, "freespace_present": torch.ones(b, dtype=torch.bool) if present is None else present}
+        extras = {
+            "freespace": freespace,
+            "freespace_present": torch.ones(b, dtype=torch.bool) if present is None else present,
+        }
     return Batch(
-        image=torch.zeros(b, 3, height, width), points=points, points_mask=points_mask, cam_K=cam_K, cam_RT=cam_RT,
-        camera_present=torch.ones(b, dtype=torch.bool), lidar_present=torch.ones(b, dtype=torch.bool),
-        waypoints=torch.zeros(b, 4, 2), waypoint_mask=torch.ones(b, 4, dtype=torch.bool), velocity=torch.zeros(b, 2),
-        action=torch.zeros(b, dtype=torch.long), caption=[""] * b, labels=[{}] * b, sequence=["s"] * b,
-        timestamp=[0] * b, weather=["sunny"] * b, illumination=["daylight"] * b, extras=extras,
+        image=torch.zeros(b, 3, height, width),
+        points=points,
+        points_mask=points_mask,
+        cam_K=cam_K,
+        cam_RT=cam_RT,
+        camera_present=torch.ones(b, dtype=torch.bool),
+        lidar_present=torch.ones(b, dtype=torch.bool),
+        waypoints=torch.zeros(b, 4, 2),
+        waypoint_mask=torch.ones(b, 4, dtype=torch.bool),
+        velocity=torch.zeros(b, 2),
+        action=torch.zeros(b, dtype=torch.long),
+        caption=[""] * b,
+        labels=[{}] * b,
+        sequence=["s"] * b,
+        timestamp=[0] * b,
+        weather=["sunny"] * b,
+        illumination=["daylight"] * b,
+        extras=extras,
     )
 
 
@@ -51,7 +75,7 @@ def make_batch(points: torch.Tensor, points_mask: torch.Tensor, cam_K, cam_RT, h
 def test_camera_cells_average_the_mask_over_their_pixels():
     mask = torch.zeros(2, 32, 64)
     mask[0, :, :32] = 1  # left half road
-    mask[1, :16] = 1     # top half road
+    mask[1, :16] = 1  # top half road
     mask[1, :8, :16] = 0.5
     targets = camera_cell_targets(mask, (2, 4), 16)
     assert targets.shape == (2, 2, 4)
@@ -61,10 +85,13 @@ def test_camera_cells_average_the_mask_over_their_pixels():
     assert camera_cell_targets(mask[:, :24], (2, 4), 16)[0].tolist() == [[1, 1, 0, 0], [0.5, 0.5, 0, 0]]
 
 
-@pytest.mark.parametrize("height", [
-    64,
-    72,  # the tiny world: the encoders zero-pad 72 rows to 80
-])
+@pytest.mark.parametrize(
+    "height",
+    [
+        64,
+        72,  # the tiny world: the encoders zero-pad 72 rows to 80
+    ],
+)
 def test_a_head_that_knows_each_encoder_cell_scores_no_loss(height):
     """Road in pixel rows 48..63, i.e. exactly the tiny_cnn cells of row 3; tokens say so; the head reads them."""
     width, stride = 128, 16
@@ -77,14 +104,22 @@ def test_a_head_that_knows_each_encoder_cell_scores_no_loss(height):
     sign = road_rows.float()[:, None].expand(grid) * 2 - 1  # (H_c, W_c) +1 road, -1 not
     tokens = torch.stack((sign, -sign), dim=-1)[None]  # (1, H_c, W_c, 2): LayerNorm keeps (+-1, -+1)
     cam_K, cam_RT = pinhole(1, height, width, 64.0)
-    scene = scene_features(lidar_bev=None, camera_features=tokens, cam_K=cam_K, cam_RT=cam_RT,
-                           lidar_present=torch.zeros(1, dtype=torch.bool), camera_present=torch.ones(1, dtype=torch.bool),
-                           camera_stride=stride)
+    scene = scene_features(
+        lidar_bev=None,
+        camera_features=tokens,
+        cam_K=cam_K,
+        cam_RT=cam_RT,
+        lidar_present=torch.zeros(1, dtype=torch.bool),
+        camera_present=torch.ones(1, dtype=torch.bool),
+        camera_stride=stride,
+    )
     cells = registry.build("freespace_head", {"name": "cells", "lidar": False}, in_dim=2)
     with torch.no_grad():
         cells.camera[1].weight.copy_(torch.tensor([[10.0, -10.0]]))  # logit +-20
         cells.camera[1].bias.zero_()
-    batch = make_batch(torch.zeros(1, 1, 4), torch.zeros(1, 1, dtype=torch.bool), cam_K, cam_RT, height, width, freespace)
+    batch = make_batch(
+        torch.zeros(1, 1, 4), torch.zeros(1, 1, dtype=torch.bool), cam_K, cam_RT, height, width, freespace
+    )
     assert cells(scene)["camera"][0, :, 0].sign().tolist() == sign[:, 0].tolist()
     assert cells.loss(scene, batch).item() < 1e-3
 
@@ -96,19 +131,19 @@ RANGE, CELL, GRID = (-8.0, -4.0, -3.0, 8.0, 12.0, 1.0), 2.0, (8, 8)  # rows alon
 
 def lower_half_road(batch: int = 1) -> torch.Tensor:
     mask = torch.zeros(batch, H, W)
-    mask[:, H // 2:] = 1  # below the horizon (Z < 0 in front of the camera)
+    mask[:, H // 2 :] = 1  # below the horizon (Z < 0 in front of the camera)
     return mask
 
 
 # (x, y, z) vehicle frame, the pixel each projects to with the pinhole above, and the BEV cell (row, col)
 POINTS = [
     (-2.5, 3.5, -1.0),  # u 9.1,  v 25.1: road      -> cell (3, 2)
-    (3.0, 7.0, 1.0),    # u 45.7, v 11.4: non-road  -> cell (5, 5)
+    (3.0, 7.0, 1.0),  # u 45.7, v 11.4: non-road  -> cell (5, 5)
     (-1.0, 9.0, -1.0),  # u 28.4, v 19.6: road      -> cell (6, 3)
-    (-0.5, 9.5, 1.0),   # u 30.3, v 12.6: non-road  -> cell (6, 3) too
+    (-0.5, 9.5, 1.0),  # u 30.3, v 12.6: non-road  -> cell (6, 3) too
     (1.0, -3.0, -1.0),  # behind the camera          (cell (0, 4))
-    (0.0, 0.05, 0.0),   # 5 cm ahead, under min_depth: its clamped projection (16, 8) is inside the image (cell (2, 4))
-    (7.0, 3.0, -1.0),   # u 106.7: right of the image (cell (3, 7))
+    (0.0, 0.05, 0.0),  # 5 cm ahead, under min_depth: its clamped projection (16, 8) is inside the image (cell (2, 4))
+    (7.0, 3.0, -1.0),  # u 106.7: right of the image (cell (3, 7))
     (-2.5, 5.5, -1.0),  # road pixel, but padding (mask False) (cell (4, 2))
     (0.5, 20.0, -1.0),  # road pixel, beyond the BEV range (would clamp to cell (7, 4))
 ]
@@ -167,18 +202,29 @@ def scene_and_batch(*, camera_present=None, lidar_present=None, present=None, ge
     g = generator or torch.Generator().manual_seed(0)
     b = 2
     cam_K, cam_RT = pinhole(b, H, W, FOCAL)
-    ground = torch.stack((torch.rand(200, generator=g) * 16 - 8, torch.rand(200, generator=g) * 12 + 0.5,
-                          torch.rand(200, generator=g) * 3 - 2), dim=1)  # (200, 3) in front of the camera
+    ground = torch.stack(
+        (
+            torch.rand(200, generator=g) * 16 - 8,
+            torch.rand(200, generator=g) * 12 + 0.5,
+            torch.rand(200, generator=g) * 3 - 2,
+        ),
+        dim=1,
+    )  # (200, 3) in front of the camera
     xyz = torch.cat((torch.tensor(POINTS), ground))
     points = torch.cat((xyz, torch.zeros(len(xyz), 1)), dim=1).expand(b, -1, -1).clone()
     points_mask = torch.ones(b, len(xyz), dtype=torch.bool)
     lidar = torch.randn(b, *LIDAR_GRID, DIM, generator=g).requires_grad_()
     camera = torch.randn(b, *CAM_GRID, DIM, generator=g).requires_grad_()
     scene = scene_features(
-        lidar_bev=lidar, camera_features=camera, cam_K=cam_K, cam_RT=cam_RT,
+        lidar_bev=lidar,
+        camera_features=camera,
+        cam_K=cam_K,
+        cam_RT=cam_RT,
         lidar_present=torch.ones(b, dtype=torch.bool) if lidar_present is None else lidar_present,
         camera_present=torch.ones(b, dtype=torch.bool) if camera_present is None else camera_present,
-        camera_stride=16, point_cloud_range=RANGE, bev_cell=CELL,
+        camera_stride=16,
+        point_cloud_range=RANGE,
+        bev_cell=CELL,
     )
     if freespace is None:
         freespace = (torch.rand(b, H, W, generator=g) > 0.5).float()
@@ -213,8 +259,9 @@ def test_loss_reaches_exactly_the_cells_with_a_target():
     assert loss.ndim == 0 and torch.isfinite(loss)
     loss.backward()
     assert camera.grad.abs().sum((-1)).gt(0).all()  # every camera cell has a target
-    _, counted = bev_cell_targets(batch.points, batch.points_mask, batch.extras["freespace"], batch.cam_K, batch.cam_RT,
-                                  RANGE, CELL, LIDAR_GRID)
+    _, counted = bev_cell_targets(
+        batch.points, batch.points_mask, batch.extras["freespace"], batch.cam_K, batch.cam_RT, RANGE, CELL, LIDAR_GRID
+    )
     assert counted.any() and not counted.all()
     assert torch.equal(lidar.grad.abs().sum(-1) > 0, counted)  # the BEV cells without a target get no gradient
 
@@ -225,7 +272,9 @@ def test_loss_is_the_mean_of_the_two_modalities_bce():
     logits = cells(scene)
     freespace = batch.extras["freespace"]
     camera_term = F.binary_cross_entropy_with_logits(logits["camera"], camera_cell_targets(freespace, CAM_GRID, 16))
-    target, counted = bev_cell_targets(batch.points, batch.points_mask, freespace, batch.cam_K, batch.cam_RT, RANGE, CELL, LIDAR_GRID)
+    target, counted = bev_cell_targets(
+        batch.points, batch.points_mask, freespace, batch.cam_K, batch.cam_RT, RANGE, CELL, LIDAR_GRID
+    )
     lidar_term = F.binary_cross_entropy_with_logits(logits["lidar"][counted], target[counted])
     assert cells.loss(scene, batch).item() == pytest.approx(0.5 * (camera_term + lidar_term).item(), rel=1e-5)
 
@@ -250,17 +299,22 @@ def test_absent_modalities_do_not_count():
     assert head(lidar=False).loss(scene, batch) is None
     both = head()
     logits = both(scene)
-    target, counted = bev_cell_targets(batch.points, batch.points_mask, batch.extras["freespace"], batch.cam_K,
-                                       batch.cam_RT, RANGE, CELL, LIDAR_GRID)
+    target, counted = bev_cell_targets(
+        batch.points, batch.points_mask, batch.extras["freespace"], batch.cam_K, batch.cam_RT, RANGE, CELL, LIDAR_GRID
+    )
     lidar_only = F.binary_cross_entropy_with_logits(logits["lidar"][counted], target[counted])
     assert both.loss(scene, batch).item() == pytest.approx(lidar_only.item(), rel=1e-5)
 
     scene, batch, _, camera = scene_and_batch(lidar_present=none)
     assert head(camera=False).loss(scene, batch) is None
-    camera_only = F.binary_cross_entropy_with_logits(head()(scene)["camera"], camera_cell_targets(batch.extras["freespace"], CAM_GRID, 16))
+    camera_only = F.binary_cross_entropy_with_logits(
+        head()(scene)["camera"], camera_cell_targets(batch.extras["freespace"], CAM_GRID, 16)
+    )
     assert head().loss(scene, batch).item() == pytest.approx(camera_only.item(), rel=1e-5)
 
-    scene, batch, lidar, camera = scene_and_batch(camera_present=torch.tensor([True, False]), lidar_present=torch.tensor([False, True]))
+    scene, batch, lidar, camera = scene_and_batch(
+        camera_present=torch.tensor([True, False]), lidar_present=torch.tensor([False, True])
+    )
     head().loss(scene, batch).backward()
     assert camera.grad[1].abs().sum() == 0 and lidar.grad[0].abs().sum() == 0
     assert camera.grad[0].abs().sum() > 0 and lidar.grad[1].abs().sum() > 0
@@ -294,9 +348,15 @@ def encoded_problem(seed: int, batch_size: int = 4, cam_grid=(4, 8)):
 
     cam_K, cam_RT = pinhole(b, height, width, focal)
     scene = scene_features(
-        lidar_bev=tokens(lidar_road, (b, *LIDAR_GRID)), camera_features=tokens(cam_road, (b, *cam_grid)),
-        cam_K=cam_K, cam_RT=cam_RT, lidar_present=torch.ones(b, dtype=torch.bool),
-        camera_present=torch.ones(b, dtype=torch.bool), camera_stride=16, point_cloud_range=RANGE, bev_cell=CELL,
+        lidar_bev=tokens(lidar_road, (b, *LIDAR_GRID)),
+        camera_features=tokens(cam_road, (b, *cam_grid)),
+        cam_K=cam_K,
+        cam_RT=cam_RT,
+        lidar_present=torch.ones(b, dtype=torch.bool),
+        camera_present=torch.ones(b, dtype=torch.bool),
+        camera_stride=16,
+        point_cloud_range=RANGE,
+        bev_cell=CELL,
     )
     points = torch.cat((xyz, torch.zeros(len(xyz), 1)), dim=1).expand(b, -1, -1).clone()
     batch = make_batch(points, torch.ones(b, len(xyz), dtype=torch.bool), cam_K, cam_RT, height, width, freespace)
@@ -307,8 +367,9 @@ def test_learns_the_road_state_the_tokens_carry():
     """100 Adam steps on fixed tokens: the loss falls well below chance, and only for the aligned targets."""
     scene, batch = encoded_problem(0)
     _, other = encoded_problem(1)  # the same points, another mask: targets that the tokens do not carry
-    shuffled = make_batch(batch.points, batch.points_mask, batch.cam_K, batch.cam_RT, *batch.image.shape[-2:],
-                          other.extras["freespace"])
+    shuffled = make_batch(
+        batch.points, batch.points_mask, batch.cam_K, batch.cam_RT, *batch.image.shape[-2:], other.extras["freespace"]
+    )
     cells = head()
     optimiser = torch.optim.Adam(cells.parameters(), lr=1e-2)
     first = cells.loss(scene, batch).item()

@@ -48,7 +48,7 @@ def test_value_words_are_the_captions_tokens(llm):
         caption = llm.tokenizer(render_caption(labels), add_special_tokens=False)["input_ids"]
         for slot in SLOTS:
             words = ids[flat.index((slot, labels[slot]))]
-            assert any(caption[i:i + len(words)] == words for i in range(len(caption))), (slot, labels[slot])
+            assert any(caption[i : i + len(words)] == words for i in range(len(caption))), (slot, labels[slot])
     partially = ids[flat.index(("availability", "partially_blocked"))]
     assert llm.tokenizer.decode(partially) == " partially blocked"
 
@@ -95,6 +95,12 @@ def test_a_model_without_an_llm_refuses_it():
     from wild_drive.training.model import WildDrive
 
     with pytest.raises(ValueError, match="lexical_pool reads the LLM's word embeddings: the experiment has no LLM"):
-        WildDrive(camera_encoder={"name": "tiny_cnn", "out_dim": 16, "widths": [4, 4, 8, 16]}, lidar_encoder=None, bridge=None,
-                  llm=None, planner={"name": "mtp", "horizons": [1.0, 2.0], "num_modes": 2, "hidden_dim": 16},
-                  model_dim=16, slot_head={"name": "lexical_pool"})
+        WildDrive(
+            camera_encoder={"name": "tiny_cnn", "out_dim": 16, "widths": [4, 4, 8, 16]},
+            lidar_encoder=None,
+            bridge=None,
+            llm=None,
+            planner={"name": "mtp", "horizons": [1.0, 2.0], "num_modes": 2, "hidden_dim": 16},
+            model_dim=16,
+            slot_head={"name": "lexical_pool"},
+        )

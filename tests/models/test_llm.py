@@ -52,7 +52,9 @@ def test_contract_attributes(tiny):
     assert tiny.plan_token_id < tiny.causal_lm.get_input_embeddings().num_embeddings
     assert "wild_drive.models.llm.qwen_models" in BUILTIN_MODULES
     assert (Qwen2Tiny.registry_name, Qwen2_5_0_5B.registry_name, Qwen2_5_3B.registry_name) == (
-        "qwen2_tiny", "qwen2_5_0_5b", "qwen2_5_3b",
+        "qwen2_tiny",
+        "qwen2_5_0_5b",
+        "qwen2_5_3b",
     )
 
 
@@ -87,12 +89,18 @@ def test_loss_is_answer_token_cross_entropy(tiny, head_dtype):
         tiny.head_dtype = "auto"
     with torch.no_grad():
         layout = build_layout(
-            before=[tiny.prompt_before] * 3, after=[tiny.prompt_after] * 3, prefix_mask=mask,
-            answers=tiny._answer_ids(ANSWERS), plan_id=tiny.plan_token_id, pad_id=tiny.pad_token_id,
+            before=[tiny.prompt_before] * 3,
+            after=[tiny.prompt_after] * 3,
+            prefix_mask=mask,
+            answers=tiny._answer_ids(ANSWERS),
+            plan_id=tiny.plan_token_id,
+            pad_id=tiny.pad_token_id,
         )
         full = tiny.causal_lm(
             inputs_embeds=splice(tiny.embed(layout.input_ids), embeds, layout.prefix_positions),
-            attention_mask=layout.attention_mask, position_ids=layout.position_ids, labels=layout.labels,
+            attention_mask=layout.attention_mask,
+            position_ids=layout.position_ids,
+            labels=layout.labels,
         ).loss
     if head_dtype == "float32":
         torch.testing.assert_close(loss, full)
@@ -166,8 +174,14 @@ def test_4bit_without_gpu_is_a_clear_error(tiny, tmp_path):
 
 def test_random_init_is_flagged(monkeypatch, cache_dir):
     # The real shape needs ~2 GB; the code path is the same with a small one.
-    small = dict(hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2,
-                 num_key_value_heads=1, tie_word_embeddings=True)
+    small = dict(
+        hidden_size=32,
+        intermediate_size=64,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        num_key_value_heads=1,
+        tie_word_embeddings=True,
+    )
     monkeypatch.setitem(QWEN2_5_SHAPES, "Qwen/Qwen2.5-0.5B-Instruct", small)
     with pytest.warns(UserWarning, match="RANDOM WEIGHTS"):
         llm = Qwen2_5_0_5B(weights_dir="/nonexistent", init="random", lora=None, cache_dir=cache_dir, seed=0)
@@ -233,8 +247,11 @@ def test_head_skip_below_reaches_the_text_loss(tiny, cache_dir):
 def reference_log_likelihood(llm, embeds, mask, text):
     """log p(text | prompt, bridge tokens) of one sample, built without the splice code (fp32 full logits)."""
     ids = llm.tokenizer.encode(text, add_special_tokens=False)
-    parts = [llm.embed(torch.tensor(llm.prompt_before)[None])[0], embeds[mask],
-             llm.embed(torch.tensor(llm.prompt_after + ids)[None])[0]]
+    parts = [
+        llm.embed(torch.tensor(llm.prompt_before)[None])[0],
+        embeds[mask],
+        llm.embed(torch.tensor(llm.prompt_after + ids)[None])[0],
+    ]
     hidden = llm.causal_lm.model(inputs_embeds=torch.cat(parts)[None]).last_hidden_state[0]  # (L, hidden)
     log_probs = torch.log_softmax(llm.causal_lm.lm_head(hidden).float(), dim=-1)  # (L, V)
     sources = torch.arange(hidden.shape[0] - len(ids) - 1, hidden.shape[0] - 1)  # the states that predict the text
@@ -246,8 +263,9 @@ def test_text_log_likelihood_scores_each_answer_alone(tiny):
     with torch.no_grad():
         scores = tiny.text_log_likelihood(embeds, mask, ANSWERS)  # (3,), padded rows of different lengths
         for i, answer in enumerate(ANSWERS):  # sample 1 has masked bridge tokens
-            torch.testing.assert_close(scores[i], reference_log_likelihood(tiny, embeds[i], mask[i], answer),
-                                       rtol=1e-4, atol=1e-4)
+            torch.testing.assert_close(
+                scores[i], reference_log_likelihood(tiny, embeds[i], mask[i], answer), rtol=1e-4, atol=1e-4
+            )
         # with the closing end-of-turn token: what the text loss averages, for one sample
         closed = tiny.text_log_likelihood(embeds[:1], mask[:1], ANSWERS[:1], end=True)
         tokens = len(tiny.tokenizer.encode(ANSWERS[0], add_special_tokens=False)) + 1
@@ -260,15 +278,22 @@ def test_text_log_likelihood_scores_each_answer_alone(tiny):
 
 def test_text_log_likelihood_given_text_is_read_and_not_scored(tiny):
     embeds, mask = prefix(tiny)
-    given, texts = "Weather: sunny,", [" illumination: daylight.", " illumination: darkness.", " illumination: twilight."]
+    given, texts = (
+        "Weather: sunny,",
+        [" illumination: daylight.", " illumination: darkness.", " illumination: twilight."],
+    )
     with torch.no_grad():
         scores = tiny.text_log_likelihood(embeds, mask, texts, given=given)  # (3,)
         whole = tiny.text_log_likelihood(embeds, mask, [given + t for t in texts])
         alone = tiny.text_log_likelihood(embeds, mask, [given] * 3)
         per_row = tiny.text_log_likelihood(embeds, mask, texts, given=[given, "", given])
-    torch.testing.assert_close(scores, whole - alone, rtol=1e-4, atol=1e-4)  # log p(given, text) = log p(given) + log p(text | given)
+    torch.testing.assert_close(
+        scores, whole - alone, rtol=1e-4, atol=1e-4
+    )  # log p(given, text) = log p(given) + log p(text | given)
     torch.testing.assert_close(per_row[[0, 2]], scores[[0, 2]], rtol=1e-4, atol=1e-4)
-    torch.testing.assert_close(per_row[1], tiny.text_log_likelihood(embeds[1:2], mask[1:2], texts[1:2])[0], rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(
+        per_row[1], tiny.text_log_likelihood(embeds[1:2], mask[1:2], texts[1:2])[0], rtol=1e-4, atol=1e-4
+    )
     assert not torch.allclose(per_row[1], scores[1])  # the given text changes what follows
     with pytest.raises(ValueError, match="2 given texts for 3"):
         tiny.text_log_likelihood(embeds, mask, texts, given=[given, given])

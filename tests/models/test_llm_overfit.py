@@ -15,8 +15,13 @@ ANSWERS = ["Weather: foggy, illumination: darkness. Obstacle: tree, direction: f
 def test_tiny_llm_memorises_an_answer_and_generates_it(pytestconfig):
     torch.manual_seed(0)
     llm = Qwen2Tiny(
-        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")), hidden_size=64, num_layers=2,
-        num_heads=4, num_kv_heads=2, intermediate_size=128, seed=0,
+        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
+        hidden_size=64,
+        num_layers=2,
+        num_heads=4,
+        num_kv_heads=2,
+        intermediate_size=128,
+        seed=0,
     )
     prefix = torch.randn(1, 3, llm.hidden_size)
     mask = torch.ones(1, 3, dtype=torch.bool)

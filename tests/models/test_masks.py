@@ -23,10 +23,16 @@ def brute_force_mask(bev_centres, lidar_grid, window_lidar, camera_centres, visi
             entry = []
             for i in range(lidar_grid[0]):
                 for j in range(lidar_grid[1]):
-                    entry.append(max(abs(i - bev_centres[b, q, 0].item()), abs(j - bev_centres[b, q, 1].item())) <= window_lidar / 2)
+                    entry.append(
+                        max(abs(i - bev_centres[b, q, 0].item()), abs(j - bev_centres[b, q, 1].item()))
+                        <= window_lidar / 2
+                    )
             for i in range(camera_grid[0]):
                 for j in range(camera_grid[1]):
-                    inside = max(abs(i - camera_centres[b, q, 0].item()), abs(j - camera_centres[b, q, 1].item())) <= window_camera / 2
+                    inside = (
+                        max(abs(i - camera_centres[b, q, 0].item()), abs(j - camera_centres[b, q, 1].item()))
+                        <= window_camera / 2
+                    )
                     entry.append(bool(visible[b, q]) and inside)
             per_query.append(entry)
         rows.append(per_query)
@@ -41,8 +47,13 @@ def test_local_mask_matches_brute_force(window_lidar, window_camera):
     cam = torch.rand(2, 5, 2, generator=generator) * 10 - 1
     visible = torch.rand(2, 5, generator=generator) > 0.3
     mask = local_mask(
-        bev_centres=bev, lidar_coords=grid_coordinates(*lidar_grid), window_lidar=window_lidar,
-        camera_centres=cam, camera_visible=visible, camera_coords=grid_coordinates(*camera_grid), window_camera=window_camera,
+        bev_centres=bev,
+        lidar_coords=grid_coordinates(*lidar_grid),
+        window_lidar=window_lidar,
+        camera_centres=cam,
+        camera_visible=visible,
+        camera_coords=grid_coordinates(*camera_grid),
+        window_camera=window_camera,
     )
     expected = brute_force_mask(bev, lidar_grid, window_lidar, cam, visible, camera_grid, window_camera)
     assert torch.equal(mask, expected)
@@ -56,13 +67,22 @@ def test_window_of_nan_centre_is_empty():
 def test_a_router_query_attends_only_inside_its_windows():
     """Perturbing tokens outside a query's window leaves its masked cross-attention output unchanged."""
     torch.manual_seed(0)
-    bridge = MoRoFormer(in_dim=16, d_llm=8, dim=16, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=1,
-                        window_lidar=3, window_camera=3)
+    bridge = MoRoFormer(
+        in_dim=16,
+        d_llm=8,
+        dim=16,
+        heads=2,
+        queries_per_task=4,
+        expert_layers=1,
+        compressed_tokens=1,
+        window_lidar=3,
+        window_camera=3,
+    )
     scene = random_scene(1, 16)
     mask = bridge.router_mask(scene)  # (1, Q_r, N)
     query = 0
     inside = mask[0, query]
-    assert inside[: scene.num_lidar].any() and inside[scene.num_lidar:].any()
+    assert inside[: scene.num_lidar].any() and inside[scene.num_lidar :].any()
     assert not inside.all()
     attention = Attention(dim=16, heads=2)
     context = torch.randn(1, inside.numel(), 16)
@@ -122,5 +142,7 @@ def test_orfd_calibration_projects_reference_points_into_the_camera_grid(width, 
     near, far = grid[0, 0, 0], grid[0, -1, 0]
     assert far < near
     # a point behind the vehicle is not in front of the camera
-    _, behind = project_to_camera_grid(torch.tensor([[[0.0, -10.0, -1.7]]], dtype=torch.float64), k[None], calib["cam_RT"][None], 16)
+    _, behind = project_to_camera_grid(
+        torch.tensor([[[0.0, -10.0, -1.7]]], dtype=torch.float64), k[None], calib["cam_RT"][None], 16
+    )
     assert not behind.any()

@@ -12,7 +12,13 @@ from hydra import compose, initialize_config_dir
 from _scenes import random_scene
 from wild_drive.config import config_dir
 from wild_drive.models.bridges.masks import reference_grid
-from wild_drive.models.bridges.moroformer import CAMERA_EXPERT, FUSION_EXPERT, LIDAR_EXPERT, MoRoFormer, switch_balance_loss
+from wild_drive.models.bridges.moroformer import (
+    CAMERA_EXPERT,
+    FUSION_EXPERT,
+    LIDAR_EXPERT,
+    MoRoFormer,
+    switch_balance_loss,
+)
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
@@ -21,8 +27,18 @@ TASKS = ("weather", "drivable", "terrain", "obstacle", "suggestion")
 
 def bridge(**overrides) -> MoRoFormer:
     torch.manual_seed(0)
-    kwargs = dict(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2,
-                  window_lidar=3, window_camera=5, tasks=TASKS)
+    kwargs = dict(
+        in_dim=16,
+        d_llm=24,
+        dim=32,
+        heads=2,
+        queries_per_task=4,
+        expert_layers=1,
+        compressed_tokens=2,
+        window_lidar=3,
+        window_camera=5,
+        tasks=TASKS,
+    )
     return MoRoFormer(**{**kwargs, **overrides}).eval()
 
 
@@ -39,7 +55,9 @@ def test_the_literal_experts_read_tokens_outside_every_window():
     with torch.no_grad():
         before, after = literal.route_and_decode(scene), literal.route_and_decode(replace(scene, lidar_tokens=changed))
     routed = literal.routed_query_index
-    assert not torch.allclose(before.expert_outputs[:, LIDAR_EXPERT, routed], after.expert_outputs[:, LIDAR_EXPERT, routed])
+    assert not torch.allclose(
+        before.expert_outputs[:, LIDAR_EXPERT, routed], after.expert_outputs[:, LIDAR_EXPERT, routed]
+    )
     torch.testing.assert_close(before.route_logits, after.route_logits)
 
 
@@ -103,8 +121,10 @@ def test_with_expert_forces_the_routed_queries_and_keeps_the_stacked_tasks():
         model.routing = "all"
         stacked = model(random_scene(2, 16))
     per_task = 3 * model.compressed_tokens
-    terrain = forced.mask[:, 2 * per_task: 3 * per_task].view(2, 3, -1)  # (B, branch, S)
-    assert terrain[:, LIDAR_EXPERT].all() and not terrain[:, CAMERA_EXPERT].any() and not terrain[:, FUSION_EXPERT].any()
+    terrain = forced.mask[:, 2 * per_task : 3 * per_task].view(2, 3, -1)  # (B, branch, S)
+    assert (
+        terrain[:, LIDAR_EXPERT].all() and not terrain[:, CAMERA_EXPERT].any() and not terrain[:, FUSION_EXPERT].any()
+    )
     assert forced.mask[:, : 2 * per_task].all() and stacked.mask.all()
 
 
@@ -146,8 +166,13 @@ def test_tiny_reference_points_lie_inside_the_image_and_over_the_near_field():
 
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
         cfg = compose("train", overrides=["bridge=moroformer_tiny"]).bridge
-    points = reference_grid(cfg.queries_per_task, x_range=cfg.reference_x, y_range=cfg.reference_y, z=cfg.reference_z,
-                            half_angle_deg=cfg.reference_half_angle)  # (K, 3)
+    points = reference_grid(
+        cfg.queries_per_task,
+        x_range=cfg.reference_x,
+        y_range=cfg.reference_y,
+        z=cfg.reference_z,
+        half_angle_deg=cfg.reference_half_angle,
+    )  # (K, 3)
     assert ((points[:, 1] >= 3.0) & (points[:, 1] <= 12.0)).all()
     k, rt = calibration(1)
     camera = rt[0, :3, :3] @ points.T + rt[0, :3, 3:]  # (3, K) in the camera frame

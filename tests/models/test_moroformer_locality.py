@@ -48,20 +48,36 @@ def local_cell_batch(bridge: MoRoFormer, size: int, generator: torch.Generator, 
     cam_K, cam_RT = calibration(size, CAMERA_GRID[1] * 16, CAMERA_GRID[0] * 16)
     lidar = torch.randn(size, *LIDAR_GRID, WIDTH, generator=generator)
     camera = torch.randn(size, *CAMERA_GRID, WIDTH, generator=generator)
-    scene = scene_features(lidar_bev=lidar, camera_features=camera, cam_K=cam_K, cam_RT=cam_RT,
-                           lidar_present=lidar_present, camera_present=camera_present, camera_stride=16,
-                           point_cloud_range=RANGE, bev_cell=2.0)
+    scene = scene_features(
+        lidar_bev=lidar,
+        camera_features=camera,
+        cam_K=cam_K,
+        cam_RT=cam_RT,
+        lidar_present=lidar_present,
+        camera_present=camera_present,
+        camera_stride=16,
+        point_cloud_range=RANGE,
+        bev_cell=2.0,
+    )
     # where each query's reference point lies, from the geometry itself: metric point -> BEV cell, pinhole -> camera cell
-    points = MoRoFormer(in_dim=WIDTH, d_llm=8, dim=16, heads=2, tasks=("obstacle",), queries_per_task=K,
-                        routed_tasks=("obstacle",), reference_y=(10.0, 30.0)).reference_points  # (K, 3)
+    points = MoRoFormer(
+        in_dim=WIDTH,
+        d_llm=8,
+        dim=16,
+        heads=2,
+        tasks=("obstacle",),
+        queries_per_task=K,
+        routed_tasks=("obstacle",),
+        reference_y=(10.0, 30.0),
+    ).reference_points  # (K, 3)
     points = points[None].expand(size, -1, -1)
     bev, (camera_cells, _) = scene.project_to_bev(points), scene.project_to_camera(points)
     labels = torch.randint(CLASSES, (size, K), generator=generator)
     codes = 4.0 * F.one_hot(labels, WIDTH).float()  # (size, K, WIDTH)
     lidar_tokens, camera_tokens = scene.lidar_tokens.clone(), scene.camera_tokens.clone()
     for j in range(K):  # the cells nearest to point j's projections (cell centres at integer coordinates)
-        lidar_cell = window_mask(bev[:, j:j + 1].round(), scene.lidar_coords, 1.0)[:, 0]  # (size, N_l)
-        camera_cell = window_mask(camera_cells[:, j:j + 1].round(), scene.camera_coords, 1.0)[:, 0]  # (size, N_c)
+        lidar_cell = window_mask(bev[:, j : j + 1].round(), scene.lidar_coords, 1.0)[:, 0]  # (size, N_l)
+        camera_cell = window_mask(camera_cells[:, j : j + 1].round(), scene.camera_coords, 1.0)[:, 0]  # (size, N_c)
         assert lidar_cell.sum(-1).eq(1).all() and camera_cell.sum(-1).eq(1).all()
         lidar_tokens = lidar_tokens + lidar_cell[..., None] * codes[:, j, None]
         camera_tokens = camera_tokens + camera_cell[..., None] * codes[:, j, None]
@@ -74,9 +90,23 @@ def train_and_read(bridge_class=MoRoFormer, steps: int = 300, **options) -> dict
     The departures the locality rests on are on unless ``options`` say otherwise: windowed experts and query identity."""
     torch.manual_seed(0)
     options = {"expert_windows": True, "query_identity": True, **options}
-    bridge = bridge_class(in_dim=WIDTH, d_llm=32, dim=32, heads=2, tasks=("obstacle",), queries_per_task=K,
-                          routed_tasks=("obstacle",), expert_layers=1, compressed_tokens=K, compression="none",
-                          window_lidar=5, window_camera=5, reference_y=(10.0, 30.0), routing="all", **options)
+    bridge = bridge_class(
+        in_dim=WIDTH,
+        d_llm=32,
+        dim=32,
+        heads=2,
+        tasks=("obstacle",),
+        queries_per_task=K,
+        routed_tasks=("obstacle",),
+        expert_layers=1,
+        compressed_tokens=K,
+        compression="none",
+        window_lidar=5,
+        window_camera=5,
+        reference_y=(10.0, 30.0),
+        routing="all",
+        **options,
+    )
     reader = torch.nn.Linear(bridge.num_tokens * 32, K * CLASSES)
     optimiser = torch.optim.AdamW([*bridge.parameters(), *reader.parameters()], lr=2e-3)
     generator = torch.Generator().manual_seed(1)

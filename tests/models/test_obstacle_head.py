@@ -23,7 +23,9 @@ def _builtins():
 
 
 def test_the_target_peaks_at_the_obstacles_cell_and_sums_to_one():
-    xy = torch.tensor([[-2.9, 7.2], [5.0, -3.0], NOWHERE, [0.0, 30.0], [-9.0, 2.0]])  # cells (5, 2), (0, 6), -, out, out
+    xy = torch.tensor(
+        [[-2.9, 7.2], [5.0, -3.0], NOWHERE, [0.0, 30.0], [-9.0, 2.0]]
+    )  # cells (5, 2), (0, 6), -, out, out
     target = location_targets(xy, RANGE, CELL, GRID, sigma=1.0)
     assert target.shape == (5, 8 * 8 + 1)
     torch.testing.assert_close(target.sum(1), torch.ones(5))
@@ -49,20 +51,44 @@ def lidar_scene(marked: list[int | None]) -> "object":
         if cell is not None:
             tokens[b, cell // 8, cell % 8] = torch.tensor([1.0, 0.0])
     b = len(marked)
-    return scene_features(lidar_bev=tokens, camera_features=None, cam_K=torch.eye(3).expand(b, 3, 3),
-                          cam_RT=torch.eye(4).expand(b, 4, 4), lidar_present=torch.ones(b, dtype=torch.bool),
-                          camera_present=torch.zeros(b, dtype=torch.bool), point_cloud_range=RANGE, bev_cell=CELL)
+    return scene_features(
+        lidar_bev=tokens,
+        camera_features=None,
+        cam_K=torch.eye(3).expand(b, 3, 3),
+        cam_RT=torch.eye(4).expand(b, 4, 4),
+        lidar_present=torch.ones(b, dtype=torch.bool),
+        camera_present=torch.zeros(b, dtype=torch.bool),
+        point_cloud_range=RANGE,
+        bev_cell=CELL,
+    )
 
 
 def batch_with(xy: torch.Tensor | None, present: torch.Tensor | None = None) -> Batch:
     b = 2
-    extras = {} if xy is None else {"obstacle_xy": xy, "obstacle_present": torch.ones(b, dtype=torch.bool) if present is None else present}
+    extras = (
+        {}
+        if xy is None
+        else {"obstacle_xy": xy, "obstacle_present": torch.ones(b, dtype=torch.bool) if present is None else present}
+    )
     return Batch(
-        image=torch.zeros(b, 3, 4, 4), points=torch.zeros(b, 1, 4), points_mask=torch.zeros(b, 1, dtype=torch.bool),
-        cam_K=torch.eye(3).expand(b, 3, 3), cam_RT=torch.eye(4).expand(b, 4, 4), camera_present=torch.zeros(b, dtype=torch.bool),
-        lidar_present=torch.ones(b, dtype=torch.bool), waypoints=torch.zeros(b, 4, 2), waypoint_mask=torch.ones(b, 4, dtype=torch.bool),
-        velocity=torch.zeros(b, 2), action=torch.zeros(b, dtype=torch.long), caption=[""] * b, labels=[{}] * b,
-        sequence=["s"] * b, timestamp=[0] * b, weather=["sunny"] * b, illumination=["daylight"] * b, extras=extras,
+        image=torch.zeros(b, 3, 4, 4),
+        points=torch.zeros(b, 1, 4),
+        points_mask=torch.zeros(b, 1, dtype=torch.bool),
+        cam_K=torch.eye(3).expand(b, 3, 3),
+        cam_RT=torch.eye(4).expand(b, 4, 4),
+        camera_present=torch.zeros(b, dtype=torch.bool),
+        lidar_present=torch.ones(b, dtype=torch.bool),
+        waypoints=torch.zeros(b, 4, 2),
+        waypoint_mask=torch.ones(b, 4, dtype=torch.bool),
+        velocity=torch.zeros(b, 2),
+        action=torch.zeros(b, dtype=torch.long),
+        caption=[""] * b,
+        labels=[{}] * b,
+        sequence=["s"] * b,
+        timestamp=[0] * b,
+        weather=["sunny"] * b,
+        illumination=["daylight"] * b,
+        extras=extras,
     )
 
 
@@ -91,10 +117,18 @@ def test_the_loss_is_none_without_targets_and_the_head_needs_lidar():
     head = registry.build("obstacle_head", {"name": "cells"}, in_dim=2)
     scene = lidar_scene([3, None])
     assert head.loss(scene, batch_with(None)) is None
-    assert head.loss(scene, batch_with(torch.tensor([NOWHERE, NOWHERE]), present=torch.zeros(2, dtype=torch.bool))) is None
-    camera_only = scene_features(lidar_bev=None, camera_features=torch.zeros(1, 2, 2, 2), cam_K=torch.eye(3)[None],
-                                 cam_RT=torch.eye(4)[None], lidar_present=torch.zeros(1, dtype=torch.bool),
-                                 camera_present=torch.ones(1, dtype=torch.bool), camera_stride=16)
+    assert (
+        head.loss(scene, batch_with(torch.tensor([NOWHERE, NOWHERE]), present=torch.zeros(2, dtype=torch.bool))) is None
+    )
+    camera_only = scene_features(
+        lidar_bev=None,
+        camera_features=torch.zeros(1, 2, 2, 2),
+        cam_K=torch.eye(3)[None],
+        cam_RT=torch.eye(4)[None],
+        lidar_present=torch.zeros(1, dtype=torch.bool),
+        camera_present=torch.ones(1, dtype=torch.bool),
+        camera_stride=16,
+    )
     with pytest.raises(ValueError, match="no LiDAR encoder"):
         head(camera_only)
     with pytest.raises(ValueError, match="sigma must be > 0"):
@@ -106,8 +140,9 @@ def test_each_cell_takes_the_role_of_the_obstacle_centred_in_it():
 
     # (x, y, code): cell (5, 2) holds an "off" and a "corridor" one, (0, 6) a "beside" one; then one beyond the grid
     # ahead, one beside it, and a padding row
-    roles = torch.tensor([[[-2.9, 7.2, 3.0], [-3.4, 6.6, 1.0], [5.0, -3.0, 2.0], [0.0, 30.0, 1.0], [-9.0, 2.0, 2.0],
-                           [0.0, 0.0, 0.0]]])
+    roles = torch.tensor(
+        [[[-2.9, 7.2, 3.0], [-3.4, 6.6, 1.0], [5.0, -3.0, 2.0], [0.0, 30.0, 1.0], [-9.0, 2.0, 2.0], [0.0, 0.0, 0.0]]]
+    )
     target = role_targets(roles, RANGE, CELL, GRID)
     assert target.shape == (1, 64) and target.dtype == torch.long
     assert {i: int(target[0, i]) for i in target[0].nonzero().flatten().tolist()} == {5 * 8 + 2: 1, 0 * 8 + 6: 2}
@@ -127,9 +162,16 @@ def test_cells_roles_learns_the_roles_and_skips_samples_without_a_list():
     tokens = torch.zeros(2, *GRID, 3)  # channel 0 marks an obstacle on the corridor, 1 one beside it, 2 an empty cell
     tokens[..., 2] = 1.0
     tokens[0, 5, 2], tokens[1, 0, 6] = torch.tensor([1.0, 0.0, 0.0]), torch.tensor([0.0, 1.0, 0.0])
-    scene = scene_features(lidar_bev=tokens, camera_features=None, cam_K=torch.eye(3).expand(2, 3, 3),
-                           cam_RT=torch.eye(4).expand(2, 4, 4), lidar_present=torch.ones(2, dtype=torch.bool),
-                           camera_present=torch.zeros(2, dtype=torch.bool), point_cloud_range=RANGE, bev_cell=CELL)
+    scene = scene_features(
+        lidar_bev=tokens,
+        camera_features=None,
+        cam_K=torch.eye(3).expand(2, 3, 3),
+        cam_RT=torch.eye(4).expand(2, 4, 4),
+        lidar_present=torch.ones(2, dtype=torch.bool),
+        camera_present=torch.zeros(2, dtype=torch.bool),
+        point_cloud_range=RANGE,
+        bev_cell=CELL,
+    )
     roles = torch.tensor([[[-3.0, 7.0, 1.0]], [[5.0, -3.0, 2.0]]])  # cell (5, 2): corridor; cell (0, 6): beside
     batch = role_batch(roles, [True, True])
     assert head.loss(scene, batch_with(None)) is None  # neither target: no loss
@@ -141,12 +183,17 @@ def test_cells_roles_learns_the_roles_and_skips_samples_without_a_list():
         optimiser.step()
     assert head.role_loss(scene, batch).item() < 0.1 * first
     predicted = head.role_logits(scene).argmax(-1)  # (2, 64)
-    assert {(b, i, int(predicted[b, i])) for b, i in predicted.nonzero().tolist()} == {(0, 5 * 8 + 2, 1), (1, 0 * 8 + 6, 2)}
+    assert {(b, i, int(predicted[b, i])) for b, i in predicted.nonzero().tolist()} == {
+        (0, 5 * 8 + 2, 1),
+        (1, 0 * 8 + 6, 2),
+    }
     # a sample without a list adds nothing: with only sample 1 listed, sample 0's (now wrong) code does not count
     wrong = role_batch(torch.tensor([[[-3.0, 7.0, 3.0]], [[5.0, -3.0, 2.0]]]), [False, True])
     right = role_batch(roles, [False, True])
     torch.testing.assert_close(head.role_loss(scene, wrong), head.role_loss(scene, right))
-    assert head.role_loss(scene, wrong) < head.role_loss(scene, role_batch(wrong.extras["obstacle_roles"], [True, True]))
+    assert head.role_loss(scene, wrong) < head.role_loss(
+        scene, role_batch(wrong.extras["obstacle_roles"], [True, True])
+    )
     assert head.role_loss(scene, role_batch(roles, [False, False])) is None
     with pytest.raises(ValueError, match="empty_weight in"):
         registry.build("obstacle_head", {"name": "cells_roles", "empty_weight": 0.0}, in_dim=2)

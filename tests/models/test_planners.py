@@ -99,7 +99,7 @@ def test_masked_steps_and_empty_samples_are_ignored(name):
     loss = planner.loss(pred, target, mask)
     changed = target.clone()
     changed[0, 2:] += 50.0  # beyond sample 0's sequence end
-    changed[2] += 50.0      # sample 2 has no valid step at all
+    changed[2] += 50.0  # sample 2 has no valid step at all
     assert torch.allclose(planner.loss(pred, changed, mask), loss)
     only_valid = planner.loss({k: v[1:2] for k, v in pred.items()}, target[1:2], mask[1:2])
     assert not torch.allclose(only_valid, loss)  # sample 0 does count
@@ -123,18 +123,24 @@ def test_winner_takes_all_trains_only_the_closest_mode():
 
 def test_mtp_best_mode_uses_the_angle_before_the_distance():
     target = torch.tensor([[[0.0, 1.0], [0.0, 2.0]]])  # straight ahead, end (0, 2)
-    trajs = torch.tensor([[
-        [[0.1, 1.0], [0.5, 2.0]],    # closest by distance, but ~14 degrees off
-        [[0.0, 3.0], [0.0, 6.0]],    # 0 degrees, far
-        [[0.0, 1.5], [0.05, 3.0]],   # ~1 degree, nearer than mode 1: the pick
-    ]])
+    trajs = torch.tensor(
+        [
+            [
+                [[0.1, 1.0], [0.5, 2.0]],  # closest by distance, but ~14 degrees off
+                [[0.0, 3.0], [0.0, 6.0]],  # 0 degrees, far
+                [[0.0, 1.5], [0.05, 3.0]],  # ~1 degree, nearer than mode 1: the pick
+            ]
+        ]
+    )
     mask = torch.ones(1, 2, dtype=torch.bool)
     best = mtp_best_mode(trajs, target, mask, angle_threshold_degrees=5.0, no_candidate="nearest")
     assert best.tolist() == [2]
     wide = mtp_best_mode(trajs, target, mask, angle_threshold_degrees=20.0, no_candidate="nearest")
     assert wide.tolist() == [0]
     # The end point is the last *valid* step: with step 1 masked, mode 0's (0.1, 1.0) is ~5.7 degrees off.
-    short = mtp_best_mode(trajs, target, torch.tensor([[True, False]]), angle_threshold_degrees=6.0, no_candidate="nearest")
+    short = mtp_best_mode(
+        trajs, target, torch.tensor([[True, False]]), angle_threshold_degrees=6.0, no_candidate="nearest"
+    )
     assert short.tolist() == [0]
 
 

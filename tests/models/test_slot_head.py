@@ -95,7 +95,10 @@ def test_task_aligned_slots_read_only_their_own_tasks_tokens():
     other = tokens.clone()
     terrain = token_task == TASKS.index("terrain")
     other[:, terrain] = torch.randn(2, int(terrain.sum()), 16)
-    moved = {slot: not torch.allclose(a, b) for slot, a, b in zip(SLOTS, aligned(tokens, mask, token_task), aligned(other, mask, token_task))}
+    moved = {
+        slot: not torch.allclose(a, b)
+        for slot, a, b in zip(SLOTS, aligned(tokens, mask, token_task), aligned(other, mask, token_task))
+    }
     assert {slot for slot, m in moved.items() if m} == {"terrain", "difficulty"}
     # the same head without token_task (a bridge that is not task-grouped) pools every token
     assert all(not torch.allclose(a, b) for a, b in zip(aligned(tokens, mask), aligned(other, mask)))

@@ -28,7 +28,13 @@ def expected_row(b: int, with_answer: bool = True) -> tuple[list[int], list[bool
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_layout_places_every_part(side):
     layout = build_layout(
-        before=BEFORE, after=AFTER, prefix_mask=PREFIX_MASK, answers=ANSWERS, plan_id=PLAN, pad_id=PAD, padding_side=side
+        before=BEFORE,
+        after=AFTER,
+        prefix_mask=PREFIX_MASK,
+        answers=ANSWERS,
+        plan_id=PLAN,
+        pad_id=PAD,
+        padding_side=side,
     )
     width = max(len(expected_row(b)[0]) for b in range(3))
     assert layout.input_ids.shape == (3, width)
@@ -64,7 +70,13 @@ def test_layout_without_answers_ends_at_the_prompt():
 
 def test_splice_puts_bridge_tokens_at_their_slots_and_keeps_the_rest():
     layout = build_layout(
-        before=BEFORE, after=AFTER, prefix_mask=PREFIX_MASK, answers=ANSWERS, plan_id=PLAN, pad_id=PAD, padding_side="left"
+        before=BEFORE,
+        after=AFTER,
+        prefix_mask=PREFIX_MASK,
+        answers=ANSWERS,
+        plan_id=PLAN,
+        pad_id=PAD,
+        padding_side="left",
     )
     hidden = 4
     tokens = torch.randn(*layout.input_ids.shape, hidden, requires_grad=True)

@@ -24,8 +24,15 @@ def tiny_llm(pytestconfig):
     """A random tiny LLM whose layers have large weights, so its answers depend on the bridge tokens (at the
     default initialisation every prefix gives the same answer)."""
     torch.manual_seed(0)
-    llm = Qwen2Tiny(cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")), hidden_size=64,
-                    num_layers=2, num_heads=4, num_kv_heads=2, intermediate_size=128, seed=0).eval()
+    llm = Qwen2Tiny(
+        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
+        hidden_size=64,
+        num_layers=2,
+        num_heads=4,
+        num_kv_heads=2,
+        intermediate_size=128,
+        seed=0,
+    ).eval()
     with torch.no_grad():
         for weight in llm.causal_lm.model.layers.parameters():
             if weight.dim() == 2:
@@ -60,14 +67,14 @@ def reference_decode(llm, prefix, mask):
     for b in range(prefix.shape[0]):
         answer, state = grammar.start()
         while state.slot != DONE:
-            hidden, layout, _ = llm._teacher_forced(prefix[b:b + 1], mask[b:b + 1], [answer], plan=False)
+            hidden, layout, _ = llm._teacher_forced(prefix[b : b + 1], mask[b : b + 1], [answer], plan=False)
             logits = llm.causal_lm.lm_head(hidden[0, layout.last_index[0]])  # (V,)
             options = torch.tensor(grammar.options(state))
             token = int(options[logits[options].argmax()])
             more, state, _ = grammar.advance(state, token)
             answer = answer + [token] + more
         texts.append(llm.tokenizer.decode(answer, skip_special_tokens=True))
-        hidden, layout, _ = llm._teacher_forced(prefix[b:b + 1], mask[b:b + 1], [answer], plan=True)
+        hidden, layout, _ = llm._teacher_forced(prefix[b : b + 1], mask[b : b + 1], [answer], plan=True)
         states.append(hidden[0, layout.plan_index[0]])
     return texts, torch.stack(states)
 
@@ -120,24 +127,61 @@ def is_caption(text: str) -> bool:
 
 
 STEPS = 110
-ANSWERS = [render_caption(labels) for labels in (
-    {"weather": "foggy", "illumination": "darkness", "availability": "partially_blocked", "free_space": "front_left",
-     "terrain": "gravel", "difficulty": "hard", "obstacle": "tree", "obstacle_direction": "front_right",
-     "obstacle_distance": "near", "action": "stop"},
-    {"weather": "sunny", "illumination": "daylight", "availability": "clear", "free_space": "front",
-     "terrain": "dirt", "difficulty": "easy", "obstacle": "none", "obstacle_direction": "none",
-     "obstacle_distance": "none", "action": "go_straight"},
-    {"weather": "rainy", "illumination": "twilight", "availability": "blocked", "free_space": "left",
-     "terrain": "mud", "difficulty": "moderate", "obstacle": "rock", "obstacle_direction": "front",
-     "obstacle_distance": "mid", "action": "turn_left"},
-)]
+ANSWERS = [
+    render_caption(labels)
+    for labels in (
+        {
+            "weather": "foggy",
+            "illumination": "darkness",
+            "availability": "partially_blocked",
+            "free_space": "front_left",
+            "terrain": "gravel",
+            "difficulty": "hard",
+            "obstacle": "tree",
+            "obstacle_direction": "front_right",
+            "obstacle_distance": "near",
+            "action": "stop",
+        },
+        {
+            "weather": "sunny",
+            "illumination": "daylight",
+            "availability": "clear",
+            "free_space": "front",
+            "terrain": "dirt",
+            "difficulty": "easy",
+            "obstacle": "none",
+            "obstacle_direction": "none",
+            "obstacle_distance": "none",
+            "action": "go_straight",
+        },
+        {
+            "weather": "rainy",
+            "illumination": "twilight",
+            "availability": "blocked",
+            "free_space": "left",
+            "terrain": "mud",
+            "difficulty": "moderate",
+            "obstacle": "rock",
+            "obstacle_direction": "front",
+            "obstacle_distance": "mid",
+            "action": "turn_left",
+        },
+    )
+]
 
 
 @pytest.mark.slow  # ~30 s: the tiny LLM's layers learn three answers, one per bridge prefix
 def test_structured_decoding_equals_greedy_generate_where_greedy_is_valid(pytestconfig, one_thread):
     torch.manual_seed(0)
-    llm = Qwen2Tiny(cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")), hidden_size=64,
-                    num_layers=2, num_heads=4, num_kv_heads=2, intermediate_size=128, seed=0)
+    llm = Qwen2Tiny(
+        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
+        hidden_size=64,
+        num_layers=2,
+        num_heads=4,
+        num_kv_heads=2,
+        intermediate_size=128,
+        seed=0,
+    )
     prefix = torch.randn(3, 3, llm.hidden_size)
     mask = torch.ones(3, 3, dtype=torch.bool)
     llm.causal_lm.get_input_embeddings().weight.requires_grad_(False)  # the 151,936-row table: most of a step's cost

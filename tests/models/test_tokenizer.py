@@ -64,7 +64,11 @@ def test_cache_is_written_once_and_reloaded(tmp_path, reference):
     assert (tmp_path / CACHE_SUBDIR / "tokenizer.json").stat().st_mtime_ns == stamp
     assert [p.name for p in tmp_path.iterdir()] == [CACHE_SUBDIR]  # no staging folder left behind
     text = TEXTS[2] + TEXTS[1]
-    assert again.encode(text, add_special_tokens=False) == first.encode(text, add_special_tokens=False) == reference.encode(text)
+    assert (
+        again.encode(text, add_special_tokens=False)
+        == first.encode(text, add_special_tokens=False)
+        == reference.encode(text)
+    )
     assert again.apply_chat_template([{"role": "user", "content": "x"}], tokenize=False) == first.apply_chat_template(
         [{"role": "user", "content": "x"}], tokenize=False
     )

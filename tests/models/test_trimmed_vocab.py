@@ -19,8 +19,16 @@ from wild_drive.models.llm.structured import StructuredDecoder
 from wild_drive.models.llm.trimmed_vocab import OutsideVocabularyError
 from wild_drive.vocab import vocabularies
 
-SHAPE = dict(hidden_size=64, num_layers=2, num_heads=4, num_kv_heads=2, intermediate_size=128, head_dtype="float32",
-             system_prompt="Answer.", instruction="Scene:")
+SHAPE = dict(
+    hidden_size=64,
+    num_layers=2,
+    num_heads=4,
+    num_kv_heads=2,
+    intermediate_size=128,
+    head_dtype="float32",
+    system_prompt="Answer.",
+    instruction="Scene:",
+)
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
 
@@ -32,8 +40,10 @@ def kept_rows_copy(full: Qwen2Tiny, trimmed: Qwen2Tiny) -> None:
     """``trimmed`` takes ``full``'s weights: every tensor as it is, the embedding's (= the tied head's) kept rows."""
     kept = trimmed.token_rows.ids_kept
     source = full.state_dict()
-    state = {key: source[key][kept] if value.shape != source.get(key, value).shape else source.get(key, value)
-             for key, value in trimmed.state_dict().items()}
+    state = {
+        key: source[key][kept] if value.shape != source.get(key, value).shape else source.get(key, value)
+        for key, value in trimmed.state_dict().items()
+    }
     trimmed.load_state_dict(state)
 
 
@@ -75,8 +85,13 @@ def test_the_kept_ids_cover_every_caption_task_answer_prompt_and_special_token(p
 def test_trimmed_and_full_give_the_same_logits_on_the_kept_ids(pair):
     full, trimmed = pair
     kept = trimmed.token_rows.ids_kept
-    ids = torch.tensor([full.prompt_before + full.tokenizer.encode(render_caption(random_labels(random.Random(1))),
-                                                                    add_special_tokens=False) + [full.plan_token_id]])
+    ids = torch.tensor(
+        [
+            full.prompt_before
+            + full.tokenizer.encode(render_caption(random_labels(random.Random(1))), add_special_tokens=False)
+            + [full.plan_token_id]
+        ]
+    )
     with torch.no_grad():
         theirs = full.causal_lm(inputs_embeds=full.embed(ids)).logits[0]  # (L, 151936)
         ours = trimmed.causal_lm(inputs_embeds=trimmed.embed(ids)).logits[0]  # (L, K)
@@ -157,8 +172,9 @@ def test_weights_of_another_kept_id_set_and_a_hugging_face_export_are_refused(pa
 def test_the_grammar_s_tokens_are_the_same_ids_through_a_trimmed_model(pair):
     full, trimmed = pair
     labels = random_labels(random.Random(5))
-    assert CaptionGrammar(trimmed.tokenizer, trimmed.end_token_id).tokens(labels) == \
-        CaptionGrammar(full.tokenizer, full.end_token_id).tokens(labels)
+    assert CaptionGrammar(trimmed.tokenizer, trimmed.end_token_id).tokens(labels) == CaptionGrammar(
+        full.tokenizer, full.end_token_id
+    ).tokens(labels)
 
 
 def test_the_paper_size_configs_keep_the_full_vocabulary():

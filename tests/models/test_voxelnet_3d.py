@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import copy
 import functools
-
 import itertools
 
 import pytest
@@ -37,7 +36,9 @@ def paper_config(**override) -> dict:
 
 def cloud(batch: int, num: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
-    points = torch.rand(batch, num, 4, generator=g) * torch.tensor([6.4, 6.4, 3.6, 1.0]) + torch.tensor([-3.2, 0.0, -2.8, 0.0])
+    points = torch.rand(batch, num, 4, generator=g) * torch.tensor([6.4, 6.4, 3.6, 1.0]) + torch.tensor(
+        [-3.2, 0.0, -2.8, 0.0]
+    )
     return points, torch.ones(batch, num, dtype=torch.bool)
 
 
@@ -50,7 +51,11 @@ def test_the_paper_config_is_voxelnets_car_setting_on_our_range():
     assert [tuple(layer.linear.weight.shape) for layer in encoder.vfe] == [(16, 7), (64, 32)]
     assert tuple(encoder.fc.linear.weight.shape) == (128, 128)
     # middle: Conv3D(128, 64, 3, (2,1,1), (1,1,1)), Conv3D(64, 64, 3, (1,1,1), (0,1,1)), Conv3D(64, 64, 3, (2,1,1), (1,1,1))
-    assert [tuple(c.weight.shape) for c in encoder.middle.convs] == [(64, 128, 3, 3, 3), (64, 64, 3, 3, 3), (64, 64, 3, 3, 3)]
+    assert [tuple(c.weight.shape) for c in encoder.middle.convs] == [
+        (64, 128, 3, 3, 3),
+        (64, 64, 3, 3, 3),
+        (64, 64, 3, 3, 3),
+    ]
     assert encoder.middle.out_depth(10) == 2  # 10 -> 5 -> 3 -> 2: 64 x 2 = 128 BEV channels, as in VoxelNet
     assert [len(block) for block in encoder.rpn] == [4, 6, 6]
     assert encoder.bev_shape == (30, 40) and encoder.bev_cell == pytest.approx(1.6)
@@ -70,29 +75,54 @@ def test_output_shape_and_every_parameter_trains(point_range, bev_shape, backend
 
 
 def test_vfe_layer_matches_a_hand_computation():
-    encoder = registry.build("lidar_encoder", {
-        **paper_config(), "point_cloud_range": [0.0, 0.0, 0.0, 2.0, 2.0, 2.0], "voxel_size": [1.0, 1.0, 1.0],
-        "vfe_widths": [4], "fc_width": 4, "out_dim": 8,
-        "middle_layers": [{"width": 4, "stride": [1, 1, 1], "padding": [1, 1, 1]}], "rpn_blocks": [{"width": 4, "layers": 1}],
-    }).eval()
+    encoder = registry.build(
+        "lidar_encoder",
+        {
+            **paper_config(),
+            "point_cloud_range": [0.0, 0.0, 0.0, 2.0, 2.0, 2.0],
+            "voxel_size": [1.0, 1.0, 1.0],
+            "vfe_widths": [4],
+            "fc_width": 4,
+            "out_dim": 8,
+            "middle_layers": [{"width": 4, "stride": [1, 1, 1], "padding": [1, 1, 1]}],
+            "rpn_blocks": [{"width": 4, "layers": 1}],
+        },
+    ).eval()
     vfe = encoder.vfe[0]
     with torch.no_grad():  # unit 0: x + (x - centroid_x); unit 1: reflectance - x; BN the identity
         vfe.linear.weight.copy_(torch.tensor([[1.0, 0, 0, 0, 1, 0, 0], [-1, 0, 0, 1, 0, 0, 0]]))
     vfe.norm.eps = 0.0
-    points = torch.tensor([[[0.2, 0.4, 0.6, 1.0], [0.4, 0.2, 0.2, 0.0], [0.6, 0.6, 0.4, 0.5],  # voxel (0, 0, 0)
-                            [1.5, 0.5, 0.5, 0.2],  # voxel (x=1, 0, 0), alone
-                            [0.9, 0.9, 0.9, 9.0]]])  # padding in voxel (0, 0, 0): it would move the centroid and the max
+    points = torch.tensor(
+        [
+            [
+                [0.2, 0.4, 0.6, 1.0],
+                [0.4, 0.2, 0.2, 0.0],
+                [0.6, 0.6, 0.4, 0.5],  # voxel (0, 0, 0)
+                [1.5, 0.5, 0.5, 0.2],  # voxel (x=1, 0, 0), alone
+                [0.9, 0.9, 0.9, 9.0],
+            ]
+        ]
+    )  # padding in voxel (0, 0, 0): it would move the centroid and the max
     mask = torch.tensor([[True, True, True, True, False]])
     voxels = encoder.voxelize(points, mask)
     inputs = point_inputs(voxels)
     first = voxels.coords[:, 3] == 0  # the voxel at x = 0
     # centroid (0.4, 0.4, 0.4); offsets (-0.2, 0, 0.2), (0, -0.2, -0.2), (0.2, 0.2, 0)
-    torch.testing.assert_close(inputs[first[voxels.point_voxel]], torch.tensor(
-        [[0.2, 0.4, 0.6, 1.0, -0.2, 0.0, 0.2], [0.4, 0.2, 0.2, 0.0, 0.0, -0.2, -0.2], [0.6, 0.6, 0.4, 0.5, 0.2, 0.2, 0.0]]))
+    torch.testing.assert_close(
+        inputs[first[voxels.point_voxel]],
+        torch.tensor(
+            [
+                [0.2, 0.4, 0.6, 1.0, -0.2, 0.0, 0.2],
+                [0.4, 0.2, 0.2, 0.0, 0.0, -0.2, -0.2],
+                [0.6, 0.6, 0.4, 0.5, 0.2, 0.2, 0.0],
+            ]
+        ),
+    )
     out = vfe(inputs, voxels.point_voxel, voxels.num_voxels)
     # point-wise relu: (0.0, 0.8), (0.4, relu(-0.4)=0), (0.8, relu(-0.1)=0); voxel max (0.8, 0.8); concatenated
-    torch.testing.assert_close(out[first[voxels.point_voxel]], torch.tensor(
-        [[0.0, 0.8, 0.8, 0.8], [0.4, 0.0, 0.8, 0.8], [0.8, 0.0, 0.8, 0.8]]))
+    torch.testing.assert_close(
+        out[first[voxels.point_voxel]], torch.tensor([[0.0, 0.8, 0.8, 0.8], [0.4, 0.0, 0.8, 0.8], [0.8, 0.0, 0.8, 0.8]])
+    )
     # the lone point: its own centroid (offsets 0): (1.5, relu(-1.3)=0), max the same
     torch.testing.assert_close(out[~first[voxels.point_voxel]], torch.tensor([[1.5, 0.0, 1.5, 0.0]]))
 
@@ -118,8 +148,11 @@ def _random_voxels(batch: int, grid: tuple[int, int, int], count: int, dim: int,
     return torch.randn(count, dim, generator=g), coords
 
 
-LAYERS = [{"width": 8, "stride": [2, 1, 1], "padding": [1, 1, 1]}, {"width": 8, "stride": [1, 1, 1], "padding": [0, 1, 1]},
-          {"width": 6, "stride": [2, 1, 1], "padding": [1, 1, 1]}]
+LAYERS = [
+    {"width": 8, "stride": [2, 1, 1], "padding": [1, 1, 1]},
+    {"width": 8, "stride": [1, 1, 1], "padding": [0, 1, 1]},
+    {"width": 6, "stride": [2, 1, 1], "padding": [1, 1, 1]},
+]
 
 
 def test_dense_middle_layers_are_zero_off_the_sparse_sites_and_convolve_on_them():
@@ -131,13 +164,17 @@ def test_dense_middle_layers_are_zero_off_the_sparse_sites_and_convolve_on_them(
     volume[0, :, coords[:, 1], coords[:, 2], coords[:, 3]] = features.T
     conv = torch.nn.functional.conv3d(volume, middle.convs[0].weight, stride=(2, 1, 1), padding=1)
     norm = middle.norms[0]
-    expected = torch.relu((conv - norm.running_mean[:, None, None, None]) / torch.sqrt(norm.running_var + norm.eps)[:, None, None, None]
-                          * norm.weight[:, None, None, None] + norm.bias[:, None, None, None])
+    expected = torch.relu(
+        (conv - norm.running_mean[:, None, None, None])
+        / torch.sqrt(norm.running_var + norm.eps)[:, None, None, None]
+        * norm.weight[:, None, None, None]
+        + norm.bias[:, None, None, None]
+    )
     reached = torch.zeros(2, 6, 7, dtype=torch.bool)  # output sites with an input voxel inside their 3x3x3 window
     for _, z, y, x in coords.tolist():
         for oz in range(2):
             if abs(2 * oz - z) <= 1:
-                reached[oz, max(y - 1, 0):y + 2, max(x - 1, 0):x + 2] = True
+                reached[oz, max(y - 1, 0) : y + 2, max(x - 1, 0) : x + 2] = True
     torch.testing.assert_close(out[0][:, reached], expected[0][:, reached])
     assert torch.equal(out[0][:, ~reached], torch.zeros_like(out[0][:, ~reached]))
 

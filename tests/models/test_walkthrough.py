@@ -20,13 +20,31 @@ ROUTED = ("terrain", "obstacle", "suggestion")
 @pytest.fixture(scope="module")
 def bridge() -> MoRoFormer:
     torch.manual_seed(0)
-    return MoRoFormer(in_dim=16, d_llm=24, dim=32, heads=2, queries_per_task=4, expert_layers=1, compressed_tokens=2,
-                      window_lidar=3, window_camera=5, routed_tasks=ROUTED, routing="hard").eval()
+    return MoRoFormer(
+        in_dim=16,
+        d_llm=24,
+        dim=32,
+        heads=2,
+        queries_per_task=4,
+        expert_layers=1,
+        compressed_tokens=2,
+        window_lidar=3,
+        window_camera=5,
+        routed_tasks=ROUTED,
+        routing="hard",
+    ).eval()
 
 
 def scene(camera_present: bool):
-    return random_scene(batch=1, dim=16, lidar_grid=(6, 6), camera_grid=(9, 16), point_cloud_range=RANGE,
-                        camera_present=torch.tensor([camera_present]), generator=torch.Generator().manual_seed(1))
+    return random_scene(
+        batch=1,
+        dim=16,
+        lidar_grid=(6, 6),
+        camera_grid=(9, 16),
+        point_cloud_range=RANGE,
+        camera_present=torch.tensor([camera_present]),
+        generator=torch.Generator().manual_seed(1),
+    )
 
 
 def test_windows_are_the_cells_around_each_reference_points_projections(bridge):

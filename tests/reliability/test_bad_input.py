@@ -147,12 +147,23 @@ def _open(path):
     return ORC2PDataset(path)
 
 
-@pytest.mark.parametrize("fault, edit, message", [
-    ("missing field", lambda r: r.pop("waypoints"), "field 'waypoints' is missing"),
-    ("unknown action", lambda r: r.update(action="fly"), "field 'action' is 'fly', expected one of"),
-    ("three waypoints", lambda r: r.update(waypoints=r["waypoints"][:3]), "field 'waypoints' is .* expected 4 \\[x, y\\] pairs"),
-    ("out-of-vocabulary label", lambda r: r["labels"].update(weather="hail"), "field 'labels.weather' is 'hail', not in its vocabulary"),
-])
+@pytest.mark.parametrize(
+    "fault, edit, message",
+    [
+        ("missing field", lambda r: r.pop("waypoints"), "field 'waypoints' is missing"),
+        ("unknown action", lambda r: r.update(action="fly"), "field 'action' is 'fly', expected one of"),
+        (
+            "three waypoints",
+            lambda r: r.update(waypoints=r["waypoints"][:3]),
+            "field 'waypoints' is .* expected 4 \\[x, y\\] pairs",
+        ),
+        (
+            "out-of-vocabulary label",
+            lambda r: r["labels"].update(weather="hail"),
+            "field 'labels.weather' is 'hail', not in its vocabulary",
+        ),
+    ],
+)
 def test_a_bad_manifest_record_names_the_file_line_and_field(manifest, fault, edit, message):
     from wild_drive.data.manifest_check import ManifestError
 
@@ -191,14 +202,30 @@ class _Pickled:
     pass
 
 
-@pytest.mark.parametrize("fault, make, message", [
-    ("not a checkpoint", lambda p: (p.write_bytes(b"not a checkpoint at all"), p)[1], "not a PyTorch checkpoint"),
-    ("truncated", lambda p: (_torch_file(p, {"state_dict": {"w": torch.zeros(64, 64)}}),
-                             p.write_bytes(p.read_bytes()[:3000]))[0], "not a readable checkpoint"),
-    ("another module's", lambda p: _torch_file(p, {"state_dict": {}, "hyper_parameters": {"lr": 0.1, "hidden": 8}}),
-     "not a wild-drive checkpoint"),
-    ("pickled objects", lambda p: _torch_file(p, {"state_dict": {}, "extra": _Pickled()}), "objects beyond plain data"),
-])
+@pytest.mark.parametrize(
+    "fault, make, message",
+    [
+        ("not a checkpoint", lambda p: (p.write_bytes(b"not a checkpoint at all"), p)[1], "not a PyTorch checkpoint"),
+        (
+            "truncated",
+            lambda p: (
+                _torch_file(p, {"state_dict": {"w": torch.zeros(64, 64)}}),
+                p.write_bytes(p.read_bytes()[:3000]),
+            )[0],
+            "not a readable checkpoint",
+        ),
+        (
+            "another module's",
+            lambda p: _torch_file(p, {"state_dict": {}, "hyper_parameters": {"lr": 0.1, "hidden": 8}}),
+            "not a wild-drive checkpoint",
+        ),
+        (
+            "pickled objects",
+            lambda p: _torch_file(p, {"state_dict": {}, "extra": _Pickled()}),
+            "objects beyond plain data",
+        ),
+    ],
+)
 def test_a_file_that_is_not_a_wild_drive_checkpoint_is_refused(tmp_path, fault, make, message):
     from wild_drive.training.checkpoint import CheckpointError, load_checkpoint
 
@@ -217,14 +244,17 @@ def _eval_cfg(*overrides: str):
         return compose("eval", overrides=["paths.data_dir=/nonexistent", "output_file=/nonexistent/m.json", *overrides])
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (["corruption=haze", "severity=abc"], "severity='abc' is not an integer"),
-    (["corruption=haze", "severity=9"], "severity=9 is out of range"),
-    (["corruption=hailstorm"], "unknown corruption 'hailstorm'.*haze"),
-    (["bridge_tokens=mixed"], "bridge_tokens='mixed'"),
-    (["decoding=beam"], "decoding='beam'.*structured"),
-    (["quantize=int4"], "quantize='int4'.*int8"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["corruption=haze", "severity=abc"], "severity='abc' is not an integer"),
+        (["corruption=haze", "severity=9"], "severity=9 is out of range"),
+        (["corruption=hailstorm"], "unknown corruption 'hailstorm'.*haze"),
+        (["bridge_tokens=mixed"], "bridge_tokens='mixed'"),
+        (["decoding=beam"], "decoding='beam'.*structured"),
+        (["quantize=int4"], "quantize='int4'.*int8"),
+    ],
+)
 def test_bad_eval_options_fail_before_the_checkpoint_loads(tmp_path, overrides, message):
     from wild_drive.registry import RegistryError
     from wild_drive.training.evaluate import evaluate
@@ -240,7 +270,9 @@ def test_an_eval_data_option_that_contradicts_the_checkpoint_is_refused():
 
     checkpoint = {"wild_drive": {"format": 1, "data": {"image_size": [72, 128], "max_points": None}}}
     assert checkpoint_data(_eval_cfg("ckpt=c.ckpt"), checkpoint)["image_size"] == [72, 128]  # taken from the checkpoint
-    with pytest.raises(ValueError, match=r"data.image_size=\[36, 64\] but the checkpoint c.ckpt was trained with \[72, 128\]"):
+    with pytest.raises(
+        ValueError, match=r"data.image_size=\[36, 64\] but the checkpoint c.ckpt was trained with \[72, 128\]"
+    ):
         checkpoint_data(_eval_cfg("ckpt=c.ckpt", "data.image_size=[36,64]"), checkpoint)
 
 
@@ -293,8 +325,10 @@ def test_a_new_run_over_a_started_one_is_refused_with_how_to_resume(smoke_config
     claim_run_folder(_train_cfg(smoke_config, run, "ckpt_path=last"), run)  # resuming it is fine
 
 
-@pytest.mark.parametrize("override, key", [("seed=1", "config.seed: 0 -> 1"),
-                                           ("bridge=qformer_tiny", "config.bridge.name: 'moroformer' -> 'qformer'")])
+@pytest.mark.parametrize(
+    "override, key",
+    [("seed=1", "config.seed: 0 -> 1"), ("bridge=qformer_tiny", "config.bridge.name: 'moroformer' -> 'qformer'")],
+)
 def test_a_run_folder_of_another_config_is_refused_with_the_difference(smoke_config, tmp_path, override, key):
     from wild_drive.training.run_folder import claim_run_folder
 

@@ -26,12 +26,32 @@ pytestmark = pytest.mark.slow
 SEED = 39
 MIN_KILLS = 20
 ATTEMPTS = {"synth": 8, "build": 8, "train": 4, "eval": 3}
-WORLD = dict(progress=False, splits={"training": 1, "validation": 1, "testing": 1}, duration_s=0.6,
-             lidar={"azimuth_res_deg": 4.0}, margin_m=25.0, write_pcd=False, write_car_bin=False,
-             write_dense_depth=False, image_width=64, image_height=36)
-TRAIN = ["+experiment=smoke", "test=false", "ckpt_path=auto", "logger=none", "trainer.limit_train_batches=1",
-         "trainer.limit_val_batches=1", "trainer.max_epochs=2", "phase.settings.phase2.max_epochs=1", "data.batch_size=2",
-         "+trainer.enable_model_summary=false", "+trainer.enable_progress_bar=false", "max_new_tokens=8"]
+WORLD = dict(
+    progress=False,
+    splits={"training": 1, "validation": 1, "testing": 1},
+    duration_s=0.6,
+    lidar={"azimuth_res_deg": 4.0},
+    margin_m=25.0,
+    write_pcd=False,
+    write_car_bin=False,
+    write_dense_depth=False,
+    image_width=64,
+    image_height=36,
+)
+TRAIN = [
+    "+experiment=smoke",
+    "test=false",
+    "ckpt_path=auto",
+    "logger=none",
+    "trainer.limit_train_batches=1",
+    "trainer.limit_val_batches=1",
+    "trainer.max_epochs=2",
+    "phase.settings.phase2.max_epochs=1",
+    "data.batch_size=2",
+    "+trainer.enable_model_summary=false",
+    "+trainer.enable_progress_bar=false",
+    "max_new_tokens=8",
+]
 
 
 def _child(step) -> None:
@@ -94,7 +114,9 @@ def _whole(folder: Path, patterns=("*.json", "*.jsonl")) -> None:
 def _files(root: Path) -> dict[str, bytes]:
     from wild_drive.atomic import is_temporary
 
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file() and not is_temporary(p)}
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file() and not is_temporary(p)
+    }
 
 
 def _train_cfg(data: Path, run: Path):
@@ -116,9 +138,18 @@ def _eval_cfg(ckpt: str, data: Path, out: Path):
     from wild_drive.config import config_dir
 
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        return compose("eval", overrides=[f"ckpt={ckpt}", f"paths.data_dir={data}", f"paths.output_dir={out}",
-                                          f"output_file={out / 'metrics.json'}", f"predictions_file={out / 'predictions.jsonl'}",
-                                          "+trainer.enable_model_summary=false", "+trainer.enable_progress_bar=false"])
+        return compose(
+            "eval",
+            overrides=[
+                f"ckpt={ckpt}",
+                f"paths.data_dir={data}",
+                f"paths.output_dir={out}",
+                f"output_file={out / 'metrics.json'}",
+                f"predictions_file={out / 'predictions.jsonl'}",
+                "+trainer.enable_model_summary=false",
+                "+trainer.enable_progress_bar=false",
+            ],
+        )
 
 
 def test_killed_steps_rerun_to_the_uninterrupted_result(tmp_path, one_thread):
@@ -138,18 +169,26 @@ def test_killed_steps_rerun_to_the_uninterrupted_result(tmp_path, one_thread):
 
     # synth
     synth_s = _run(lambda: generate(world_cfg, ref / "world", 0))
-    kills["synth"] = _kill_loop(lambda: generate(world_cfg, hit / "world", 0), ATTEMPTS["synth"], synth_s, rng,
-                                lambda: _whole(hit / "world", ("world.json", "fingerprint.json")), hit / "world")
+    kills["synth"] = _kill_loop(
+        lambda: generate(world_cfg, hit / "world", 0),
+        ATTEMPTS["synth"],
+        synth_s,
+        rng,
+        lambda: _whole(hit / "world", ("world.json", "fingerprint.json")),
+        hit / "world",
+    )
     assert _files(hit / "world") == _files(ref / "world")
 
     # build
     def build(side: Path):
-        return lambda: build_benchmark(side / "world", side / "data" / "orc2p", poses="file", progress=False,
-                                       log=lambda *a: None)
+        return lambda: build_benchmark(
+            side / "world", side / "data" / "orc2p", poses="file", progress=False, log=lambda *a: None
+        )
 
     build_s = _run(build(ref))
-    kills["build"] = _kill_loop(build(hit), ATTEMPTS["build"], build_s, rng, lambda: _whole(hit / "data" / "orc2p"),
-                                hit / "data" / "orc2p")
+    kills["build"] = _kill_loop(
+        build(hit), ATTEMPTS["build"], build_s, rng, lambda: _whole(hit / "data" / "orc2p"), hit / "data" / "orc2p"
+    )
     made, want = _files(hit / "data" / "orc2p"), _files(ref / "data" / "orc2p")
     assert made.keys() == want.keys()
     assert all(made[k] == want[k] for k in made if k != "metadata.json")  # manifests, trajectory set, anchors
@@ -168,9 +207,17 @@ def test_killed_steps_rerun_to_the_uninterrupted_result(tmp_path, one_thread):
         for path in (hit / "run").rglob("*.ckpt"):
             load_checkpoint(path)  # a partial checkpoint would not load
 
-    kills["train"] = _kill_loop(lambda: train(_train_cfg(hit / "data", hit / "run")), ATTEMPTS["train"],
-                                0.5 * train_s, rng, checkpoints_whole, hit / "run")
-    assert json.loads((hit / "run" / "metrics.json").read_text()) == json.loads((ref / "run" / "metrics.json").read_text())
+    kills["train"] = _kill_loop(
+        lambda: train(_train_cfg(hit / "data", hit / "run")),
+        ATTEMPTS["train"],
+        0.5 * train_s,
+        rng,
+        checkpoints_whole,
+        hit / "run",
+    )
+    assert json.loads((hit / "run" / "metrics.json").read_text()) == json.loads(
+        (ref / "run" / "metrics.json").read_text()
+    )
     for phase in ("phase1", "phase2"):
         done = [json.loads((side / "run" / phase / "done.json").read_text()) for side in (hit, ref)]
         assert Path(done[0]["best"]).name == Path(done[1]["best"]).name and done[0]["metrics"] == done[1]["metrics"]
@@ -185,13 +232,17 @@ def test_killed_steps_rerun_to_the_uninterrupted_result(tmp_path, one_thread):
         return lambda: evaluate(_eval_cfg(best, side / "data", side / "eval"))
 
     eval_s = _run(evaluation(ref))
-    kills["eval"] = _kill_loop(evaluation(hit), ATTEMPTS["eval"], eval_s, rng, lambda: _whole(hit / "eval"), hit / "eval")
+    kills["eval"] = _kill_loop(
+        evaluation(hit), ATTEMPTS["eval"], eval_s, rng, lambda: _whole(hit / "eval"), hit / "eval"
+    )
     reports = [json.loads((side / "eval" / "metrics.json").read_text()) for side in (hit, ref)]
     for report in reports:
         report.pop("checkpoint"), report["fingerprint"]["inputs"].pop("checkpoint")  # the run folders' paths
     assert reports[0] == reports[1]
     assert (hit / "eval" / "predictions.jsonl").read_bytes() == (ref / "eval" / "predictions.jsonl").read_bytes()
 
-    print(f"kills that hit a running step: {kills} ({sum(kills.values())} in all); uninterrupted: synth {synth_s:.1f} s, "
-          f"build {build_s:.1f} s, train {train_s:.1f} s, eval {eval_s:.1f} s")
+    print(
+        f"kills that hit a running step: {kills} ({sum(kills.values())} in all); uninterrupted: synth {synth_s:.1f} s, "
+        f"build {build_s:.1f} s, train {train_s:.1f} s, eval {eval_s:.1f} s"
+    )
     assert sum(kills.values()) >= MIN_KILLS, kills

@@ -78,11 +78,20 @@ def test_kiss_icp_recovers_poses_at_the_benchmark_frame_rate(tmp_path):
     absolute trajectory error against poses.txt stays within a few centimetres."""
     from wild_drive.synth import make_world
 
-    root = make_world(tmp_path, preset="tiny", seed=3, splits={"training": 1, "validation": 0, "testing": 0},
-                      duration_s=10.0, frame_stride=5, lidar={"azimuth_res_deg": 0.8})
+    root = make_world(
+        tmp_path,
+        preset="tiny",
+        seed=3,
+        splits={"training": 1, "validation": 0, "testing": 0},
+        duration_s=10.0,
+        frame_stride=5,
+        lidar={"azimuth_res_deg": 0.8},
+    )
     seq = ORAD3D(root).sequences("training")[0]
     errors, travelled = kiss_icp_errors(seq, min_range=2.0)
     ate = float(np.sqrt(np.mean(np.square(errors))))
-    print(f"KISS-ICP at 2 Hz: ATE (RMSE) {ate:.3f} m, final {errors[-1]:.3f} m over {travelled:.1f} m, {len(errors)} scans")
+    print(
+        f"KISS-ICP at 2 Hz: ATE (RMSE) {ate:.3f} m, final {errors[-1]:.3f} m over {travelled:.1f} m, {len(errors)} scans"
+    )
     assert travelled > 10.0
     assert ate < 0.10

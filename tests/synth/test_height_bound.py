@@ -24,7 +24,7 @@ def test_bound_covers_every_cell_of_the_range_and_is_exact_on_one_cell(shape):
     ix1 = np.minimum(ix0 + rng.integers(0, w, 500), w - 1)
     iy1 = np.minimum(iy0 + rng.integers(0, h, 500), h - 1)
     bound = pyramid.bound(ix0, iy0, ix1, iy1)
-    exact = np.array([cells[a:b + 1, c:d + 1].max() for a, b, c, d in zip(iy0, iy1, ix0, ix1)])
+    exact = np.array([cells[a : b + 1, c : d + 1].max() for a, b, c, d in zip(iy0, iy1, ix0, ix1)])
     assert (bound >= exact).all()
     assert (bound <= grid.max()).all()
     np.testing.assert_array_equal(pyramid.bound(ix0, iy0, ix0, iy0), cells[iy0, ix0])

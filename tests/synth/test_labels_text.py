@@ -40,13 +40,25 @@ def test_labels_in_vocabulary_and_text_parses_back(world_root):
 def test_text_wording_varies():
     from wild_drive.synth.scene_text import compose, parse
 
-    labels = {"weather": "foggy", "illumination": "twilight", "availability": "partially_blocked", "free_space": "front_left",
-              "terrain": "rock", "difficulty": "hard", "obstacle": "unknown", "obstacle_direction": "front_right",
-              "obstacle_distance": "near", "obstacle_range_m": 7.2, "suggested_action": "turn_left"}
+    labels = {
+        "weather": "foggy",
+        "illumination": "twilight",
+        "availability": "partially_blocked",
+        "free_space": "front_left",
+        "terrain": "rock",
+        "difficulty": "hard",
+        "obstacle": "unknown",
+        "obstacle_direction": "front_right",
+        "obstacle_distance": "near",
+        "obstacle_range_m": 7.2,
+        "suggested_action": "turn_left",
+    }
     texts = {compose(labels, np.random.default_rng(i)) for i in range(20)}
     assert len(texts) > 5
     for text in texts:
-        assert {k: v for k, v in parse(text).items() if k in labels} == {k: v for k, v in labels.items() if k != "obstacle_range_m"}
+        assert {k: v for k, v in parse(text).items() if k in labels} == {
+            k: v for k, v in labels.items() if k != "obstacle_range_m"
+        }
 
 
 def test_blocked_track_stops_the_vehicle_and_partial_blockage_swerves(scene_factory):
@@ -54,8 +66,16 @@ def test_blocked_track_stops_the_vehicle_and_partial_blockage_swerves(scene_fact
     ego = seq.ego
     assert ego.s_stop is not None
     assert ego.v[-1] == 0.0 and ego.s[-1] <= ego.s_stop + 1e-6
-    seq2, _ = scene_factory("cloudy", "daylight", seed=22, partial_probability=1.0, beside_probability=0.0,
-                            block_probability=0.0, duration_s=30.0, frame_stride=10)
+    seq2, _ = scene_factory(
+        "cloudy",
+        "daylight",
+        seed=22,
+        partial_probability=1.0,
+        beside_probability=0.0,
+        block_probability=0.0,
+        duration_s=30.0,
+        frame_stride=10,
+    )
     partial = [ob for ob in seq2.obstacles if ob.role == "partial" and ob.s < seq2.ego.s[-1]]
     assert partial
     for ob in partial:
@@ -64,7 +84,9 @@ def test_blocked_track_stops_the_vehicle_and_partial_blockage_swerves(scene_fact
 
 
 def test_cli_help_is_fast_and_names_presets():
-    out = subprocess.run([sys.executable, "-m", "wild_drive.synth", "--help"], capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "wild_drive.synth", "--help"], capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 0
     assert "preset: mini, tiny" in out.stdout or ("mini" in out.stdout and "tiny" in out.stdout)
 
@@ -72,8 +94,13 @@ def test_cli_help_is_fast_and_names_presets():
 def test_make_world_is_deterministic(tmp_path):
     from wild_drive.synth import make_world
 
-    kw = dict(splits={"training": 1, "validation": 0, "testing": 0}, duration_s=0.3, image_width=64, image_height=36,
-              lidar={"azimuth_res_deg": 4.0})
+    kw = dict(
+        splits={"training": 1, "validation": 0, "testing": 0},
+        duration_s=0.3,
+        image_width=64,
+        image_height=36,
+        lidar={"azimuth_res_deg": 4.0},
+    )
     a = make_world(tmp_path / "a", preset="tiny", seed=4, **kw)
     b = make_world(tmp_path / "b", preset="tiny", seed=4, **kw)
     for sub in ("image_data", "lidar_data", "labels"):
@@ -83,8 +110,17 @@ def test_make_world_is_deterministic(tmp_path):
         assert all(x.read_bytes() == y.read_bytes() for x, y in zip(fa, fb))
 
 
-PLACEMENT = dict(first_event_m=[7.0, 7.0], partial_inset_m=[1.0, 1.0], beside_offset_m=[2.0, 2.0], block_at_m=[12.0, 12.0],
-                 block_offset_m=[0.6, 0.6], partial_probability=0.5, beside_probability=0.5, duration_s=30.0, frame_stride=10)
+PLACEMENT = dict(
+    first_event_m=[7.0, 7.0],
+    partial_inset_m=[1.0, 1.0],
+    beside_offset_m=[2.0, 2.0],
+    block_at_m=[12.0, 12.0],
+    block_offset_m=[0.6, 0.6],
+    partial_probability=0.5,
+    beside_probability=0.5,
+    duration_s=30.0,
+    frame_stride=10,
+)
 
 
 def test_placement_options_put_the_events_where_asked(scene_factory):

@@ -55,8 +55,11 @@ def test_an_obstacle_the_sensors_do_not_show_does_not_count(scene_factory):
         without = obstacle_labels(seq.obstacles, seq.track, s, pose, everyone - {hidden})
         assert without["obstacle_index"] != hidden
         entry = [o for o in without["obstacles_ahead"] if o["x"] == labels["obstacles_ahead"][0]["x"]]
-        assert all(o["role"] == "off" for o in without["obstacles_ahead"]
-                   if abs(o["x"] - round(float(_xy(seq, hidden, pose)[0]), 2)) < 1e-9), entry
+        assert all(
+            o["role"] == "off"
+            for o in without["obstacles_ahead"]
+            if abs(o["x"] - round(float(_xy(seq, hidden, pose)[0]), 2)) < 1e-9
+        ), entry
         nothing = obstacle_labels(seq.obstacles, seq.track, s, pose, set())
         assert nothing["obstacle"] == "none" and all(o["role"] == "off" for o in nothing["obstacles_ahead"])
         checked += 1
@@ -75,8 +78,14 @@ def test_a_blocked_track_frees_the_side_away_from_the_blocks_offset(scene_factor
     the side away from its crown."""
     from wild_drive.synth.labels import drivable_labels
 
-    placement = dict(first_event_m=[40.0, 40.0], block_at_m=[12.0, 12.0], block_offset_m=[0.4, 0.4], duration_s=30.0,
-                     frame_stride=10, block_probability=1.0)
+    placement = dict(
+        first_event_m=[40.0, 40.0],
+        block_at_m=[12.0, 12.0],
+        block_offset_m=[0.4, 0.4],
+        duration_s=30.0,
+        frame_stride=10,
+        block_probability=1.0,
+    )
     classes = set()
     for seed in range(5, 17):
         seq, _ = scene_factory("cloudy", "daylight", seed=seed, **placement)
@@ -108,5 +117,5 @@ def test_no_sunny_night_and_conditions_stay_balanced():
             conditions = assign_conditions(n, np.random.default_rng(seed))
             assert ("sunny", "darkness") not in conditions
             weathers, illums = Counter(w for w, _ in conditions), Counter(i for _, i in conditions)
-            assert max(weathers.values()) - min(weathers[w] for w in WEATHERS[:min(n, 5)]) <= 1
-            assert max(illums.values()) - min(illums[i] for i in ILLUMINATIONS[:min(n, 4)]) <= 1
+            assert max(weathers.values()) - min(weathers[w] for w in WEATHERS[: min(n, 5)]) <= 1
+            assert max(illums.values()) - min(illums[i] for i in ILLUMINATIONS[: min(n, 4)]) <= 1

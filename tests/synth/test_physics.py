@@ -23,7 +23,9 @@ def _high_freq(frame):
     (sky and far field: smooth without precipitation)."""
     img = frame.camera.image.astype(np.float64).mean(2)
     img = img[: img.shape[0] // 2] / img.mean()
-    return float(np.abs(img[1:-1, 1:-1] - 0.25 * (img[:-2, 1:-1] + img[2:, 1:-1] + img[1:-1, :-2] + img[1:-1, 2:])).mean())
+    return float(
+        np.abs(img[1:-1, 1:-1] - 0.25 * (img[:-2, 1:-1] + img[2:, 1:-1] + img[1:-1, :-2] + img[1:-1, 2:])).mean()
+    )
 
 
 def _speckle(frame):
@@ -62,7 +64,7 @@ def test_precipitation_streaks_and_lidar_clutter(scene_factory, weather):
     assert _speckle(wet) > 1.5 * _speckle(base)  # streaks / flakes in the image (measured ~2x)
     assert len(wet.lidar.points_raw) < 0.97 * len(base.lidar.points_raw)  # dropouts (net of clutter)
     air = lambda f: int(((_ranges(f) < 15) & (f.lidar.points_raw[:, 2] > 0.0)).sum())  # noqa: E731
-    assert air(wet) > air(base) + 20                                # clutter in the air
+    assert air(wet) > air(base) + 20  # clutter in the air
 
 
 def test_sunny_sky_is_blue_cloudy_is_grey_lidar_the_same(scene_factory):
@@ -77,5 +79,10 @@ def test_every_weather_has_a_distinct_trace(scene_factory):
     stats = {}
     for weather in ("sunny", "cloudy", "rainy", "snowy", "foggy"):
         f = _frame(scene_factory, weather, "daylight")
-        stats[weather] = (round(_brightness(f), 3), round(_high_freq(f), 4), len(f.lidar.points_raw), round(float(_ranges(f).max()), 1))
+        stats[weather] = (
+            round(_brightness(f), 3),
+            round(_high_freq(f), 4),
+            len(f.lidar.points_raw),
+            round(float(_ranges(f).max()), 1),
+        )
     assert len(set(stats.values())) == 5, stats

@@ -14,10 +14,14 @@ def frames():
 
 
 def test_each_condition_is_rendered_and_labelled_as_asked(frames):
-    assert [(f.weather, f.illumination) for f in frames] == [("cloudy", "daylight"), ("cloudy", "darkness"),
-                                                            ("foggy", "daylight")]
+    assert [(f.weather, f.illumination) for f in frames] == [
+        ("cloudy", "daylight"),
+        ("cloudy", "darkness"),
+        ("foggy", "daylight"),
+    ]
     assert [(f.labels["weather"], f.labels["illumination"]) for f in frames] == [
-        (f.weather, f.illumination) for f in frames]
+        (f.weather, f.illumination) for f in frames
+    ]
     assert all(f.image.shape == (72, 128, 3) and f.image.dtype == np.uint8 for f in frames)  # the tiny preset's camera
 
 

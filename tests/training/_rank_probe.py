@@ -28,5 +28,7 @@ class RankProbe(Callback):
         self.out_dir.mkdir(parents=True, exist_ok=True)
         # parameters: batch-norm statistics are each rank's own without sync_batchnorm (CUDA only)
         state = {k: v.detach().cpu().clone() for k, v in pl_module.named_parameters()}
-        torch.save({"world_size": trainer.world_size, "train": self.train, "val": self.val, "state": state},
-                   self.out_dir / f"rank{trainer.global_rank}.pt")
+        torch.save(
+            {"world_size": trainer.world_size, "train": self.train, "val": self.val, "state": state},
+            self.out_dir / f"rank{trainer.global_rank}.pt",
+        )

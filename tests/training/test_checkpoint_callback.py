@@ -25,8 +25,16 @@ def _fit(dirpath, epochs: int, ckpt_path=None) -> None:
         cfg = compose("train", overrides=["+experiment=smoke"])
     callback = instantiate(cfg.callbacks.model_checkpoint, dirpath=str(dirpath / "checkpoints"))
     torch.manual_seed(0)
-    trainer = L.Trainer(max_epochs=epochs, limit_train_batches=2, limit_val_batches=1, callbacks=[callback],
-                        logger=False, enable_progress_bar=False, enable_model_summary=False, default_root_dir=str(dirpath))
+    trainer = L.Trainer(
+        max_epochs=epochs,
+        limit_train_batches=2,
+        limit_val_batches=1,
+        callbacks=[callback],
+        logger=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=str(dirpath),
+    )
     trainer.fit(Logged(), ckpt_path=ckpt_path, weights_only=False)
 
 

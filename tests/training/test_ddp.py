@@ -20,14 +20,29 @@ HERE = Path(__file__).resolve().parent
 @pytest.fixture(scope="module")
 def ddp_run(tiny_orc2p: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
     run_dir, probe_dir = tmp_path_factory.mktemp("ddp"), tmp_path_factory.mktemp("probe")
-    env = {**os.environ, "WANDB_MODE": "offline", "OMP_NUM_THREADS": "1",
-           "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
-    overrides = ["+experiment=smoke", f"paths.data_dir={tiny_orc2p}", f"hydra.run.dir={run_dir}", "trainer=ddp",
-                 "trainer.devices=2", "trainer.accelerator=cpu", "phase.phases=[1]",
-                 "trainer.limit_train_batches=2", "trainer.limit_test_batches=1.0", "+trainer.num_sanity_val_steps=0",
-                 "+callbacks.probe._target_=_rank_probe.RankProbe", f"+callbacks.probe.out_dir={probe_dir}"]
-    result = subprocess.run([sys.executable, "-m", "wild_drive.train", *overrides], capture_output=True, text=True,
-                            env=env, timeout=300)
+    env = {
+        **os.environ,
+        "WANDB_MODE": "offline",
+        "OMP_NUM_THREADS": "1",
+        "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]),
+    }
+    overrides = [
+        "+experiment=smoke",
+        f"paths.data_dir={tiny_orc2p}",
+        f"hydra.run.dir={run_dir}",
+        "trainer=ddp",
+        "trainer.devices=2",
+        "trainer.accelerator=cpu",
+        "phase.phases=[1]",
+        "trainer.limit_train_batches=2",
+        "trainer.limit_test_batches=1.0",
+        "+trainer.num_sanity_val_steps=0",
+        "+callbacks.probe._target_=_rank_probe.RankProbe",
+        f"+callbacks.probe.out_dir={probe_dir}",
+    ]
+    result = subprocess.run(
+        [sys.executable, "-m", "wild_drive.train", *overrides], capture_output=True, text=True, env=env, timeout=300
+    )
     assert result.returncode == 0, f"DDP training failed:\n{result.stdout[-3000:]}\n{result.stderr[-6000:]}"
     ranks = [torch.load(probe_dir / f"rank{r}.pt", weights_only=False) for r in range(2)]
     return run_dir, ranks
@@ -67,7 +82,9 @@ def test_logged_training_loss_is_the_ranks_mean(ddp_run):
 def test_logged_validation_loss_is_the_mean_over_both_ranks_batches(ddp_run):
     run_dir, ranks = ddp_run
     own = [_mean(r["val"]) for r in ranks]
-    assert own[0] != pytest.approx(own[1], rel=1e-4), "both ranks saw the same validation loss: the check would not tell"
+    assert own[0] != pytest.approx(own[1], rel=1e-4), (
+        "both ranks saw the same validation loss: the check would not tell"
+    )
     (logged,) = [float(row["val/loss"]) for row in _logged(run_dir) if row.get("val/loss")]
     assert logged == pytest.approx(_mean(ranks[0]["val"] + ranks[1]["val"]), rel=1e-5)
 

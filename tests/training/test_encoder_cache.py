@@ -13,7 +13,12 @@ import torch
 from wild_drive.data.collate import collate
 from wild_drive.training.encoder_cache import attach_tokens, cached_kinds, encoder_cache
 
-ROW = ("phase=phase1", "data.augmentations=[mirror]", "phase.phase1_modality_drop=true", "phase.phase1_encoder_epochs=0")
+ROW = (
+    "phase=phase1",
+    "data.augmentations=[mirror]",
+    "phase.phase1_modality_drop=true",
+    "phase.phase1_encoder_epochs=0",
+)
 
 
 @pytest.fixture(scope="module")
@@ -108,8 +113,12 @@ def test_a_cache_made_under_other_encoder_weights_is_rebuilt(row, tmp_path, one_
     _attach(module, data, tmp_path)
     first = dataset.encoder_tokens["lidar"]
     files = sorted(p.name for p in tmp_path.iterdir())
-    assert [f.split("-")[:2] for f in files] == [["camera", "training"], ["camera", "validation"],
-                                                 ["lidar", "training"], ["lidar", "validation"]]
+    assert [f.split("-")[:2] for f in files] == [
+        ["camera", "training"],
+        ["camera", "validation"],
+        ["lidar", "training"],
+        ["lidar", "validation"],
+    ]
     with torch.no_grad():  # another encoder stage's LiDAR encoder
         next(module.model.lidar_encoder.parameters()).add_(0.5)
     dataset.encoder_tokens = {}
@@ -155,7 +164,10 @@ def test_a_half_written_cache_is_not_read(row, tmp_path, monkeypatch, one_thread
         path.write_bytes(head)
     dataset.encoder_tokens = {}
     _attach(module, data, tmp_path)
-    assert {k: torch.equal(s.tokens, expected[k]) for k, s in dataset.encoder_tokens.items()} == {"camera": True, "lidar": True}
+    assert {k: torch.equal(s.tokens, expected[k]) for k, s in dataset.encoder_tokens.items()} == {
+        "camera": True,
+        "lidar": True,
+    }
 
 
 def test_only_fixed_encoders_of_cacheable_splits_are_cached(row, smoke_config, tiny_orc2p, tmp_path):
@@ -178,7 +190,9 @@ def test_only_fixed_encoders_of_cacheable_splits_are_cached(row, smoke_config, t
     data_c.datasets["training"].transforms.append(lambda sample, seed: sample)  # an unknown transform
     _attach(module_c, data_c, tmp_path)
     assert data_c.datasets["training"].encoder_tokens == {} and set(data_c.datasets["validation"].encoder_tokens) == {
-        "camera", "lidar"}
+        "camera",
+        "lidar",
+    }
 
 
 def test_cached_tokens_never_reach_an_encoder_that_trains(row, tmp_path):

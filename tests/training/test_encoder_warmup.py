@@ -94,8 +94,9 @@ def test_encoders_stay_as_the_warmup_left_them(smoke_components, batch, at_epoch
     model = frozen.model
     encoders = (model.camera_encoder, model.lidar_encoder)
     # the optimiser holds every phase-1 parameter (as configure_optimizers builds it, before any epoch starts)
-    optimiser = torch.optim.AdamW([p for p in frozen.parameters() if p.requires_grad], lr=1e-3, weight_decay=0.01,
-                                  fused=True)
+    optimiser = torch.optim.AdamW(
+        [p for p in frozen.parameters() if p.requires_grad], lr=1e-3, weight_decay=0.01, fused=True
+    )
     for epoch, fixed in ((0, False), (1, True), (0, False)):  # back to 0: a resume into the warm-up trains them again
         at_epoch(frozen, epoch).on_train_epoch_start()
         frozen.train()
@@ -122,7 +123,8 @@ def test_fixed_encoders_need_a_warmup(smoke_components, at_epoch):
     assert not at_epoch(phase2, 3).encoders_fixed()  # phase 2 freezes all but the router anyway
     phase2.on_train_epoch_start()
     assert {n for n, p in phase2.named_parameters() if p.requires_grad} == {
-        n for n, p in phase2.named_parameters() if n.startswith("model.bridge.") and p.requires_grad}
+        n for n, p in phase2.named_parameters() if n.startswith("model.bridge.") and p.requires_grad
+    }
     assert not any(p.requires_grad for e in phase2.encoders() for p in e.parameters())
 
 
@@ -137,13 +139,25 @@ def test_the_schedule_restarts_where_the_warmup_ends(smoke_components, tiny_orc2
     from wild_drive.training.datamodule import ORC2PDataModule
 
     torch.manual_seed(0)
-    built = WildDriveModule(components=smoke_components("freespace_head={name: cells}"), phase=1, phase1_encoder_epochs=1,
-                            phase1_restart_schedule=True, optimizer={"lr": 1e-3, "warmup_steps": 2})
+    built = WildDriveModule(
+        components=smoke_components("freespace_head={name: cells}"),
+        phase=1,
+        phase1_encoder_epochs=1,
+        phase1_restart_schedule=True,
+        optimizer={"lr": 1e-3, "warmup_steps": 2},
+    )
     rates = []
     built.on_train_batch_start = lambda batch, index: rates.append(built.trainer.optimizers[0].param_groups[0]["lr"])
     data = ORC2PDataModule(manifest_dir=str(tiny_orc2p / "orc2p"), batch_size=2, freespace=True)
-    trainer = L.Trainer(max_epochs=2, limit_train_batches=4, limit_val_batches=0, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False)
+    trainer = L.Trainer(
+        max_epochs=2,
+        limit_train_batches=4,
+        limit_val_batches=0,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+    )
     trainer.fit(built, datamodule=data)
     assert len(rates) == 8
     assert rates[3] < rates[4] == pytest.approx(rates[0])  # step 4, the first after the warm-up: the full rate again

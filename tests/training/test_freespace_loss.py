@@ -9,7 +9,6 @@ import torch
 from _dense_heads import first_and_last, reached
 from wild_drive.training.module import WildDriveModule
 
-
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 

@@ -44,8 +44,13 @@ class _Frames(torch.utils.data.Dataset):
 
 
 def _record(i: int) -> dict:
-    return {"index": i, "trajs": [[[0.5 * i, 1.0 + i], [i, 2.0 + 2 * i]]], "mode_logits": [0.0],
-            "waypoints": [[0.0, 1.0], [0.0, 2.0 + i]], "waypoint_mask": [True, i % 3 != 0]}
+    return {
+        "index": i,
+        "trajs": [[[0.5 * i, 1.0 + i], [i, 2.0 + 2 * i]]],
+        "mode_logits": [0.0],
+        "waypoints": [[0.0, 1.0], [0.0, 2.0 + i]],
+        "waypoint_mask": [True, i % 3 != 0],
+    }
 
 
 class _Recorder(L.LightningModule):
@@ -69,14 +74,23 @@ class _Recorder(L.LightningModule):
 
     def test_dataloader(self):
         data = _Frames()
-        return DataLoader(data, batch_size=2, sampler=EpochSeededSampler(len(data), seed=0, shuffle=False, dataset=data))
+        return DataLoader(
+            data, batch_size=2, sampler=EpochSeededSampler(len(data), seed=0, shuffle=False, dataset=data)
+        )
 
 
 @pytest.mark.slow
 def test_two_gloo_ranks_gather_the_one_process_report(tmp_path):
     want = [_record(i) for i in range(SIZE)]
-    trainer = L.Trainer(accelerator="cpu", devices=2, strategy="ddp_fork", logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False)
+    trainer = L.Trainer(
+        accelerator="cpu",
+        devices=2,
+        strategy="ddp_fork",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+    )
     trainer.test(_Recorder(str(tmp_path)))
     seen = []
     for rank in range(2):
@@ -86,4 +100,6 @@ def test_two_gloo_ranks_gather_the_one_process_report(tmp_path):
     assert seen == [[0, 2, 4, 6], [1, 3, 5, 0]]  # sharded by Lightning's sampler, frame 0 padding rank 1
     assert trajectory_metrics(got, HORIZONS) == trajectory_metrics(want, HORIZONS)
     shard = [_record(i) for i in DistributedSampler(range(SIZE), num_replicas=2, rank=0, shuffle=False)]
-    assert trajectory_metrics(shard, HORIZONS) != trajectory_metrics(want, HORIZONS)  # rank 0's shard alone would not do
+    assert trajectory_metrics(shard, HORIZONS) != trajectory_metrics(
+        want, HORIZONS
+    )  # rank 0's shard alone would not do

@@ -19,8 +19,15 @@ def _trainable(module) -> set[str]:
 def test_phase_one_trains_llm_bridge_planner_and_encoders(components):
     module = WildDriveModule(components=components, phase=1)
     trainable = _trainable(module)
-    parts = ("model.llm.", "model.bridge.", "model.planner.", "model.lidar_encoder.", "model.camera_encoder.", "model.slot_head.",
-             "model.scene_slot_head.")
+    parts = (
+        "model.llm.",
+        "model.bridge.",
+        "model.planner.",
+        "model.lidar_encoder.",
+        "model.camera_encoder.",
+        "model.slot_head.",
+        "model.scene_slot_head.",
+    )
     for part in parts:
         assert any(name.startswith(part) for name in trainable), f"phase 1 trains nothing under {part}"
     # the tiny LLM trains from scratch: its (tied) embedding too
@@ -78,8 +85,16 @@ def test_a_clipped_step_runs_in_each_precision(components, tiny_orc2p, precision
 
     module = WildDriveModule(components=components, phase=1)
     data = ORC2PDataModule(manifest_dir=str(tiny_orc2p / "orc2p"), batch_size=2)
-    trainer = L.Trainer(max_steps=1, limit_val_batches=0, precision=precision, gradient_clip_val=1.0, logger=False,
-                        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
+    trainer = L.Trainer(
+        max_steps=1,
+        limit_val_batches=0,
+        precision=precision,
+        gradient_clip_val=1.0,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+    )
     before = module.model.planner.state_dict()
     before = {k: v.clone() for k, v in before.items()}
     trainer.fit(module, datamodule=data)
@@ -97,7 +112,9 @@ def test_one_rate_for_all_by_default(components):
 
 
 def test_lr_scale_gives_each_group_its_rate(components):
-    module = WildDriveModule(components=components, phase=1, optimizer={"lr": 1e-3, "lr_scale": {"llm": 3.0, "bridge": 0.5}})
+    module = WildDriveModule(
+        components=components, phase=1, optimizer={"lr": 1e-3, "lr_scale": {"llm": 3.0, "bridge": 0.5}}
+    )
     groups = module.parameter_groups()
     rates = {g["name"]: g["lr"] for g in groups}
     assert rates["llm"] == pytest.approx(3e-3) and rates["bridge"] == pytest.approx(5e-4)
@@ -122,10 +139,18 @@ def test_lr_scale_holds_through_the_schedule(components, tiny_orc2p):
 
     from wild_drive.training.datamodule import ORC2PDataModule
 
-    module = WildDriveModule(components=components, phase=1, optimizer={"lr": 1e-3, "warmup_steps": 4, "lr_scale": {"llm": 4.0}})
+    module = WildDriveModule(
+        components=components, phase=1, optimizer={"lr": 1e-3, "warmup_steps": 4, "lr_scale": {"llm": 4.0}}
+    )
     data = ORC2PDataModule(manifest_dir=str(tiny_orc2p / "orc2p"), batch_size=2)
-    trainer = L.Trainer(max_steps=2, limit_val_batches=0, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False)
+    trainer = L.Trainer(
+        max_steps=2,
+        limit_val_batches=0,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+    )
     trainer.fit(module, datamodule=data)
     rates = {g["name"]: g["lr"] for g in trainer.optimizers[0].param_groups}
     assert rates["llm"] == pytest.approx(4 * rates["bridge"]) and rates["bridge"] < 1e-3  # warm-up / decay on both

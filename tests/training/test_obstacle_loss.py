@@ -59,13 +59,19 @@ def test_cells_roles_adds_the_role_loss_of_the_listed_obstacles(smoke_components
     from wild_drive.models.heads.obstacle import ObstacleCells
 
     torch.manual_seed(0)
-    model = WildDriveModule(components=smoke_components("obstacle_head={name: cells_roles, role_weight: 2.0}"), phase=1).model
+    model = WildDriveModule(
+        components=smoke_components("obstacle_head={name: cells_roles, role_weight: 2.0}"), phase=1
+    ).model
     model.set_routing("all")
     assert batch.extras["obstacle_roles_present"].all() and (batch.extras["obstacle_roles"][..., 2] > 0).any()
     head = model.obstacle_head
     with torch.no_grad():
         scene = model.encode(batch)
-        total, cells, roles = head.loss(scene, batch), ObstacleCells.loss(head, scene, batch), head.role_loss(scene, batch)
+        total, cells, roles = (
+            head.loss(scene, batch),
+            ObstacleCells.loss(head, scene, batch),
+            head.role_loss(scene, batch),
+        )
     assert roles > 0 and torch.isclose(total, cells + 2.0 * roles)
     model.zero_grad()
     model(batch).losses["obstacle"].backward()

@@ -57,8 +57,12 @@ def test_a_row_starts_from_the_stages_encoders_and_its_own_bridge(smoke_componen
     torch.save({"state_dict": stage.state_dict(), "hyper_parameters": dict(stage.hparams)}, path)
 
     torch.manual_seed(1)
-    row = WildDriveModule(components=smoke_components("bridge=qformer_tiny"), phase=1, phase1_freeze_encoders=True,
-                          phase1_encoders_given=True)
+    row = WildDriveModule(
+        components=smoke_components("bridge=qformer_tiny"),
+        phase=1,
+        phase1_freeze_encoders=True,
+        phase1_encoders_given=True,
+    )
     fresh_bridge = _state(row.model.bridge)
     load_encoder_stage(row, str(path))
     for kind in ENCODER_SIDE:

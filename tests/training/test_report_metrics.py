@@ -15,17 +15,30 @@ from wild_drive.training.report import format_table, model_label, summarize
 def _record(weather: str, illumination: str, right: bool, error: float) -> dict:
     labels = {slot: "a" for slot in SLOTS}
     answer = labels if right else {slot: "b" for slot in SLOTS}
-    return {"weather": weather, "illumination": illumination, "labels": labels, "caption": "Suggestion: stop.",
-            "predicted_caption": "Suggestion: stop." if right else "nothing", "predicted_labels": answer,
-            "trajs": [[[error, 1.0]]], "mode_logits": [0.0], "waypoints": [[0.0, 1.0]], "waypoint_mask": [True],
-            "velocity": [0.0, 1.0]}
+    return {
+        "weather": weather,
+        "illumination": illumination,
+        "labels": labels,
+        "caption": "Suggestion: stop.",
+        "predicted_caption": "Suggestion: stop." if right else "nothing",
+        "predicted_labels": answer,
+        "trajs": [[[error, 1.0]]],
+        "mode_logits": [0.0],
+        "waypoints": [[0.0, 1.0]],
+        "waypoint_mask": [True],
+        "velocity": [0.0, 1.0],
+    }
 
 
 def test_each_condition_is_scored_on_its_own_frames(tmp_path):
     manifest = tmp_path / "training.jsonl"
     manifest.write_text(json.dumps({"labels": {slot: "a" for slot in SLOTS}}) + "\n")
-    records = [_record("rainy", "day", True, 1.0), _record("rainy", "night", False, 3.0),
-               _record("sunny", "night", False, 5.0), _record("sunny", "night", False, 7.0)]
+    records = [
+        _record("rainy", "day", True, 1.0),
+        _record("rainy", "night", False, 3.0),
+        _record("sunny", "night", False, 5.0),
+        _record("sunny", "night", False, 7.0),
+    ]
     for record, counts in zip(records, ([3, 0, 1], [1, 0, 3], [0, 4, 0], [0, 2, 2])):
         record["route_counts"] = counts  # [LiDAR, camera, fusion] queries
     report = summarize(records, train_manifest=manifest, horizons=[1.0])
@@ -57,12 +70,20 @@ def test_parameters_are_counted_per_component_and_tied_weights_once():
 
 
 def test_the_table_names_the_model_the_checkpoint_holds():
-    components = {"camera_encoder": None, "lidar_encoder": {"name": "voxelnet"}, "bridge": {"name": "qformer"},
-                  "llm": {"name": "qwen2"}, "planner": {"name": "gru"}}
+    components = {
+        "camera_encoder": None,
+        "lidar_encoder": {"name": "voxelnet"},
+        "bridge": {"name": "qformer"},
+        "llm": {"name": "qwen2"},
+        "planner": {"name": "gru"},
+    }
     label = model_label(components)
     assert label == "voxelnet > qformer > qwen2 > gru"
     planning = {"fde_10s": 1.0, "min_ade": 2.0}
-    report = {"model": label, "planning": planning, "baselines": {"majority_class": {"slot_accuracy": None},
-                                                                  "constant_velocity": {"planning": planning}}}
+    report = {
+        "model": label,
+        "planning": planning,
+        "baselines": {"majority_class": {"slot_accuracy": None}, "constant_velocity": {"planning": planning}},
+    }
     first_row = format_table(report).splitlines()[1]
     assert first_row.startswith(label + " | ") and "Wild-Drive" not in format_table(report)

@@ -34,15 +34,20 @@ def test_a_checkpoint_with_the_retired_options_at_their_values_loads_with_its_we
 
 
 def test_only_the_named_component_loses_its_retired_options():
-    components = {"bridge": {"name": "qformer", "dim": 64, "cross_attention_freq": 1, "hidden": 5},
-                  "planner": {"name": "gru", "hidden": 64}}
+    components = {
+        "bridge": {"name": "qformer", "dim": 64, "cross_attention_freq": 1, "hidden": 5},
+        "planner": {"name": "gru", "hidden": 64},
+    }
     out = without_retired(components)
     assert out == {"bridge": {"name": "qformer", "dim": 64, "hidden": 5}, "planner": {"name": "gru", "hidden": 64}}
     assert without_retired({"bridge": {"name": "moroformer", "proposal_tasks": ()}}) == {
-        "bridge": {"name": "moroformer", "expert_windows": True, "self_attention": "task"}}
+        "bridge": {"name": "moroformer", "expert_windows": True, "self_attention": "task"}
+    }
     with pytest.raises(ValueError, match=r"bridge 'qformer' has cross_attention_freq=2"):
         without_retired({"bridge": {"name": "qformer", "cross_attention_freq": 2}})
-    with pytest.raises(ValueError, match=r"old.ckpt: bridge 'moroformer' has query_positions=True, an option that was removed"):
+    with pytest.raises(
+        ValueError, match=r"old.ckpt: bridge 'moroformer' has query_positions=True, an option that was removed"
+    ):
         without_retired({"bridge": {"name": "moroformer", "query_positions": True}}, "checkpoint old.ckpt")
 
 

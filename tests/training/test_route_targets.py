@@ -43,7 +43,9 @@ def test_the_target_is_the_expert_the_llm_scores_highest(module, batch, monkeypa
     assert targets.shape == (batch.size, len(bridge.routed_tasks))
     with torch.no_grad():
         sums = torch.stack([bridge.with_expert(routed, e).tokens.float().sum((1, 2)) for e in range(3)], -1)  # (B, 3)
-    assert torch.equal(targets, sums.argmax(-1)[:, None].expand_as(targets))  # a task's factor is the same for every expert
+    assert torch.equal(
+        targets, sums.argmax(-1)[:, None].expand_as(targets)
+    )  # a task's factor is the same for every expert
     assert len(calls) == 3 * len(bridge.routed_tasks)
 
 
@@ -68,7 +70,7 @@ def test_phase_two_learns_the_targets_per_task(module, batch):
     k = bridge.queries_per_task
     for i, task in enumerate(bridge.routed_tasks):  # each task's queries are pulled towards its own target
         assert TASKS[int(bridge.route_task[i * k])] == task
-        assert (logits.grad[0, i * k:(i + 1) * k, targets[0, i]] < 0).all()
+        assert (logits.grad[0, i * k : (i + 1) * k, targets[0, i]] < 0).all()
     module.train()
     step = module._losses(batch, "train")
     assert torch.isfinite(step)

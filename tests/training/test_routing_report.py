@@ -7,27 +7,41 @@ import json
 import torch
 
 from wild_drive.batch import SLOTS
-
 from wild_drive.training.records import prediction_records
 from wild_drive.training.report import routing_share, summarize
 
 
 def _record(illumination: str, weather: str, by_task: dict[str, list[int]]) -> dict:
-    return {"illumination": illumination, "weather": weather, "route_counts_by_task": by_task,
-            "route_counts": [sum(c[e] for c in by_task.values()) for e in range(3)]}
+    return {
+        "illumination": illumination,
+        "weather": weather,
+        "route_counts_by_task": by_task,
+        "route_counts": [sum(c[e] for c in by_task.values()) for e in range(3)],
+    }
 
 
 def test_shares_per_task_and_condition_are_the_counts_fractions(tmp_path):
-    records = [_record("night", "clear", {"terrain": [4, 0, 0], "obstacle": [2, 2, 0]}),
-               _record("day", "clear", {"terrain": [0, 1, 3], "obstacle": [0, 0, 4]})]
-    assert routing_share(records, lambda r: r["route_counts_by_task"]["terrain"]) == {"lidar": 0.5, "camera": 0.125,
-                                                                                      "fusion": 0.375}
+    records = [
+        _record("night", "clear", {"terrain": [4, 0, 0], "obstacle": [2, 2, 0]}),
+        _record("day", "clear", {"terrain": [0, 1, 3], "obstacle": [0, 0, 4]}),
+    ]
+    assert routing_share(records, lambda r: r["route_counts_by_task"]["terrain"]) == {
+        "lidar": 0.5,
+        "camera": 0.125,
+        "fusion": 0.375,
+    }
     labels = {slot: "x" for slot in SLOTS}
     manifest = tmp_path / "training.jsonl"
     manifest.write_text(json.dumps({"labels": labels}) + "\n")
     for r in records:  # what summarize needs besides the routing
-        r.update(labels=labels, trajs=[[[0.0, 0.0]]], mode_logits=[0.0], waypoints=[[0.0, 0.0]], waypoint_mask=[True],
-                 velocity=[0.0, 0.0])
+        r.update(
+            labels=labels,
+            trajs=[[[0.0, 0.0]]],
+            mode_logits=[0.0],
+            waypoints=[[0.0, 0.0]],
+            waypoint_mask=[True],
+            velocity=[0.0, 0.0],
+        )
     report = summarize(records, train_manifest=manifest, horizons=[1.0])
     assert report["routing_share_by_task"]["obstacle"] == {"lidar": 0.25, "camera": 0.25, "fusion": 0.5}
     assert report["routing_share_by_illumination"]["night"]["terrain"] == {"lidar": 1.0, "camera": 0.0, "fusion": 0.0}
@@ -49,5 +63,5 @@ def test_records_count_each_routed_tasks_queries(smoke_components, tiny_orc2p):
     for record, assignment in zip(records, bridged.route_assignment):
         assert list(record["route_counts_by_task"]) == list(model.bridge.routed_tasks)
         for i, task in enumerate(model.bridge.routed_tasks):  # routed queries are task after task, K each
-            expected = torch.bincount(assignment[i * k:(i + 1) * k], minlength=3).tolist()
+            expected = torch.bincount(assignment[i * k : (i + 1) * k], minlength=3).tolist()
             assert record["route_counts_by_task"][task] == expected

@@ -25,5 +25,7 @@ def test_a_restart_runs_the_same_schedule_over_what_is_left():
     assert first == pytest.approx([lr_factor(step, restart, 20) for step in range(restart)])
     second = [lr_factor(step, total, 20, restart) for step in range(restart, total)]
     assert second == pytest.approx([lr_factor(step, total - restart, 20) for step in range(total - restart)])
-    assert lr_factor(restart - 1, total, 20, restart) < 0.2 and lr_factor(restart + 5, total, 20, restart) == pytest.approx(1.0)
+    assert lr_factor(restart - 1, total, 20, restart) < 0.2 and lr_factor(
+        restart + 5, total, 20, restart
+    ) == pytest.approx(1.0)
     assert [lr_factor(s, total, 20, 0) for s in range(total)] == [lr_factor(s, total, 20) for s in range(total)]

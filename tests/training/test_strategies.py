@@ -9,7 +9,9 @@ from omegaconf import OmegaConf
 def test_ddp_config_is_lightnings_ddp_on_every_device(smoke_config):
     trainer = smoke_config("trainer=ddp").trainer
     assert trainer.strategy == "ddp_find_unused_parameters_true" and trainer.devices == "auto"
-    assert smoke_config("trainer=ddp", "trainer.num_nodes=4", "trainer.accumulate_grad_batches=2").trainer.num_nodes == 4
+    assert (
+        smoke_config("trainer=ddp", "trainer.num_nodes=4", "trainer.accumulate_grad_batches=2").trainer.num_nodes == 4
+    )
 
 
 def test_fsdp_wraps_each_decoder_layer_of_the_llm(smoke_config):

@@ -20,7 +20,9 @@ def _run(module: str, *overrides: str, check: bool = True) -> subprocess.Complet
     env = {**os.environ, "WANDB_MODE": "offline", "HYDRA_FULL_ERROR": "0"}
     result = subprocess.run([sys.executable, "-m", module, *overrides], capture_output=True, text=True, env=env)
     if check and result.returncode != 0:
-        raise AssertionError(f"{module} {overrides} failed ({result.returncode}):\n{result.stdout[-3000:]}\n{result.stderr[-6000:]}")
+        raise AssertionError(
+            f"{module} {overrides} failed ({result.returncode}):\n{result.stdout[-3000:]}\n{result.stderr[-6000:]}"
+        )
     return result
 
 
@@ -74,8 +76,16 @@ def test_eval_writes_every_slot(smoke_run: Path, tiny_orc2p: Path, tmp_path: Pat
     ckpt = smoke_run / "phase2" / "checkpoints" / "last.ckpt"
     for corruption in ([], ["corruption=camera_blackout", "severity=5"]):
         out, lines = tmp_path / f"metrics{len(corruption)}.json", tmp_path / f"predictions{len(corruption)}.jsonl"
-        _run("wild_drive.eval", f"ckpt={ckpt}", f"paths.data_dir={tiny_orc2p}", f"output_file={out}",
-             f"predictions_file={lines}", f"hydra.run.dir={tmp_path / 'eval'}", "+trainer.limit_test_batches=2", *corruption)
+        _run(
+            "wild_drive.eval",
+            f"ckpt={ckpt}",
+            f"paths.data_dir={tiny_orc2p}",
+            f"output_file={out}",
+            f"predictions_file={lines}",
+            f"hydra.run.dir={tmp_path / 'eval'}",
+            "+trainer.limit_test_batches=2",
+            *corruption,
+        )
         report = json.loads(out.read_text())
         assert set(SLOTS) | {"mean"} <= set(report["slot_accuracy"])
         frames = [json.loads(line) for line in lines.read_text().splitlines()]
@@ -97,18 +107,31 @@ def test_resume_gives_the_parameters_of_an_uninterrupted_run(tiny_orc2p: Path, t
     losses, keeps the encoders as the warm-up left them, and ends with the uninterrupted run's parameters."""
     import csv
 
-    common = ["+experiment=smoke", "phase=phase1", "test=false", "trainer.max_epochs=2", "phase.phase1_encoder_epochs=1",
-              "phase.phase1_freeze_encoders=true", "phase.phase1_restart_schedule=true", f"paths.data_dir={tiny_orc2p}"]
+    common = [
+        "+experiment=smoke",
+        "phase=phase1",
+        "test=false",
+        "trainer.max_epochs=2",
+        "phase.phase1_encoder_epochs=1",
+        "phase.phase1_freeze_encoders=true",
+        "phase.phase1_restart_schedule=true",
+        f"paths.data_dir={tiny_orc2p}",
+    ]
     _run("wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'straight'}")
     (metrics_file,) = (tmp_path / "straight" / "phase1").rglob("metrics.csv")
     logged = {}  # epoch -> the training losses logged in it
     for row in csv.DictReader(metrics_file.open()):
-        logged.setdefault(int(row["epoch"]), set()).update(k for k, v in row.items() if k.startswith("train/loss_") and v)
+        logged.setdefault(int(row["epoch"]), set()).update(
+            k for k, v in row.items() if k.startswith("train/loss_") and v
+        )
     assert logged[0] == {"train/loss_scene_slots"}  # the warm-up: only the head on the encoder tokens
     assert {"train/loss_text", "train/loss_waypoint", "train/loss_slots", "train/loss_scene_slots"} <= logged[1]
     interrupted = _run(
-        "wild_drive.train", *common, f"hydra.run.dir={tmp_path / 'resumed'}",
-        "+callbacks.interrupt._target_=wild_drive.training.callbacks.InterruptAtEpoch", "+callbacks.interrupt.epoch=1",
+        "wild_drive.train",
+        *common,
+        f"hydra.run.dir={tmp_path / 'resumed'}",
+        "+callbacks.interrupt._target_=wild_drive.training.callbacks.InterruptAtEpoch",
+        "+callbacks.interrupt.epoch=1",
         check=False,
     )
     assert interrupted.returncode != 0 and not (tmp_path / "resumed" / "phase1" / "done.json").exists()
@@ -127,8 +150,15 @@ def test_resume_gives_the_parameters_of_an_uninterrupted_run(tiny_orc2p: Path, t
 def test_pretrained_experiment_without_weights_names_what_is_missing(tiny_orc2p: Path, tmp_path: Path):
     empty = tmp_path / "no_weights"
     empty.mkdir()
-    result = _run("wild_drive.train", "+experiment=wild_drive_0_5b", f"paths.data_dir={tiny_orc2p}",
-                  f"paths.weights_dir={empty}", f"hydra.run.dir={tmp_path / 'run'}", "trainer.accelerator=cpu", check=False)
+    result = _run(
+        "wild_drive.train",
+        "+experiment=wild_drive_0_5b",
+        f"paths.data_dir={tiny_orc2p}",
+        f"paths.weights_dir={empty}",
+        f"hydra.run.dir={tmp_path / 'run'}",
+        "trainer.accelerator=cpu",
+        check=False,
+    )
     assert result.returncode != 0
     errors = [line for line in result.stderr.splitlines() if "MissingWeightsError:" in line]
     assert errors, result.stderr[-3000:]
@@ -139,8 +169,15 @@ def test_pretrained_experiment_without_weights_names_what_is_missing(tiny_orc2p:
 def test_a_failing_multirun_job_does_not_stop_the_others(tiny_orc2p: Path, tmp_path: Path):
     sweep = tmp_path / "sweep"
     result = _run(
-        "wild_drive.train", "--multirun", "+experiment=smoke", "phase=phase1", "test=false", f"paths.data_dir={tiny_orc2p}",
-        "planner.name=no_such_planner,gru", f"hydra.sweep.dir={sweep}", check=False,
+        "wild_drive.train",
+        "--multirun",
+        "+experiment=smoke",
+        "phase=phase1",
+        "test=false",
+        f"paths.data_dir={tiny_orc2p}",
+        "planner.name=no_such_planner,gru",
+        f"hydra.sweep.dir={sweep}",
+        check=False,
     )
     assert result.returncode != 0  # the sweep reports its failed job
     assert (sweep / "0" / "failed.json").is_file()
@@ -151,22 +188,46 @@ def test_a_failing_multirun_job_does_not_stop_the_others(tiny_orc2p: Path, tmp_p
 def test_rows_share_one_encoder_stage_and_a_router_free_row_runs_phase_one(tiny_orc2p: Path, tmp_path: Path):
     """``phase=encoders`` trains the warm-up alone; a Q-Former row from it (``encoders_from``) keeps those encoders,
     trains phase 1 only, and its captions can be evaluated on another frame's bridge tokens."""
-    common = ["+experiment=smoke", "test=false", "trainer.max_epochs=2", "phase.phase1_encoder_epochs=1",
-              f"paths.data_dir={tiny_orc2p}"]
+    common = [
+        "+experiment=smoke",
+        "test=false",
+        "trainer.max_epochs=2",
+        "phase.phase1_encoder_epochs=1",
+        f"paths.data_dir={tiny_orc2p}",
+    ]
     _run("wild_drive.train", *common, "phase=encoders", f"hydra.run.dir={tmp_path / 'encoders'}")
     assert not (tmp_path / "encoders" / "phase2").exists()
     stage = tmp_path / "encoders" / "phase1" / "checkpoints" / "last.ckpt"
-    _run("wild_drive.train", *common, "bridge=qformer_tiny", f"encoders_from={stage}", f"hydra.run.dir={tmp_path / 'row'}")
+    _run(
+        "wild_drive.train",
+        *common,
+        "bridge=qformer_tiny",
+        f"encoders_from={stage}",
+        f"hydra.run.dir={tmp_path / 'row'}",
+    )
     assert (tmp_path / "row" / "phase1" / "done.json").is_file() and not (tmp_path / "row" / "phase2").exists()
     ours, theirs = _state(tmp_path / "row" / "phase1" / "checkpoints" / "last.ckpt"), _state(stage)
     encoders = [k for k in theirs if k.startswith(("model.camera_encoder.", "model.lidar_encoder."))]
     assert encoders and all(torch.equal(ours[k], theirs[k]) for k in encoders)
     out = tmp_path / "shuffled.json"
-    _run("wild_drive.eval", f"ckpt={tmp_path / 'row' / 'phase1' / 'checkpoints' / 'last.ckpt'}", f"paths.data_dir={tiny_orc2p}",
-         "bridge_tokens=shuffled", f"output_file={out}", f"hydra.run.dir={tmp_path / 'eval'}", "+trainer.limit_test_batches=2")
+    _run(
+        "wild_drive.eval",
+        f"ckpt={tmp_path / 'row' / 'phase1' / 'checkpoints' / 'last.ckpt'}",
+        f"paths.data_dir={tiny_orc2p}",
+        "bridge_tokens=shuffled",
+        f"output_file={out}",
+        f"hydra.run.dir={tmp_path / 'eval'}",
+        "+trainer.limit_test_batches=2",
+    )
     assert json.loads(out.read_text())["bridge_tokens"] == "shuffled"
-    bad = _run("wild_drive.eval", f"ckpt={stage}", f"paths.data_dir={tiny_orc2p}", "bridge_tokens=swapped",
-               f"hydra.run.dir={tmp_path / 'eval2'}", check=False)
+    bad = _run(
+        "wild_drive.eval",
+        f"ckpt={stage}",
+        f"paths.data_dir={tiny_orc2p}",
+        "bridge_tokens=swapped",
+        f"hydra.run.dir={tmp_path / 'eval2'}",
+        check=False,
+    )
     assert bad.returncode != 0 and "bridge_tokens='swapped'" in bad.stderr + bad.stdout
 
 
@@ -181,18 +242,32 @@ def test_a_row_from_an_encoder_stage_trains_the_same_on_its_cached_encoder_token
     """``data.encoder_cache=auto``: the tokens of the stage's frozen encoders are written beside its checkpoint, one file
     per encoder and split, read by every later row; the row's losses and weights are those of the row that runs its
     encoders (up to float rounding), with the mirror and the modality drop on."""
-    common = ["+experiment=smoke", "test=false", "trainer.max_epochs=2", "phase.phase1_encoder_epochs=1",
-              f"paths.data_dir={tiny_orc2p}"]
+    common = [
+        "+experiment=smoke",
+        "test=false",
+        "trainer.max_epochs=2",
+        "phase.phase1_encoder_epochs=1",
+        f"paths.data_dir={tiny_orc2p}",
+    ]
     _run("wild_drive.train", *common, "phase=encoders", f"hydra.run.dir={tmp_path / 'encoders'}")
     stage = tmp_path / "encoders" / "phase1" / "checkpoints" / "last.ckpt"
-    row = [*common, "phase=phase1", f"encoders_from={stage}", "data.augmentations=[mirror]",
-           "phase.phase1_modality_drop=true"]
+    row = [
+        *common,
+        "phase=phase1",
+        f"encoders_from={stage}",
+        "data.augmentations=[mirror]",
+        "phase.phase1_modality_drop=true",
+    ]
     _run("wild_drive.train", *row, f"hydra.run.dir={tmp_path / 'run'}")
     for name in ("cached", "again"):  # the second reads what the first wrote
         _run("wild_drive.train", *row, "data.encoder_cache=auto", f"hydra.run.dir={tmp_path / name}")
     files = sorted((stage.parent / "encoder_tokens").iterdir())
-    assert [f.name.split("-")[:2] for f in files] == [["camera", "training"], ["camera", "validation"],
-                                                      ["lidar", "training"], ["lidar", "validation"]]
+    assert [f.name.split("-")[:2] for f in files] == [
+        ["camera", "training"],
+        ["camera", "validation"],
+        ["lidar", "training"],
+        ["lidar", "validation"],
+    ]
     ran, cached, again = (_train_losses(tmp_path / name) for name in ("run", "cached", "again"))
     assert len(ran) == len(cached) > 0 and cached == again
     assert cached == pytest.approx(ran, rel=1e-4)

@@ -26,7 +26,10 @@ def test_availability_targets_follow_the_router_order():
 def test_route_loss_is_cross_entropy_over_every_query():
     logits = torch.tensor([[[5.0, 0.0, 0.0], [0.0, 5.0, 0.0]]])  # (1, 2, 3)
     loss, accuracy = route_loss(logits, torch.tensor([0]))
-    expected = 0.5 * (torch.log(1 + 2 * torch.exp(torch.tensor(-5.0))) + (5 + torch.log(torch.exp(torch.tensor(-5.0)) + 1 + torch.exp(torch.tensor(-5.0)))))
+    expected = 0.5 * (
+        torch.log(1 + 2 * torch.exp(torch.tensor(-5.0)))
+        + (5 + torch.log(torch.exp(torch.tensor(-5.0)) + 1 + torch.exp(torch.tensor(-5.0))))
+    )
     assert loss.item() == pytest.approx(expected.item(), rel=1e-5)
     assert accuracy.item() == pytest.approx(0.5)
 

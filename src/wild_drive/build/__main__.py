@@ -25,15 +25,26 @@ def main(cfg: DictConfig) -> None:
         return
     counts = ", ".join(f"{split} {c['samples']}" for split, c in meta["counts"].items())
     timing = meta["timing"]
-    print(f"OR-C2P written to {cfg.out_dir}: {counts} samples; {meta['frames_read']} frames in {timing['total_s']} s "
-          f"({timing['frames_per_s']} frames/s over the {timing['frames_built']} built by {timing['workers']} worker(s), "
-          f"odometry {timing['odometry_s']} s)")
+    print(
+        f"OR-C2P written to {cfg.out_dir}: {counts} samples; {meta['frames_read']} frames in {timing['total_s']} s "
+        f"({timing['frames_per_s']} frames/s over the {timing['frames_built']} built by {timing['workers']} worker(s), "
+        f"odometry {timing['odometry_s']} s)"
+    )
     if meta["ate"]:
         rmse = [a["ate_rmse_m"] for a in meta["ate"].values()]
-        print(f"pose error against poses.txt: ATE RMSE mean {sum(rmse) / len(rmse):.3f} m, max {max(rmse):.3f} m "
-              f"over {len(rmse)} sequences")
-    print(f"skipped {meta['skipped_total']} frame(s)" + ("" if not meta["skipped"] else ": " + "; ".join(
-        f"{n} x {reason}" for reason, n in sorted(meta["skipped"].items(), key=lambda kv: -kv[1]))))
+        print(
+            f"pose error against poses.txt: ATE RMSE mean {sum(rmse) / len(rmse):.3f} m, max {max(rmse):.3f} m "
+            f"over {len(rmse)} sequences"
+        )
+    print(
+        f"skipped {meta['skipped_total']} frame(s)"
+        + (
+            ""
+            if not meta["skipped"]
+            else ": "
+            + "; ".join(f"{n} x {reason}" for reason, n in sorted(meta["skipped"].items(), key=lambda kv: -kv[1]))
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from wild_drive.batch import ACTIONS
 
 @dataclass(frozen=True)
 class ActionRule:
-    stop_speed: float = 0.5       # m/s mean speed over the horizon below which the action is stop
+    stop_speed: float = 0.5  # m/s mean speed over the horizon below which the action is stop
     turn_angle_deg: float = 12.0  # endpoint bearing beyond which the action is a turn
 
     def __call__(self, endpoint: np.ndarray, horizon_s: np.ndarray) -> np.ndarray:
@@ -51,14 +51,16 @@ class ActionRule:
 def longest_horizon(future: np.ndarray, mask: np.ndarray, step_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The last valid point (N, 2) of each future and its horizon (N,) seconds (0 and 0 if none)."""
     mask = np.asarray(mask, dtype=bool)
-    count = mask.sum(axis=1)                                  # (N,)
+    count = mask.sum(axis=1)  # (N,)
     last = np.clip(count - 1, 0, None)
     endpoint = np.asarray(future)[np.arange(len(future)), last]  # (N, 2)
     endpoint = np.where((count > 0)[:, None], endpoint, 0.0)
     return endpoint, count * step_s
 
 
-def geometric_action(future: np.ndarray, mask: np.ndarray, step_s: float, rule: ActionRule = ActionRule()) -> np.ndarray:
+def geometric_action(
+    future: np.ndarray, mask: np.ndarray, step_s: float, rule: ActionRule = ActionRule()
+) -> np.ndarray:
     """Rule-based action indices (N,) from each future's longest available horizon."""
     endpoint, horizon = longest_horizon(future, mask, step_s)
     return rule(endpoint, horizon)
@@ -114,7 +116,9 @@ class ActionVocabulary:
     @classmethod
     def rule_only(cls, *, step_s: float, future_steps: int, rule: ActionRule = ActionRule()) -> "ActionVocabulary":
         """No centres (no training frame had a full future): every frame takes the geometric rule."""
-        return cls(centres=np.zeros((0, future_steps, 2)), centre_actions=np.zeros(0, dtype=int), step_s=step_s, rule=rule)
+        return cls(
+            centres=np.zeros((0, future_steps, 2)), centre_actions=np.zeros(0, dtype=int), step_s=step_s, rule=rule
+        )
 
     @classmethod
     def from_dict(cls, spec: dict) -> "ActionVocabulary":

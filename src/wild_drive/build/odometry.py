@@ -13,8 +13,15 @@ from typing import Any
 
 import numpy as np
 
-DEFAULT_KISS = {"max_range": 100.0, "min_range": 2.0, "voxel_size": None, "max_points_per_voxel": 20,
-                "max_num_iterations": 500, "convergence_criterion": 1e-4, "max_num_threads": 0}
+DEFAULT_KISS = {
+    "max_range": 100.0,
+    "min_range": 2.0,
+    "voxel_size": None,
+    "max_points_per_voxel": 20,
+    "max_num_iterations": 500,
+    "convergence_criterion": 1e-4,
+    "max_num_threads": 0,
+}
 
 
 def kiss_config(options: Mapping[str, Any] | None = None):

@@ -73,8 +73,10 @@ def read_targets(path: Path) -> dict[str, np.ndarray | None]:
     with path.open(encoding="utf-8") as fh:
         fh.readline()
         raw = json.loads(fh.readline())
-    return {name: None if raw[name] is None else np.asarray(raw[name], dtype=bool if name.endswith("mask") else float)
-            for name in TARGETS}
+    return {
+        name: None if raw[name] is None else np.asarray(raw[name], dtype=bool if name.endswith("mask") else float)
+        for name in TARGETS
+    }
 
 
 def read_records(path: Path) -> Iterator[tuple[int, dict]]:

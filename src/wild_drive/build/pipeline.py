@@ -22,8 +22,8 @@ import numpy as np
 
 from wild_drive.atomic import save_npy, write_json
 from wild_drive.batch import ACTIONS, HORIZONS_S, SLOTS, TASKS
-from wild_drive.build.actions import ActionRule, ActionVocabulary
 from wild_drive.build import parts
+from wild_drive.build.actions import ActionRule, ActionVocabulary
 from wild_drive.build.manifest import BUILDER_VERSION, finish_record, write_jsonl
 from wild_drive.build.trajectory_set import kmeans_anchors
 from wild_drive.build.workers import Planned, counts_sum, run_passes
@@ -103,14 +103,37 @@ def build_benchmark(
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     root, out_dir = Path(root).resolve(), Path(out_dir)
     dataset = ORAD3D(root)
-    made_by = fingerprint.make("build", {
-        "poses": poses, "annotator": annotator if isinstance(annotator, str) else dict(annotator),
-        "keyframe_stride": keyframe_stride, "splits": splits, "kiss_icp": dict(kiss_icp or {}), "check_image": check_image,
-        "future_step_s": future_step_s, "future_s": future_s, "action_k": action_k, "action_rule": dict(action_rule or {}),
-        "trajectory_set_k": trajectory_set_k, "trajectory_set_epsilon": trajectory_set_epsilon, "seed": seed,
-    }, {"root": fingerprint.input_digest(root), "vocab_from": fingerprint.input_digest(vocab_from)})
-    if fingerprint.claim(out_dir, made_by, what="an OR-C2P benchmark", overwrite=overwrite, clean=clean_benchmark,
-                         owned=_builder_file, hint="pass overwrite=true to rebuild it") and (out_dir / "metadata.json").is_file():
+    made_by = fingerprint.make(
+        "build",
+        {
+            "poses": poses,
+            "annotator": annotator if isinstance(annotator, str) else dict(annotator),
+            "keyframe_stride": keyframe_stride,
+            "splits": splits,
+            "kiss_icp": dict(kiss_icp or {}),
+            "check_image": check_image,
+            "future_step_s": future_step_s,
+            "future_s": future_s,
+            "action_k": action_k,
+            "action_rule": dict(action_rule or {}),
+            "trajectory_set_k": trajectory_set_k,
+            "trajectory_set_epsilon": trajectory_set_epsilon,
+            "seed": seed,
+        },
+        {"root": fingerprint.input_digest(root), "vocab_from": fingerprint.input_digest(vocab_from)},
+    )
+    if (
+        fingerprint.claim(
+            out_dir,
+            made_by,
+            what="an OR-C2P benchmark",
+            overwrite=overwrite,
+            clean=clean_benchmark,
+            owned=_builder_file,
+            hint="pass overwrite=true to rebuild it",
+        )
+        and (out_dir / "metadata.json").is_file()
+    ):
         log(f"{out_dir} is up to date (its fingerprint.json matches): kept")
         return {**json.loads((out_dir / "metadata.json").read_text(encoding="utf-8")), "kept": True}
     splits = list(splits) if splits else dataset.splits
@@ -122,8 +145,14 @@ def build_benchmark(
     bar = _progress_factory(progress)
     started = time.perf_counter()
 
-    options = {"poses": poses, "keyframe_stride": keyframe_stride, "kiss_icp": dict(kiss_icp or {}),
-               "check_image": check_image, "future_step_s": future_step_s, "future_s": future_s}
+    options = {
+        "poses": poses,
+        "keyframe_stride": keyframe_stride,
+        "kiss_icp": dict(kiss_icp or {}),
+        "check_image": check_image,
+        "future_step_s": future_step_s,
+        "future_s": future_s,
+    }
     part_options = {**options, "annotator": annotator if isinstance(annotator, str) else dict(annotator)}
     entries: list = []  # every sequence in split order: a Planned pass, or (reason, message) when it does not read
     for split in splits:
@@ -133,8 +162,15 @@ def build_benchmark(
             except ORAD3DError as error:
                 entries.append((f"sequence: {type(error).__name__}", str(error)))
                 continue
-            entries.append(Planned(split, seq.name, total, parts.part_fingerprint(part_options, seq.path),
-                                   parts.part_path(out_dir, split, seq.name)))
+            entries.append(
+                Planned(
+                    split,
+                    seq.name,
+                    total,
+                    parts.part_fingerprint(part_options, seq.path),
+                    parts.part_path(out_dir, split, seq.name),
+                )
+            )
     planned = [e for e in entries if isinstance(e, Planned)]
     headers = {p.key: h for p in planned if (h := parts.read_header(p.part, p.fingerprint)) is not None}
     todo = [p for p in planned if p.key not in headers]
@@ -146,12 +182,16 @@ def build_benchmark(
         headers[key] = header
         if header["ate"] is not None:
             ate_ = header["ate"]
-            log(f"{key}: {header['frames']} frames, poses {header['pose_source']}, ATE {ate_['ate_rmse_m']:.3f} m "
-                f"(max {ate_['ate_max_m']:.3f} m, drift {ate_['drift_pct']:.2f} %)")
+            log(
+                f"{key}: {header['frames']} frames, poses {header['pose_source']}, ATE {ate_['ate_rmse_m']:.3f} m "
+                f"(max {ate_['ate_max_m']:.3f} m, drift {ate_['drift_pct']:.2f} %)"
+            )
 
     progress_bar = bar(sum(p.frames for p in todo), "build")
     try:
-        run_passes(root, todo, options, labeler=labeler, annotator=annotator, workers=workers, bar=progress_bar, done=done)
+        run_passes(
+            root, todo, options, labeler=labeler, annotator=annotator, workers=workers, bar=progress_bar, done=done
+        )
     finally:
         progress_bar.close()
 
@@ -184,8 +224,11 @@ def build_benchmark(
     distribution, counts = {}, {}
     for split, split_parts in by_split.items():
         tally = _Tally()
-        counts[split] = {"samples": write_jsonl(out_dir / f"{split}.jsonl", tally(_records(split_parts, vocab))),
-                         "sequences": len(split_parts), "action_source": dict(tally.sources)}
+        counts[split] = {
+            "samples": write_jsonl(out_dir / f"{split}.jsonl", tally(_records(split_parts, vocab))),
+            "sequences": len(split_parts),
+            "action_source": dict(tally.sources),
+        }
         distribution[split] = tally.distribution()
     shutil.rmtree(out_dir / parts.FOLDER, ignore_errors=True)  # before metadata.json: a complete benchmark has none
 
@@ -196,12 +239,25 @@ def build_benchmark(
         "root": str(root),
         "paths_relative_to": "root",
         "manifests": {split: f"{split}.jsonl" for split in by_split},
-        "config": {"poses": poses, "annotator": annotator if isinstance(annotator, str) else dict(annotator),
-                   "keyframe_stride": keyframe_stride, "kiss_icp": dict(kiss_icp or {}), "check_image": check_image,
-                   "future_step_s": future_step_s, "future_s": future_s, "action_k": action_k,
-                   "trajectory_set_k": trajectory_set_k, "trajectory_set_epsilon": trajectory_set_epsilon, "vocab_from": str(vocab_from) if vocab_from else None, "seed": seed},
+        "config": {
+            "poses": poses,
+            "annotator": annotator if isinstance(annotator, str) else dict(annotator),
+            "keyframe_stride": keyframe_stride,
+            "kiss_icp": dict(kiss_icp or {}),
+            "check_image": check_image,
+            "future_step_s": future_step_s,
+            "future_s": future_s,
+            "action_k": action_k,
+            "trajectory_set_k": trajectory_set_k,
+            "trajectory_set_epsilon": trajectory_set_epsilon,
+            "vocab_from": str(vocab_from) if vocab_from else None,
+            "seed": seed,
+        },
         "conventions": CONVENTIONS,
-        "tasks": list(TASKS), "slots": list(SLOTS), "actions": list(ACTIONS), "horizons_s": list(HORIZONS_S),
+        "tasks": list(TASKS),
+        "slots": list(SLOTS),
+        "actions": list(ACTIONS),
+        "horizons_s": list(HORIZONS_S),
         "vocab": {k: list(v) for k, v in vocabularies().items()},
         "qa": spec.to_dict(),
         "action_vocabulary": vocab.to_dict(),
@@ -211,7 +267,10 @@ def build_benchmark(
         "skipped": dict(skipped),
         "skipped_total": int(sum(skipped.values())),
         "skipped_examples": examples,
-        "annotator": {"name": getattr(labeler, "registry_name", str(annotator)), **(annotator_counts or labeler.stats())},
+        "annotator": {
+            "name": getattr(labeler, "registry_name", str(annotator)),
+            **(annotator_counts or labeler.stats()),
+        },
         "pose_source": pose_source,
         "ate": ate,
         "label_distribution": distribution,
@@ -223,7 +282,8 @@ def build_benchmark(
 
 def _builder_file(path: Path) -> bool:
     return (path.is_file() and (path.suffix in (".jsonl", ".npy") or path.name == "metadata.json")) or (
-        path.is_dir() and path.name == parts.FOLDER)
+        path.is_dir() and path.name == parts.FOLDER
+    )
 
 
 def clean_benchmark(out_dir: Path) -> None:
@@ -289,9 +349,15 @@ class _Tally:
 def _timing(elapsed: float, built: list[dict], planned: int, workers: int) -> dict:
     """This run's figures: the sequences it built (the others' parts were reused) and its frame rate over them."""
     frames = sum(h["frames"] for h in built)
-    return {"total_s": round(elapsed, 2), "odometry_s": round(sum(h["odometry_s"] for h in built), 2),
-            "frames_per_s": round(frames / elapsed, 2) if elapsed > 0 else None, "workers": workers,
-            "sequences_built": len(built), "sequences_reused": planned - len(built), "frames_built": frames}
+    return {
+        "total_s": round(elapsed, 2),
+        "odometry_s": round(sum(h["odometry_s"] for h in built), 2),
+        "frames_per_s": round(frames / elapsed, 2) if elapsed > 0 else None,
+        "workers": workers,
+        "sequences_built": len(built),
+        "sequences_reused": planned - len(built),
+        "frames_built": frames,
+    }
 
 
 def _action_vocabulary(by_split, vocab_from, step_s, future_s, k, seed, rule, log) -> ActionVocabulary:
@@ -299,13 +365,17 @@ def _action_vocabulary(by_split, vocab_from, step_s, future_s, k, seed, rule, lo
         meta = json.loads(Path(vocab_from).read_text(encoding="utf-8"))
         return ActionVocabulary.from_dict(meta["action_vocabulary"])
     if TRAIN_SPLIT not in by_split:
-        raise ValueError(f"no {TRAIN_SPLIT!r} split to fit the action vocabulary on; pass vocab_from=<metadata.json> of a built benchmark")
+        raise ValueError(
+            f"no {TRAIN_SPLIT!r} split to fit the action vocabulary on; pass vocab_from=<metadata.json> of a built benchmark"
+        )
     steps = int(round(future_s / step_s))
     futures = _full_rows(by_split[TRAIN_SPLIT], "futures", "future_mask")
     futures = np.concatenate(futures) if futures else np.zeros((0, steps, 2))
     if len(futures) == 0:
-        log(f"warning: no {TRAIN_SPLIT} frame has a full {future_s:g} s future (sequences shorter than that with "
-            "these poses): no K-means centres, every action comes from the geometric rule")
+        log(
+            f"warning: no {TRAIN_SPLIT} frame has a full {future_s:g} s future (sequences shorter than that with "
+            "these poses): no K-means centres, every action comes from the geometric rule"
+        )
         return ActionVocabulary.rule_only(step_s=step_s, future_steps=steps, rule=rule)
     return ActionVocabulary.fit(futures, step_s=step_s, k=k, seed=seed, rule=rule)
 
@@ -321,5 +391,12 @@ def _trajectory_set(by_split, k, epsilon, seed, out_dir: Path) -> dict:
     anchors = kmeans_anchors(waypoints, k=k, seed=seed)
     save_npy(out_dir / "trajectory_set.npy", cover)
     save_npy(out_dir / "anchors.npy", anchors)
-    return {"file": "trajectory_set.npy", "shape": list(cover.shape), "epsilon_m": epsilon, "anchors_file": "anchors.npy",
-            "anchors_shape": list(anchors.shape), "horizons_s": list(HORIZONS_S), "fitted_on": int(len(waypoints))}
+    return {
+        "file": "trajectory_set.npy",
+        "shape": list(cover.shape),
+        "epsilon_m": epsilon,
+        "anchors_file": "anchors.npy",
+        "anchors_shape": list(anchors.shape),
+        "horizons_s": list(HORIZONS_S),
+        "fitted_on": int(len(waypoints)),
+    }

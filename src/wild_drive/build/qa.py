@@ -47,14 +47,20 @@ class QASpec:
                     raise QAError(f"answer template of task {task!r} names unknown slot {slot!r}", field=slot)
                 seen.append(slot)
         if sorted(seen) != sorted(SLOTS):
-            raise QAError(f"answer templates must name every slot of {SLOTS} exactly once, they name {seen}", field="answers")
+            raise QAError(
+                f"answer templates must name every slot of {SLOTS} exactly once, they name {seen}", field="answers"
+            )
 
     def task_slots(self, task: str) -> tuple[str, ...]:
         return template_slots(self.answers[task])
 
     def to_dict(self) -> dict:
-        return {"questions": dict(self.questions), "answers": dict(self.answers),
-                "caption_separator": self.separator, "underscore_as": self.underscore_as}
+        return {
+            "questions": dict(self.questions),
+            "answers": dict(self.answers),
+            "caption_separator": self.separator,
+            "underscore_as": self.underscore_as,
+        }
 
 
 def template_slots(template: str) -> tuple[str, ...]:
@@ -174,10 +180,14 @@ def _read(match: re.Match[str], spec: QASpec, strict: bool) -> dict[str, str | N
 
 def parse_answer(task: str, text: str, spec: QASpec | None = None, *, strict: bool = True) -> dict[str, str | None]:
     spec = spec or default_spec()
-    match = _compiled(spec.answers[task], True).match(text) or (None if strict else _compiled(spec.answers[task], False).search(text))
+    match = _compiled(spec.answers[task], True).match(text) or (
+        None if strict else _compiled(spec.answers[task], False).search(text)
+    )
     if match is None:
         if strict:
-            raise QAError(f"answer to task {task!r} does not fit its template {spec.answers[task]!r}: {text!r}", field=task)
+            raise QAError(
+                f"answer to task {task!r} does not fit its template {spec.answers[task]!r}: {text!r}", field=task
+            )
         return {slot: None for slot in spec.task_slots(task)}
     return _read(match, spec, strict)
 
@@ -191,7 +201,9 @@ def parse_caption(text: str, spec: QASpec | None = None, *, strict: bool = True)
     if strict:
         for task in TASKS:  # name the first task whose answer cannot be found
             if _compiled(spec.answers[task], False).search(text) is None:
-                raise QAError(f"caption has no answer for task {task!r} (template {spec.answers[task]!r}): {text!r}", field=task)
+                raise QAError(
+                    f"caption has no answer for task {task!r} (template {spec.answers[task]!r}): {text!r}", field=task
+                )
         raise QAError(f"caption does not fit the five templates in TASKS order: {text!r}", field="caption")
     labels: dict[str, str | None] = {}
     for task in TASKS:

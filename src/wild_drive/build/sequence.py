@@ -30,11 +30,11 @@ class SequenceResult:
     frames: int = 0
     pose_source: str = ""
     ate: dict | None = None
-    samples: list[dict] = field(default_factory=list)    # one per good keyframe (no action yet)
-    futures: np.ndarray | None = None                    # (M, F, 2) of every posed frame
-    future_mask: np.ndarray | None = None                # (M, F)
-    waypoints: np.ndarray | None = None                  # (M, T, 2)
-    waypoint_mask: np.ndarray | None = None              # (M, T)
+    samples: list[dict] = field(default_factory=list)  # one per good keyframe (no action yet)
+    futures: np.ndarray | None = None  # (M, F, 2) of every posed frame
+    future_mask: np.ndarray | None = None  # (M, F)
+    waypoints: np.ndarray | None = None  # (M, T, 2)
+    waypoint_mask: np.ndarray | None = None  # (M, T)
     skipped: Counter = field(default_factory=Counter)
     examples: list[str] = field(default_factory=list)
     odometry_s: float = 0.0
@@ -90,7 +90,7 @@ def process_sequence(
         raise FileNotFoundError(f"poses=file but {seq.path / 'poses.txt'} does not exist")
     result.pose_source = source
 
-    good: list[int] = []   # indices into timestamps with a readable scan
+    good: list[int] = []  # indices into timestamps with a readable scan
     scans: list[np.ndarray] = []
     for index, ts in enumerate(timestamps):
         if source == "file" and index % keyframe_stride:
@@ -149,19 +149,21 @@ def process_sequence(
         except (ORAD3DError, AnnotationFailure) as error:
             _note(result, error)
             continue
-        result.samples.append({
-            "row": row,
-            "frame_index": index,
-            "timestamp": int(timestamps[index]),
-            "time_s": float((timestamps[index] - t0) / 1000.0),
-            "frame": frame,
-            "calib": calib,
-            "labels": labels,
-            "pose": pose_array[row],
-            "waypoints": targets["waypoints"][row],
-            "waypoint_mask": targets["waypoint_mask"][row],
-            "velocity": targets["velocity"][row],
-            "future": targets["future"][row],
-            "future_mask": targets["future_mask"][row],
-        })
+        result.samples.append(
+            {
+                "row": row,
+                "frame_index": index,
+                "timestamp": int(timestamps[index]),
+                "time_s": float((timestamps[index] - t0) / 1000.0),
+                "frame": frame,
+                "calib": calib,
+                "labels": labels,
+                "pose": pose_array[row],
+                "waypoints": targets["waypoints"][row],
+                "waypoint_mask": targets["waypoint_mask"][row],
+                "velocity": targets["velocity"][row],
+                "future": targets["future"][row],
+                "future_mask": targets["future_mask"][row],
+            }
+        )
     return result

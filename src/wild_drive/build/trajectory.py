@@ -30,7 +30,7 @@ class PathSpline:
     """A continuous path p(t) (metres, sequence frame) fitted through the pose positions."""
 
     times_s: np.ndarray  # (N,) strictly increasing
-    spline: object       # scipy BSpline, (M,) -> (M, 3)
+    spline: object  # scipy BSpline, (M,) -> (M, 3)
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         return np.asarray(self.spline(np.asarray(t, dtype=float)))  # (M, 3)
@@ -61,8 +61,8 @@ def fit_path(times_s: np.ndarray, positions: np.ndarray) -> PathSpline:
 
 def to_ego(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Sequence-frame ``points`` (N, M, 3) into the ego frame of each pose (N, 4, 4) -> (N, M, 3)."""
-    rot = poses[:, :3, :3]                      # (N, 3, 3) vehicle -> sequence
-    trans = poses[:, None, :3, 3]               # (N, 1, 3)
+    rot = poses[:, :3, :3]  # (N, 3, 3) vehicle -> sequence
+    trans = poses[:, None, :3, 3]  # (N, 1, 3)
     return np.einsum("nji,nmj->nmi", rot, points - trans)  # R^T (p - t)
 
 
@@ -78,10 +78,10 @@ def future_points(
     times_s = np.asarray(times_s, dtype=float)
     offsets_s = np.asarray(offsets_s, dtype=float)
     path = path if path is not None else fit_path(times_s, poses[:, :3, 3])
-    query = times_s[:, None] + offsets_s[None, :]                # (N, T)
+    query = times_s[:, None] + offsets_s[None, :]  # (N, T)
     mask = query <= path.end_s + TIME_TOL_S
     world = path(np.minimum(query, path.end_s).reshape(-1)).reshape(*query.shape, 3)  # (N, T, 3)
-    ego = to_ego(poses, world)[..., :2]                          # (N, T, 2)
+    ego = to_ego(poses, world)[..., :2]  # (N, T, 2)
     return np.where(mask[..., None], ego, 0.0), mask
 
 
@@ -93,7 +93,7 @@ def past_velocity(
     times_s = np.asarray(times_s, dtype=float)
     path = path if path is not None else fit_path(times_s, poses[:, :3, 3])
     window = np.clip(np.minimum(window_s, times_s - path.times_s[0]), 0.0, None)  # (N,)
-    start = path(times_s - window)                               # (N, 3)
+    start = path(times_s - window)  # (N, 3)
     disp = np.einsum("nji,nj->ni", poses[:, :3, :3], poses[:, :3, 3] - start)[:, :2]  # R^T (p_i - p(t_i - w))
     safe = np.where(window > TIME_TOL_S, window, 1.0)
     return np.where((window > TIME_TOL_S)[:, None], disp / safe[:, None], 0.0)

@@ -67,10 +67,18 @@ def run_pass(root: Path, item: Planned, options: Mapping[str, Any], labeler: Any
     seq = Sequence(root / item.split / item.name, item.split)
     before = labeler.stats()
     result = sequence.process_sequence(seq, annotator=labeler, progress=progress, **options)
-    header = {"fingerprint": item.fingerprint, "split": item.split, "sequence": item.name, "frames": result.frames,
-              "pose_source": result.pose_source, "ate": result.ate, "skipped": dict(result.skipped),
-              "examples": list(result.examples), "annotator": counts_delta(labeler.stats(), before),
-              "odometry_s": result.odometry_s}
+    header = {
+        "fingerprint": item.fingerprint,
+        "split": item.split,
+        "sequence": item.name,
+        "frames": result.frames,
+        "pose_source": result.pose_source,
+        "ate": result.ate,
+        "skipped": dict(result.skipped),
+        "examples": list(result.examples),
+        "annotator": counts_delta(labeler.stats(), before),
+        "odometry_s": result.odometry_s,
+    }
     records = [partial_record(item.split, item.name, sample, root) for sample in result.samples]
     parts.write_part(item.part, header, result, records)
     return {**header, "samples": len(records)}
@@ -93,8 +101,17 @@ def _worker_pass(root: Path, item: Planned, options: Mapping[str, Any]) -> dict:
     return run_pass(root, item, options, _worker_labeler)
 
 
-def run_passes(root: Path, todo: list[Planned], options: Mapping[str, Any], *, labeler: Any, annotator: Any,
-               workers: int, bar: Any, done: Callable[[dict], None]) -> None:
+def run_passes(
+    root: Path,
+    todo: list[Planned],
+    options: Mapping[str, Any],
+    *,
+    labeler: Any,
+    annotator: Any,
+    workers: int,
+    bar: Any,
+    done: Callable[[dict], None],
+) -> None:
     """Every pass of ``todo``: in this process with ``labeler`` (``workers == 1``), else in ``workers`` processes;
     ``done(header)`` as each part lands (completion order). A failing pass stops the build (the parts written stay)."""
     if workers == 1 or len(todo) <= 1:
@@ -105,8 +122,12 @@ def run_passes(root: Path, todo: list[Planned], options: Mapping[str, Any], *, l
 
     from wild_drive import plugins
 
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context(_START),
-                               initializer=_start_worker, initargs=(annotator, plugins._configured_dir))
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(todo)),
+        mp_context=mp.get_context(_START),
+        initializer=_start_worker,
+        initargs=(annotator, plugins._configured_dir),
+    )
     try:
         pending = {pool.submit(_worker_pass, root, item, options) for item in todo}
         while pending:

@@ -29,7 +29,9 @@ def _availability(camera: bool, lidar: bool) -> int:
     return availability_label(camera, lidar) if (camera or lidar) else -1
 
 
-def pad_points(clouds: Sequence[torch.Tensor], max_points: int | None, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+def pad_points(
+    clouds: Sequence[torch.Tensor], max_points: int | None, generator: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Clouds (N_i, >=4) -> points (B, N, 4) zero-padded and mask (B, N) bool."""
     kept = []
     for cloud in clouds:
@@ -52,7 +54,9 @@ def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int
     sizes = {tuple(s["image"].shape) for s in samples}
     if len(sizes) > 1:
         raise ValueError(f"collate: images of different sizes {sorted(sizes)}; give ORC2PDataset an image_size")
-    generator = torch.Generator().manual_seed((int(seed) * 1_000_003 + sum(int(s["timestamp"]) for s in samples)) % (2**63))
+    generator = torch.Generator().manual_seed(
+        (int(seed) * 1_000_003 + sum(int(s["timestamp"]) for s in samples)) % (2**63)
+    )
     points, points_mask = pad_points([s["points"] for s in samples], max_points, generator)
     camera = [bool(s["camera_present"]) for s in samples]
     lidar = [bool(s["lidar_present"]) for s in samples]
@@ -83,16 +87,16 @@ def collate(samples: Sequence[dict], *, max_points: int | None = None, seed: int
         if grids[0] is not None:
             extras[f"{kind}_tokens"] = torch.stack(grids)  # (B, H, W, D)
     return Batch(
-        image=torch.stack([s["image"] for s in samples]),                # (B, 3, H, W)
-        points=points,                                                   # (B, N, 4)
-        points_mask=points_mask,                                         # (B, N)
-        cam_K=torch.stack([s["cam_K"] for s in samples]),                # (B, 3, 3)
-        cam_RT=torch.stack([s["cam_RT"] for s in samples]),              # (B, 4, 4)
+        image=torch.stack([s["image"] for s in samples]),  # (B, 3, H, W)
+        points=points,  # (B, N, 4)
+        points_mask=points_mask,  # (B, N)
+        cam_K=torch.stack([s["cam_K"] for s in samples]),  # (B, 3, 3)
+        cam_RT=torch.stack([s["cam_RT"] for s in samples]),  # (B, 4, 4)
         camera_present=torch.tensor(camera),
         lidar_present=torch.tensor(lidar),
-        waypoints=torch.stack([s["waypoints"] for s in samples]),        # (B, T, 2)
+        waypoints=torch.stack([s["waypoints"] for s in samples]),  # (B, T, 2)
         waypoint_mask=torch.stack([s["waypoint_mask"] for s in samples]),
-        velocity=torch.stack([s["velocity"] for s in samples]),          # (B, 2)
+        velocity=torch.stack([s["velocity"] for s in samples]),  # (B, 2)
         action=torch.tensor([int(s["action"]) for s in samples], dtype=torch.long),
         caption=[s["caption"] for s in samples],
         labels=[s["labels"] for s in samples],

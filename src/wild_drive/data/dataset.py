@@ -81,13 +81,16 @@ def check_root(root: Path, records: Iterable[dict], manifest: Path) -> None:
     """Every sequence folder the records name exists under ``root`` (a moved or deleted world is named here, not as
     an empty sequence at the first read); ``records`` may be a :class:`ManifestRecords` (its ``sequences`` are used)."""
     if not root.is_dir():
-        raise FileNotFoundError(f"{manifest}: its root {root} is not a directory (moved or deleted?): pass root= or "
-                                "rebuild the benchmark")
+        raise FileNotFoundError(
+            f"{manifest}: its root {root} is not a directory (moved or deleted?): pass root= or rebuild the benchmark"
+        )
     named = getattr(records, "sequences", None)
     for split, sequence in sorted(named if named is not None else {(r["split"], r["sequence"]) for r in records}):
         if not (root / split / sequence).is_dir():
-            raise FileNotFoundError(f"{manifest}: sequence {split}/{sequence} is not under its root {root} (moved or "
-                                    "deleted?): pass root= or rebuild the benchmark")
+            raise FileNotFoundError(
+                f"{manifest}: sequence {split}/{sequence} is not under its root {root} (moved or "
+                "deleted?): pass root= or rebuild the benchmark"
+            )
 
 
 def augmentations() -> dict[str, type]:
@@ -115,7 +118,9 @@ def build_transforms(specs: Iterable[Any] | None) -> list[Transform]:
     return out
 
 
-def resize_image(image: torch.Tensor, cam_K: np.ndarray, size_hw: tuple[int, int] | None) -> tuple[torch.Tensor, np.ndarray]:
+def resize_image(
+    image: torch.Tensor, cam_K: np.ndarray, size_hw: tuple[int, int] | None
+) -> tuple[torch.Tensor, np.ndarray]:
     """(3, H, W) image and its intrinsics -> resized to ``size_hw`` with K scaled alike."""
     if size_hw is None or tuple(image.shape[-2:]) == tuple(size_hw):
         return image, cam_K
@@ -211,8 +216,14 @@ class ORC2PDataset(torch.utils.data.Dataset):
             return self._frames[index]
         frame = self.frame(self.records[index])
         where, roles = self.obstacle_targets(frame) if self.obstacle_location else (None, None)
-        arrays = FrameArrays(calib=frame.calib, image=frame.image(), points=frame.points(),
-                             road=frame.freespace() if self.freespace else None, obstacle_xy=where, obstacle_roles=roles)
+        arrays = FrameArrays(
+            calib=frame.calib,
+            image=frame.image(),
+            points=frame.points(),
+            road=frame.freespace() if self.freespace else None,
+            obstacle_xy=where,
+            obstacle_roles=roles,
+        )
         if self.cache_frames:
             self._frames[index] = arrays
         return arrays
@@ -227,16 +238,17 @@ class ORC2PDataset(torch.utils.data.Dataset):
         road, where = read.road, read.obstacle_xy  # (H0, W0) bool or None; (x, y) or None
         sample = {
             "image": image,
-            "freespace": None if road is None else resize_mask(torch.from_numpy(np.array(road, copy=True)),
-                                                               tuple(image.shape[-2:])),
+            "freespace": None
+            if road is None
+            else resize_mask(torch.from_numpy(np.array(road, copy=True)), tuple(image.shape[-2:])),
             "obstacle_xy": None if where is None else torch.tensor(where, dtype=torch.float32),  # (2,)
             "obstacle_roles": None if read.obstacle_roles is None else torch.tensor(read.obstacle_roles),  # (K, 3)
             "points": torch.tensor(read.points, dtype=torch.float32),  # (N, 5) x, y, z, intensity, ring
             "cam_K": torch.as_tensor(cam_K, dtype=torch.float32),
             "cam_RT": torch.as_tensor(calib.cam_RT, dtype=torch.float32),
-            "waypoints": torch.tensor(record["waypoints"], dtype=torch.float32),       # (T, 2)
+            "waypoints": torch.tensor(record["waypoints"], dtype=torch.float32),  # (T, 2)
             "waypoint_mask": torch.tensor(record["waypoint_mask"], dtype=torch.bool),  # (T,)
-            "velocity": torch.tensor(record["velocity"], dtype=torch.float32),         # (2,)
+            "velocity": torch.tensor(record["velocity"], dtype=torch.float32),  # (2,)
             "action": ACTIONS.index(record["action"]),
             "caption": record["caption"],
             "labels": dict(record["labels"]),

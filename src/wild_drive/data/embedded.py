@@ -41,6 +41,9 @@ def prepare_embedded_data(cfg: DictConfig) -> Path | None:
 
     manifest_dir = Path(str(cfg.data.manifest_dir))
     preset, data = str(cfg.build_if_missing), manifest_dir.parent.resolve()  # absolute: the manifests name the world
-    print(f"[wild-drive] {manifest_dir / 'training.jsonl'} does not exist: building the synthetic benchmark "
-          f"(world preset {preset!r}, seed {WORLD_SEED}) in {data}; real data: set paths.data_dir", flush=True)
+    print(
+        f"[wild-drive] {manifest_dir / 'training.jsonl'} does not exist: building the synthetic benchmark "
+        f"(world preset {preset!r}, seed {WORLD_SEED}) in {data}; real data: set paths.data_dir",
+        flush=True,
+    )
     return build_synthetic(data, preset, WORLD_SEED)

@@ -75,10 +75,14 @@ class EncoderTokens:
         if self.kind not in KINDS:
             raise ValueError(f"encoder tokens: kind must be one of {KINDS}, got {self.kind!r}")
         if self.tokens.dim() != 5 or self.tokens.shape[0] != len(self.states):
-            raise ValueError(f"encoder tokens: tokens must be (S={len(self.states)}, N, H, W, D), got {tuple(self.tokens.shape)}")
+            raise ValueError(
+                f"encoder tokens: tokens must be (S={len(self.states)}, N, H, W, D), got {tuple(self.tokens.shape)}"
+            )
         if tuple(self.dropped.shape) != tuple(self.tokens.shape[2:]):
-            raise ValueError(f"encoder tokens: dropped {tuple(self.dropped.shape)} is not one frame's grid "
-                             f"{tuple(self.tokens.shape[2:])}")
+            raise ValueError(
+                f"encoder tokens: dropped {tuple(self.dropped.shape)} is not one frame's grid "
+                f"{tuple(self.tokens.shape[2:])}"
+            )
 
     @property
     def frames(self) -> int:
@@ -98,9 +102,14 @@ class EncoderTokens:
         """Write the store at ``path`` atomically (a reader finds the whole file or none)."""
         from wild_drive.atomic import atomic_open
 
-        payload = {"kind": self.kind, "fingerprint": dict(self.fingerprint), "states": list(self.states),
-                   "tokens": exact_storage(self.tokens), "dropped": exact_storage(self.dropped),
-                   "dtype": str(self.dtype).removeprefix("torch.")}
+        payload = {
+            "kind": self.kind,
+            "fingerprint": dict(self.fingerprint),
+            "states": list(self.states),
+            "tokens": exact_storage(self.tokens),
+            "dropped": exact_storage(self.dropped),
+            "dtype": str(self.dtype).removeprefix("torch."),
+        }
         with atomic_open(path, "wb") as fh:
             torch.save(payload, fh)
 
@@ -120,8 +129,14 @@ def load(path: str | Path, fingerprint: Mapping[str, Any], *, frames: int) -> En
     if payload.get("dtype") not in STORAGE_DTYPES:
         return None
     try:
-        store = EncoderTokens(kind=payload["kind"], fingerprint=payload["fingerprint"], states=tuple(payload["states"]),
-                              tokens=payload["tokens"], dropped=payload["dropped"], dtype=STORAGE_DTYPES[payload["dtype"]])
+        store = EncoderTokens(
+            kind=payload["kind"],
+            fingerprint=payload["fingerprint"],
+            states=tuple(payload["states"]),
+            tokens=payload["tokens"],
+            dropped=payload["dropped"],
+            dtype=STORAGE_DTYPES[payload["dtype"]],
+        )
     except (KeyError, TypeError, ValueError):
         return None
     return store if store.frames == frames else None

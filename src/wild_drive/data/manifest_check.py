@@ -29,8 +29,11 @@ def _number(value: Any) -> bool:
 
 
 def _pairs(value: Any, n: int) -> bool:
-    return isinstance(value, list) and len(value) == n and all(
-        isinstance(p, list) and len(p) == 2 and all(_number(x) for x in p) for p in value)
+    return (
+        isinstance(value, list)
+        and len(value) == n
+        and all(isinstance(p, list) and len(p) == 2 and all(_number(x) for x in p) for p in value)
+    )
 
 
 def check_record(record: Any, where: str) -> dict:
@@ -44,8 +47,10 @@ def check_record(record: Any, where: str) -> dict:
         "timestamp": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer (ms)"),
         "caption": (lambda v: isinstance(v, str), "a string"),
         "waypoints": (lambda v: _pairs(v, n), f"{n} [x, y] pairs (one per horizon {list(HORIZONS_S)} s)"),
-        "waypoint_mask": (lambda v: isinstance(v, list) and len(v) == n and all(isinstance(m, bool) for m in v),
-                          f"{n} booleans"),
+        "waypoint_mask": (
+            lambda v: isinstance(v, list) and len(v) == n and all(isinstance(m, bool) for m in v),
+            f"{n} booleans",
+        ),
         "velocity": (lambda v: isinstance(v, list) and len(v) == 2 and all(_number(x) for x in v), "[vx, vy]"),
         "action": (lambda v: v in ACTIONS, f"one of {list(ACTIONS)}"),
         "labels": (lambda v: isinstance(v, dict), "an object of slot -> value"),
@@ -63,5 +68,7 @@ def check_record(record: Any, where: str) -> dict:
         if value is None:
             raise ManifestError(f"{where}: field 'labels.{slot}' is missing")
         if value not in vocab[slot]:
-            raise ManifestError(f"{where}: field 'labels.{slot}' is {value!r}, not in its vocabulary {list(vocab[slot])}")
+            raise ManifestError(
+                f"{where}: field 'labels.{slot}' is {value!r}, not in its vocabulary {list(vocab[slot])}"
+            )
     return record

@@ -33,7 +33,9 @@ class ManifestRecords(Sequence):
 
         self.path = Path(path)
         if not self.path.is_file():
-            raise FileNotFoundError(f"OR-C2P manifest {self.path} does not exist (build it with `python -m wild_drive.build`)")
+            raise FileNotFoundError(
+                f"OR-C2P manifest {self.path} does not exist (build it with `python -m wild_drive.build`)"
+            )
         starts, ends, sequences = array("q"), array("q"), set()  # 8 bytes an entry, no int objects
         with self.path.open("rb") as fh:
             self._identity = _identity(self.path)
@@ -50,7 +52,9 @@ class ManifestRecords(Sequence):
                 starts.append(begin)
                 ends.append(offset)
                 sequences.add((record["split"], record["sequence"]))
-        self._spans = np.stack([np.frombuffer(starts, dtype=np.int64), np.frombuffer(ends, dtype=np.int64)], axis=1)  # (N, 2)
+        self._spans = np.stack(
+            [np.frombuffer(starts, dtype=np.int64), np.frombuffer(ends, dtype=np.int64)], axis=1
+        )  # (N, 2)
         self.sequences = frozenset(sequences)
         self._fh, self._pid = None, None
 
@@ -88,4 +92,3 @@ class ManifestRecords(Sequence):
     def __del__(self) -> None:
         if getattr(self, "_fh", None) is not None and self._pid == os.getpid():
             self._fh.close()
-

@@ -35,7 +35,9 @@ def obstacle_location(labels: Mapping | None, path: str | Path = "labels") -> tu
     try:
         r, b = float(rng), math.radians(float(bearing))
     except (TypeError, ValueError):
-        raise ValueError(f"{path}: obstacle_range_m {rng!r} needs a numeric obstacle_bearing_deg, got {bearing!r}") from None
+        raise ValueError(
+            f"{path}: obstacle_range_m {rng!r} needs a numeric obstacle_bearing_deg, got {bearing!r}"
+        ) from None
     if not (math.isfinite(r) and math.isfinite(b)) or r < 0:
         raise ValueError(f"{path}: obstacle_range_m {rng!r} / obstacle_bearing_deg {bearing!r} is not a location")
     return -r * math.sin(b), r * math.cos(b)
@@ -51,7 +53,9 @@ def obstacle_roles(labels: Mapping | None, path: str | Path = "labels") -> np.nd
         try:
             x, y, role = float(entry["x"]), float(entry["y"]), ROLE_CODES[entry["role"]]
         except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: obstacles_ahead[{i}] = {entry!r} is not {{x, y, role in {sorted(ROLE_CODES)}}} ({exc!r})") from None
+            raise ValueError(
+                f"{path}: obstacles_ahead[{i}] = {entry!r} is not {{x, y, role in {sorted(ROLE_CODES)}}} ({exc!r})"
+            ) from None
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"{path}: obstacles_ahead[{i}] has no finite x, y: {entry!r}")
         rows.append((x, y, role))

@@ -84,16 +84,27 @@ def synthetic_batch(size: str, batch: int, *, image: tuple[int, int] | None = No
     points = torch.cat((xy, z, torch.rand(batch, count, 1, generator=generator)), dim=-1)  # (B, N, 4)
     focal = 0.8 * width
     cam_K = torch.tensor([[focal, 0, width / 2], [0, focal, height / 2], [0, 0, 1.0]])
-    cam_RT = torch.tensor([[1.0, 0, 0, 0], [0, 0, -1, 0.2], [0, 1, 0, 0.3], [0, 0, 0, 1]])  # X right, Y fwd, Z up -> cam
+    cam_RT = torch.tensor(
+        [[1.0, 0, 0, 0], [0, 0, -1, 0.2], [0, 1, 0, 0.3], [0, 0, 0, 1]]
+    )  # X right, Y fwd, Z up -> cam
     steps = len(HORIZONS_S)
     return Batch(
-        image=torch.rand(batch, 3, height, width, generator=generator), points=points,
-        points_mask=torch.ones(batch, count, dtype=torch.bool), cam_K=cam_K.expand(batch, 3, 3).clone(),
-        cam_RT=cam_RT.expand(batch, 4, 4).clone(), camera_present=torch.ones(batch, dtype=torch.bool),
-        lidar_present=torch.ones(batch, dtype=torch.bool), waypoints=torch.zeros(batch, steps, 2),
-        waypoint_mask=torch.zeros(batch, steps, dtype=torch.bool), velocity=torch.zeros(batch, 2),
-        action=torch.zeros(batch, dtype=torch.long), caption=[""] * batch, labels=[{}] * batch,
-        sequence=[f"bench{i}" for i in range(batch)], timestamp=[1000] * batch, weather=[""] * batch,
+        image=torch.rand(batch, 3, height, width, generator=generator),
+        points=points,
+        points_mask=torch.ones(batch, count, dtype=torch.bool),
+        cam_K=cam_K.expand(batch, 3, 3).clone(),
+        cam_RT=cam_RT.expand(batch, 4, 4).clone(),
+        camera_present=torch.ones(batch, dtype=torch.bool),
+        lidar_present=torch.ones(batch, dtype=torch.bool),
+        waypoints=torch.zeros(batch, steps, 2),
+        waypoint_mask=torch.zeros(batch, steps, dtype=torch.bool),
+        velocity=torch.zeros(batch, 2),
+        action=torch.zeros(batch, dtype=torch.long),
+        caption=[""] * batch,
+        labels=[{}] * batch,
+        sequence=[f"bench{i}" for i in range(batch)],
+        timestamp=[1000] * batch,
+        weather=[""] * batch,
         illumination=[""] * batch,
     )
 
@@ -120,14 +131,27 @@ class HFGenerate:
         from wild_drive.models.llm.splice import build_layout, splice
 
         size, device = prefix_embeds.shape[0], prefix_embeds.device
-        layout = build_layout(before=[llm.prompt_before] * size, after=[llm.prompt_after] * size, prefix_mask=prefix_mask,
-                              pad_id=llm.pad_token_id, padding_side="left")
+        layout = build_layout(
+            before=[llm.prompt_before] * size,
+            after=[llm.prompt_after] * size,
+            prefix_mask=prefix_mask,
+            pad_id=llm.pad_token_id,
+            padding_side="left",
+        )
         embeds = splice(llm.embed(layout.input_ids.to(device)), prefix_embeds, layout.prefix_positions)
         mask = layout.attention_mask.to(device).long()
-        out = llm.causal_lm.generate(inputs_embeds=embeds, attention_mask=mask, max_new_tokens=self.tokens,
-                                     min_new_tokens=self.tokens, do_sample=False, num_beams=1, pad_token_id=llm.pad_token_id,
-                                     return_dict_in_generate=True, use_cache=True)
-        answer = out.sequences[:, -self.tokens:]  # (B, T) generated rows of the head
+        out = llm.causal_lm.generate(
+            inputs_embeds=embeds,
+            attention_mask=mask,
+            max_new_tokens=self.tokens,
+            min_new_tokens=self.tokens,
+            do_sample=False,
+            num_beams=1,
+            pad_token_id=llm.pad_token_id,
+            return_dict_in_generate=True,
+            use_cache=True,
+        )
+        answer = out.sequences[:, -self.tokens :]  # (B, T) generated rows of the head
         answer = llm.vocab_ids(answer)  # (B, T) Qwen2.5 ids (the same unless llm.vocab=trimmed)
         full_mask = torch.cat((mask, torch.ones_like(answer)), dim=1)
         plan = torch.full((size, 1), llm.plan_token_id, device=device)
@@ -170,8 +194,11 @@ def timed(fn, repeats: int) -> tuple[float, Any]:
 
 def precision(dtype: str):
     if dtype == "bf16":
-        return torch.autocast("cpu", dtype=torch.bfloat16) if not torch.cuda.is_available() else \
-            torch.autocast("cuda", dtype=torch.bfloat16)
+        return (
+            torch.autocast("cpu", dtype=torch.bfloat16)
+            if not torch.cuda.is_available()
+            else torch.autocast("cuda", dtype=torch.bfloat16)
+        )
     return contextlib.nullcontext()
 
 
@@ -183,7 +210,9 @@ def decoders(llm: Any, bridged: Any, names: tuple[str, ...]) -> dict[str, Any]:
         if name == "hf_generate":
             out[name] = HFGenerate(answer_length(llm))
         elif name == "greedy":
-            out[name] = lambda llm_, tokens, mask, batch=None: llm_.generate(tokens, mask, max_new_tokens=answer_length(llm_))
+            out[name] = lambda llm_, tokens, mask, batch=None: llm_.generate(
+                tokens, mask, max_new_tokens=answer_length(llm_)
+            )
         elif name == "structured":
             out[name] = StructuredDecoder()
         else:
@@ -200,8 +229,10 @@ def machine_line() -> str:
     except OSError:
         pass
     gpu = f", GPU {torch.cuda.get_device_name()}" if torch.cuda.is_available() else ""
-    return (f"machine: {cpu}{gpu}; torch {torch.__version__}, {torch.get_num_threads()} threads, "
-            f"CPU capability {torch.backends.cpu.get_cpu_capability()}")
+    return (
+        f"machine: {cpu}{gpu}; torch {torch.__version__}, {torch.get_num_threads()} threads, "
+        f"CPU capability {torch.backends.cpu.get_cpu_capability()}"
+    )
 
 
 def print_stage_bounds(row: dict[str, Any], rates: dict[str, float]) -> None:
@@ -209,17 +240,23 @@ def print_stage_bounds(row: dict[str, Any], rates: dict[str, float]) -> None:
     for stage in (*STAGES, "total"):
         dtype = row["bound_dtype"][stage]
         rate = rates.get(dtype, rates["fp32"])
-        print(f"    {stage:15s} {row['gflop'][stage]:10.3f} GFLOP {row[stage]:9.4f} s  bound {dtype} "
-              f"{rate / 1e12:.3f} TFLOP/s  reached {row['bound'][stage]:7.1%}")
+        print(
+            f"    {stage:15s} {row['gflop'][stage]:10.3f} GFLOP {row[stage]:9.4f} s  bound {dtype} "
+            f"{rate / 1e12:.3f} TFLOP/s  reached {row['bound'][stage]:7.1%}"
+        )
 
 
-def pipeline_bounds(flops: dict[str, float], seconds: dict[str, float], rates: dict[str, float], dtype: str,
-                    quant: str) -> dict[str, Any]:
+def pipeline_bounds(
+    flops: dict[str, float], seconds: dict[str, float], rates: dict[str, float], dtype: str, quant: str
+) -> dict[str, Any]:
     """A pipeline row's ``gflop``, ``bound_dtype`` and ``bound`` (fraction) entries, per stage and total."""
     dtypes = {stage: bound_dtype(dtype, quant, stage) for stage in STAGES}
     dtypes["total"] = dtype if quant == "none" else "fp32"
-    return {"gflop": {k: v / 1e9 for k, v in flops.items()}, "bound_dtype": dtypes,
-            "bound": {k: bound_fraction(flops[k], seconds[k], rates, dtypes[k]) for k in flops}}
+    return {
+        "gflop": {k: v / 1e9 for k, v in flops.items()},
+        "bound_dtype": dtypes,
+        "bound": {k: bound_fraction(flops[k], seconds[k], rates, dtypes[k]) for k in flops},
+    }
 
 
 def run_bench(cfg) -> list[dict[str, Any]]:
@@ -232,17 +269,25 @@ def run_bench(cfg) -> list[dict[str, Any]]:
     print(machine_line())
     print(f"device {device}; times: median of {cfg.repeats} calls after a warm-up, seconds per sample")
     rates = gemm_rates(device, size=int(cfg.gemm_size), seconds=float(cfg.gemm_seconds))
-    print(f"GEMM bound ({cfg.gemm_size}^3 products, this run): "
-          + ", ".join(f"{dtype} {rate / 1e12:.3f} TFLOP/s" for dtype, rate in rates.items())
-          + ("" if "bf16" in rates else " (no bf16 hardware: bf16 rows are bounded by fp32's rate)"))
+    print(
+        f"GEMM bound ({cfg.gemm_size}^3 products, this run): "
+        + ", ".join(f"{dtype} {rate / 1e12:.3f} TFLOP/s" for dtype, rate in rates.items())
+        + ("" if "bf16" in rates else " (no bf16 hardware: bf16 rows are bounded by fp32's rate)")
+    )
     rows: list[dict[str, Any]] = []
     skipped: list[str] = []
     flops_of: dict[tuple[Any, ...], Any] = {}  # (size, table, variant, batch) -> FLOPs: counted on the first row
 
     def emit(row: dict[str, Any]) -> None:
         rows.append(row)
-        print(" | ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()
-                         if not isinstance(v, dict)), flush=True)
+        print(
+            " | ".join(
+                f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                for k, v in row.items()
+                if not isinstance(v, dict)
+            ),
+            flush=True,
+        )
 
     def counted(key: tuple[Any, ...], fn) -> Any:
         if key not in flops_of:
@@ -253,13 +298,17 @@ def run_bench(cfg) -> list[dict[str, Any]]:
         started = time.perf_counter()
         model = build_model(size, cache_dir=str(cfg.cache_dir)).to(device)
         llm = model.llm
-        print(f"\n== {size} ({SIZES[size][0]}, random weights): {sum(p.numel() for p in model.parameters()):,} params, "
-              f"image {SIZES[size][1]}, {SIZES[size][2]} points; built in {time.perf_counter() - started:.1f} s")
+        print(
+            f"\n== {size} ({SIZES[size][0]}, random weights): {sum(p.numel() for p in model.parameters()):,} params, "
+            f"image {SIZES[size][1]}, {SIZES[size][2]} points; built in {time.perf_counter() - started:.1f} s"
+        )
         one = synthetic_batch(size, 1).to(device)
         with torch.no_grad():
             bridged = model.bridge(model.encode(one))
-        print(f"bridge tokens {bridged.tokens.shape[1]}, prompt {len(llm.prompt_before)} + {len(llm.prompt_after)} "
-              f"tokens, answer {answer_length(llm)} tokens")
+        print(
+            f"bridge tokens {bridged.tokens.shape[1]}, prompt {len(llm.prompt_before)} + {len(llm.prompt_after)} "
+            f"tokens, answer {answer_length(llm)} tokens"
+        )
         over = lambda: time.perf_counter() - started > float(cfg.budget_s)  # noqa: E731
         for quant in cfg.quantize:
             if quant != "none":
@@ -279,10 +328,20 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                         seconds, _ = timed(call, int(cfg.repeats))
                         flops = counted((size, "llm", name, 1), call)
                         baseline = seconds if name == "hf_generate" else baseline
-                        emit({"table": "llm", "size": size, "quantize": quant, "dtype": dtype, "variant": name,
-                              "batch": 1, "s_per_sample": seconds,
-                              "speedup_vs_hf": baseline / seconds if baseline else float("nan"), "gflop": flops / 1e9,
-                              "bound": bound_fraction(flops, seconds, rates, bound_dtype(dtype, quant, "llm"))})
+                        emit(
+                            {
+                                "table": "llm",
+                                "size": size,
+                                "quantize": quant,
+                                "dtype": dtype,
+                                "variant": name,
+                                "batch": 1,
+                                "s_per_sample": seconds,
+                                "speedup_vs_hf": baseline / seconds if baseline else float("nan"),
+                                "gflop": flops / 1e9,
+                                "bound": bound_fraction(flops, seconds, rates, bound_dtype(dtype, quant, "llm")),
+                            }
+                        )
                     for batch_size in cfg.batch_sizes:
                         if batch_size == 1:
                             continue
@@ -296,10 +355,20 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                         call = lambda: StructuredDecoder()(llm, tokens, mask)  # noqa: E731
                         seconds, _ = timed(call, int(cfg.repeats))
                         flops = counted((size, "llm", "structured", batch_size), call)
-                        emit({"table": "llm", "size": size, "quantize": quant, "dtype": dtype, "variant": "structured",
-                              "batch": batch_size, "s_per_sample": seconds / batch_size,
-                              "samples_per_s": batch_size / seconds, "gflop": flops / batch_size / 1e9,
-                              "bound": bound_fraction(flops, seconds, rates, bound_dtype(dtype, quant, "llm"))})
+                        emit(
+                            {
+                                "table": "llm",
+                                "size": size,
+                                "quantize": quant,
+                                "dtype": dtype,
+                                "variant": "structured",
+                                "batch": batch_size,
+                                "s_per_sample": seconds / batch_size,
+                                "samples_per_s": batch_size / seconds,
+                                "gflop": flops / batch_size / 1e9,
+                                "bound": bound_fraction(flops, seconds, rates, bound_dtype(dtype, quant, "llm")),
+                            }
+                        )
                     for name, decoder in decoders(llm, bridged, tuple(cfg.pipeline_variants)).items():
                         if over():
                             skipped.append(f"{size} {quant} {dtype} pipeline {name} (budget)")
@@ -317,11 +386,18 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                             with flop_counter() as counter, stage_meter(model, counter.get_total_flops) as flops:
                                 model.predict(one, decoder=decoder)
                             flops_of[key] = dict(flops)
-                        row = {"table": "pipeline", "size": size, "quantize": quant, "dtype": dtype, "variant": name,
-                               **seconds, **pipeline_bounds(flops_of[key], seconds, rates, dtype, quant)}
+                        row = {
+                            "table": "pipeline",
+                            "size": size,
+                            "quantize": quant,
+                            "dtype": dtype,
+                            "variant": name,
+                            **seconds,
+                            **pipeline_bounds(flops_of[key], seconds, rates, dtype, quant),
+                        }
                         emit(row)
                         print_stage_bounds(row, rates)
-        del model, llm, bridged
+        model = llm = bridged = None  # free them before the next size (the closures above ran already)
     if skipped:
         print("skipped: " + "; ".join(skipped))
     if cfg.get("output_file"):

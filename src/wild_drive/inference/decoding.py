@@ -41,8 +41,10 @@ def quantize_llm(llm: Any, name: str) -> Any:
     weight = causal_lm.get_input_embeddings().weight
     if name == "int8":
         if weight.device.type != "cpu" or weight.dtype != torch.float32:
-            raise ValueError(f"quantize=int8 is PyTorch's dynamic int8 on the CPU: the LLM is {weight.dtype} on "
-                             f"{weight.device} (load it as float32 on the CPU)")
+            raise ValueError(
+                f"quantize=int8 is PyTorch's dynamic int8 on the CPU: the LLM is {weight.dtype} on "
+                f"{weight.device} (load it as float32 on the CPU)"
+            )
         from torch.ao.quantization import quantize_dynamic
 
         quantize_dynamic(causal_lm, {torch.nn.Linear}, dtype=torch.qint8, inplace=True)
@@ -54,9 +56,11 @@ def _nf4(llm: Any, device: Any) -> Any:
     import torch
 
     if not torch.cuda.is_available() or device.type != "cuda":
-        raise RuntimeError("quantize=nf4 runs bitsandbytes' 4-bit kernels, which need CUDA: "
-                           f"{'no CUDA device is visible' if not torch.cuda.is_available() else f'the LLM is on {device}'}"
-                           " (on the CPU use quantize=int8)")
+        raise RuntimeError(
+            "quantize=nf4 runs bitsandbytes' 4-bit kernels, which need CUDA: "
+            f"{'no CUDA device is visible' if not torch.cuda.is_available() else f'the LLM is on {device}'}"
+            " (on the CPU use quantize=int8)"
+        )
     try:
         import bitsandbytes as bnb
     except ImportError as err:
@@ -64,8 +68,13 @@ def _nf4(llm: Any, device: Any) -> Any:
     for module in list(llm.causal_lm.model.modules()):  # the decoder layers; the head stays as it is
         for child_name, child in list(module.named_children()):
             if isinstance(child, torch.nn.Linear):
-                quantized = bnb.nn.Linear4bit(child.in_features, child.out_features, bias=child.bias is not None,
-                                              compute_dtype=torch.bfloat16, quant_type="nf4")
+                quantized = bnb.nn.Linear4bit(
+                    child.in_features,
+                    child.out_features,
+                    bias=child.bias is not None,
+                    compute_dtype=torch.bfloat16,
+                    quant_type="nf4",
+                )
                 quantized.weight = bnb.nn.Params4bit(child.weight.data.cpu(), requires_grad=False, quant_type="nf4")
                 if child.bias is not None:
                     quantized.bias = torch.nn.Parameter(child.bias.data, requires_grad=False)

@@ -85,7 +85,9 @@ def prediction_figure(record: dict, sample: dict):
     cam_K, cam_RT = sample["cam_K"].numpy(), sample["cam_RT"].numpy()
     trajs = np.asarray(record["trajs"])  # (M, T, 2)
     scores = record["mode_scores"]
-    truth = np.asarray(record["waypoints"])[np.asarray(record["waypoint_mask"], dtype=bool)] if record["known"] else None
+    truth = (
+        np.asarray(record["waypoints"])[np.asarray(record["waypoint_mask"], dtype=bool)] if record["known"] else None
+    )
     truth_path = dense_path(truth) if truth is not None and len(truth) else None  # (K, 2) metres
     mode_paths = [dense_path(t) for t in trajs]
     ground = ground_height(points)
@@ -95,13 +97,20 @@ def prediction_figure(record: dict, sample: dict):
     ax = fig.add_subplot(grid[0])
     ax.imshow(image if record["camera_present"] else np.zeros_like(image))
     height, width = image.shape[:2]
-    draw_paths(ax, [project(p, ground, cam_K, cam_RT) for p in mode_paths], scores,
-               None if truth_path is None else project(truth_path, ground, cam_K, cam_RT), CAMERA_WIDTHS)
+    draw_paths(
+        ax,
+        [project(p, ground, cam_K, cam_RT) for p in mode_paths],
+        scores,
+        None if truth_path is None else project(truth_path, ground, cam_K, cam_RT),
+        CAMERA_WIDTHS,
+    )
     ax.set_xlim(0, width)
     ax.set_ylim(height, 0)
     ax.set_axis_off()
-    ax.set_title(f"{record['sequence']} {record['timestamp']}" + ("" if record["camera_present"] else " (no camera)"),
-                 fontsize=10)
+    ax.set_title(
+        f"{record['sequence']} {record['timestamp']}" + ("" if record["camera_present"] else " (no camera)"),
+        fontsize=10,
+    )
 
     bev = fig.add_subplot(grid[1])
     if len(points):
@@ -113,8 +122,16 @@ def prediction_figure(record: dict, sample: dict):
     if roles is not None and len(roles):
         roles = roles.numpy()
         roles = roles[roles[:, 2] != 0]
-        bev.scatter(roles[:, 0], roles[:, 1], marker="s", s=60, facecolors="none", edgecolors="orange", lw=1.5,
-                    label="obstacles")
+        bev.scatter(
+            roles[:, 0],
+            roles[:, 1],
+            marker="s",
+            s=60,
+            facecolors="none",
+            edgecolors="orange",
+            lw=1.5,
+            label="obstacles",
+        )
     draw_paths(bev, mode_paths, scores, truth_path, BEV_WIDTHS)
     bev.plot([0], [0], marker="^", color="white", markeredgecolor="black", markersize=9)
     bev.set_xlim(*BEV_RANGE[:2])
@@ -126,8 +143,9 @@ def prediction_figure(record: dict, sample: dict):
 
     text = fig.add_subplot(grid[2])
     text.set_axis_off()
-    text.text(0, 1, caption_block(record), va="top", ha="left", family="monospace", fontsize=8.5,
-              transform=text.transAxes)
+    text.text(
+        0, 1, caption_block(record), va="top", ha="left", family="monospace", fontsize=8.5, transform=text.transAxes
+    )
     return fig
 
 
@@ -149,8 +167,11 @@ def caption_block(record: dict) -> str:
     lines += ["", f"mode scores: {' '.join(f'{s:.2f}' for s in sorted(record['mode_scores'], reverse=True)[:6])}"]
     timings = record.get("seconds") or {}
     if timings:
-        lines.append("seconds: " + ", ".join(f"{k.replace('_encoder', '')} {v:.3f}" for k, v in timings.items()
-                                             if k != "total") + f"; total {timings.get('total', 0):.3f}")
+        lines.append(
+            "seconds: "
+            + ", ".join(f"{k.replace('_encoder', '')} {v:.3f}" for k, v in timings.items() if k != "total")
+            + f"; total {timings.get('total', 0):.3f}"
+        )
     return "\n".join(_wrap(line, 58) for line in lines)
 
 

@@ -31,7 +31,9 @@ def _int8_linear_flops(input_shape, packed_weight, *_: Any, **__: Any) -> int:
 
 
 def _extra_formulas() -> dict[Any, Callable[..., int]]:
-    extra: dict[Any, Callable[..., int]] = {torch.ops.aten._scaled_dot_product_flash_attention_for_cpu: _cpu_attention_flops}
+    extra: dict[Any, Callable[..., int]] = {
+        torch.ops.aten._scaled_dot_product_flash_attention_for_cpu: _cpu_attention_flops
+    }
     if hasattr(torch.ops, "quantized") and hasattr(torch.ops.quantized, "linear_dynamic"):
         extra[torch.ops.quantized.linear_dynamic] = _int8_linear_flops
     return extra
@@ -63,8 +65,9 @@ def _product(dtype: str, size: int, device: torch.device) -> Callable[[], Any]:
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # torch.ao's deprecation notices
-            linear = quantize_dynamic(torch.nn.Sequential(torch.nn.Linear(size, size, bias=False)), {torch.nn.Linear},
-                                      dtype=torch.qint8)
+            linear = quantize_dynamic(
+                torch.nn.Sequential(torch.nn.Linear(size, size, bias=False)), {torch.nn.Linear}, dtype=torch.qint8
+            )
         return lambda: linear(a)
     b = torch.randn(size, size, generator=generator, device=device)
     if dtype == "bf16":

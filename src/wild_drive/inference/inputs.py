@@ -23,15 +23,22 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 @dataclass
 class Inputs:
-    kind: str                # "orc2p" | "sequence" | "frame"
-    name: str                # the split, or the sequence folder's name
-    samples: list[dict]      # ORC2PDataset sample dicts, in time order within each sequence
-    known: bool              # ground truth (caption, labels, waypoints) known
+    kind: str  # "orc2p" | "sequence" | "frame"
+    name: str  # the split, or the sequence folder's name
+    samples: list[dict]  # ORC2PDataset sample dicts, in time order within each sequence
+    known: bool  # ground truth (caption, labels, waypoints) known
 
 
-def read_inputs(source: str, *, manifest_dir: str | Path, limit: int | None = None,
-                image_size: tuple[int, int] | None = None, root: str | Path | None = None,
-                sequence: str | None = None, timestamp: int | None = None) -> Inputs:
+def read_inputs(
+    source: str,
+    *,
+    manifest_dir: str | Path,
+    limit: int | None = None,
+    image_size: tuple[int, int] | None = None,
+    root: str | Path | None = None,
+    sequence: str | None = None,
+    timestamp: int | None = None,
+) -> Inputs:
     """``source``: a split name of the OR-C2P manifests in ``manifest_dir`` (``testing``; ``sequence`` and
     ``timestamp`` pick among its samples), an ORAD-3D sequence folder, or one frame's image / ``.bin`` file inside
     one. ``limit``: the first N frames."""
@@ -42,8 +49,12 @@ def read_inputs(source: str, *, manifest_dir: str | Path, limit: int | None = No
 
         manifest = Path(manifest_dir) / f"{source}.jsonl"
         dataset = ORC2PDataset(manifest, image_size=image_size, root=root, obstacle_location=True)
-        chosen = [i for i, r in enumerate(dataset.records) if (sequence is None or r["sequence"] == str(sequence))
-                  and (timestamp is None or int(r["timestamp"]) == int(timestamp))]
+        chosen = [
+            i
+            for i, r in enumerate(dataset.records)
+            if (sequence is None or r["sequence"] == str(sequence))
+            and (timestamp is None or int(r["timestamp"]) == int(timestamp))
+        ]
         if not chosen:
             raise ValueError(f"{manifest}: no sample of sequence={sequence} timestamp={timestamp}")
         chosen = chosen[: None if limit is None else int(limit)]
@@ -62,8 +73,10 @@ def read_inputs(source: str, *, manifest_dir: str | Path, limit: int | None = No
             raise ValueError(f"predict input {path}: a frame's file is named by its millisecond timestamp")
         sequence = Sequence(path.parent.parent, path.parent.parent.parent.name)
         return Inputs("frame", sequence.name, [raw_sample(sequence.frame(int(path.stem)), image_size)], False)
-    raise FileNotFoundError(f"predict input {source!r}: not a split ({', '.join(SPLITS)}) of {manifest_dir}, "
-                            "an ORAD-3D sequence folder or a frame's file")
+    raise FileNotFoundError(
+        f"predict input {source!r}: not a split ({', '.join(SPLITS)}) of {manifest_dir}, "
+        "an ORAD-3D sequence folder or a frame's file"
+    )
 
 
 def raw_sample(frame, image_size: tuple[int, int] | None) -> dict:
@@ -90,16 +103,28 @@ def raw_sample(frame, image_size: tuple[int, int] | None) -> dict:
         roles = None if found is None else torch.tensor(found)
     steps = len(HORIZONS_S)
     return {
-        "image": image, "freespace": None, "obstacle_xy": None, "obstacle_roles": roles,
+        "image": image,
+        "freespace": None,
+        "obstacle_xy": None,
+        "obstacle_roles": roles,
         "points": torch.tensor(points, dtype=torch.float32),
-        "cam_K": torch.as_tensor(cam_K, dtype=torch.float32), "cam_RT": torch.as_tensor(calib.cam_RT, dtype=torch.float32),
-        "waypoints": torch.zeros(steps, 2), "waypoint_mask": torch.zeros(steps, dtype=torch.bool),
-        "velocity": torch.zeros(2), "action": 0, "caption": "", "labels": {}, "weather": "", "illumination": "",
-        "sequence": frame.sequence.name, "timestamp": frame.timestamp,
-        "camera_present": has_camera, "lidar_present": has_lidar,
+        "cam_K": torch.as_tensor(cam_K, dtype=torch.float32),
+        "cam_RT": torch.as_tensor(calib.cam_RT, dtype=torch.float32),
+        "waypoints": torch.zeros(steps, 2),
+        "waypoint_mask": torch.zeros(steps, dtype=torch.bool),
+        "velocity": torch.zeros(2),
+        "action": 0,
+        "caption": "",
+        "labels": {},
+        "weather": "",
+        "illumination": "",
+        "sequence": frame.sequence.name,
+        "timestamp": frame.timestamp,
+        "camera_present": has_camera,
+        "lidar_present": has_lidar,
     }
 
 
 def batches(samples: list[dict], size: int) -> Iterator[list[dict]]:
     for start in range(0, len(samples), size):
-        yield samples[start:start + size]
+        yield samples[start : start + size]

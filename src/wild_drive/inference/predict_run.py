@@ -50,9 +50,15 @@ def run_predict(cfg) -> list[dict[str, Any]]:
     module, checkpoint = module_from_checkpoint(cfg.ckpt)
     trained = data_options(checkpoint)  # the image size and point cap it was trained with ({} for older checkpoints)
     image_size = tuple(cfg.image_size) if cfg.get("image_size") else trained.get("image_size")
-    inputs = read_inputs(str(cfg.input), manifest_dir=cfg.manifest_dir, limit=cfg.get("limit"),
-                         image_size=tuple(image_size) if image_size else None, root=cfg.get("root"),
-                         sequence=cfg.get("sequence"), timestamp=cfg.get("timestamp"))
+    inputs = read_inputs(
+        str(cfg.input),
+        manifest_dir=cfg.manifest_dir,
+        limit=cfg.get("limit"),
+        image_size=tuple(image_size) if image_size else None,
+        root=cfg.get("root"),
+        sequence=cfg.get("sequence"),
+        timestamp=cfg.get("timestamp"),
+    )
     if not inputs.samples:
         raise ValueError(f"predict input {cfg.input}: no frames")
     rank, world = rank_and_world()
@@ -83,8 +89,13 @@ def run_predict(cfg) -> list[dict[str, Any]]:
                 if cfg.get("figures", True):
                     png = draw(record, chunk[i], out_dir / f"{record['sequence']}_{record['timestamp']}.png")
                     figures.setdefault(record["sequence"], []).append(png)
-                log.info("%s %s: %s (%.3f s)", record["sequence"], record["timestamp"],
-                         texts[i] if texts is not None else "-", record["seconds"]["total"])
+                log.info(
+                    "%s %s: %s (%.3f s)",
+                    record["sequence"],
+                    record["timestamp"],
+                    texts[i] if texts is not None else "-",
+                    record["seconds"]["total"],
+                )
     if cfg.get("gif", True):
         for sequence, pngs in figures.items():
             if len(pngs) > 1:

@@ -70,8 +70,9 @@ def stage_meter(model: Any, clock: Callable[[], float]):
         handles.append(decoder.register_forward_pre_hook(llm_before))
         handles.append(decoder.register_forward_hook(llm_after))
         if model.planner is not None:  # the LLM stage ends where the planner starts
-            handles.append(model.planner.register_forward_pre_hook(lambda *_: marks.__setitem__("planner_start",
-                                                                                                clock())))
+            handles.append(
+                model.planner.register_forward_pre_hook(lambda *_: marks.__setitem__("planner_start", clock()))
+            )
     start = clock()
     try:
         yield amounts

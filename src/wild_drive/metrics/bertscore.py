@@ -26,8 +26,14 @@ def model_path(model: str | None) -> str:
     return str(model)
 
 
-def bert_scores(hypotheses: Sequence[str], references: Sequence[str], *, model: str | None = None,
-                num_layers: int = DEFAULT_LAYERS, batch_size: int = 64) -> dict[str, list[float]]:
+def bert_scores(
+    hypotheses: Sequence[str],
+    references: Sequence[str],
+    *,
+    model: str | None = None,
+    num_layers: int = DEFAULT_LAYERS,
+    batch_size: int = 64,
+) -> dict[str, list[float]]:
     """Per pair ``{"precision": [...], "recall": [...], "f1": [...]}`` (the corpus score is their mean)."""
     if len(hypotheses) != len(references):
         raise ValueError(f"{len(hypotheses)} hypotheses for {len(references)} references")
@@ -35,9 +41,15 @@ def bert_scores(hypotheses: Sequence[str], references: Sequence[str], *, model: 
         raise ValueError("bert_scores of an empty set")
     import bert_score
 
-    precision, recall, f1 = bert_score.score(list(hypotheses), list(references), model_type=model_path(model),
-                                             num_layers=int(num_layers), batch_size=int(batch_size), idf=False,
-                                             rescale_with_baseline=False)
+    precision, recall, f1 = bert_score.score(
+        list(hypotheses),
+        list(references),
+        model_type=model_path(model),
+        num_layers=int(num_layers),
+        batch_size=int(batch_size),
+        idf=False,
+        rescale_with_baseline=False,
+    )
     return {"precision": precision.tolist(), "recall": recall.tolist(), "f1": f1.tolist()}
 
 

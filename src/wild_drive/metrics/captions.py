@@ -33,7 +33,9 @@ def slot_accuracy(predicted: Sequence[dict[str, str] | None], truth: Sequence[di
 UNREAD = "<unread>"  # the confusion's predicted value where a caption gives none for the slot
 
 
-def slot_confusion(predicted: Sequence[dict[str, str] | None], truth: Sequence[dict[str, str]]) -> dict[str, dict[str, dict[str, int]]]:
+def slot_confusion(
+    predicted: Sequence[dict[str, str] | None], truth: Sequence[dict[str, str]]
+) -> dict[str, dict[str, dict[str, int]]]:
     """Per slot, ``{true value: {predicted value: count}}`` over the samples (counts of every cell that occurs).
 
     A prediction that could not be parsed (``None``) or lacks a slot is counted as :data:`UNREAD`. The diagonal
@@ -44,7 +46,9 @@ def slot_confusion(predicted: Sequence[dict[str, str] | None], truth: Sequence[d
         for slot in SLOTS:
             answer = (p or {}).get(slot) or UNREAD
             table[slot].setdefault(t[slot], Counter())[answer] += 1
-    return {slot: {value: dict(row.most_common()) for value, row in sorted(rows.items())} for slot, rows in table.items()}
+    return {
+        slot: {value: dict(row.most_common()) for value, row in sorted(rows.items())} for slot, rows in table.items()
+    }
 
 
 def majority_labels(train_labels: Iterable[dict[str, str]]) -> dict[str, str]:
@@ -65,8 +69,10 @@ def bleu(hypotheses: Sequence[str], references: Sequence[str], orders: Iterable[
 
     _check_paired(hypotheses, references)
     refs = [[r] for r in references]
-    return {f"bleu{n}": 100.0 * float(sacre_bleu_score(list(hypotheses), refs, n_gram=n, smooth=False, tokenize="13a"))
-            for n in orders}
+    return {
+        f"bleu{n}": 100.0 * float(sacre_bleu_score(list(hypotheses), refs, n_gram=n, smooth=False, tokenize="13a"))
+        for n in orders
+    }
 
 
 def slot_macro_f1(predicted: Sequence[dict[str, str] | None], truth: Sequence[dict[str, str]]) -> dict[str, float]:
@@ -108,5 +114,7 @@ def parse_rate(captions: Sequence[str]) -> dict[str, float]:
         return True
 
     loose = [parse_caption(text, strict=False) for text in captions]
-    return {"parsed": sum(map(strict, captions)) / len(captions),
-            "every_slot": sum(all(v is not None for v in labels.values()) for labels in loose) / len(captions)}
+    return {
+        "parsed": sum(map(strict, captions)) / len(captions),
+        "every_slot": sum(all(v is not None for v in labels.values()) for labels in loose) / len(captions),
+    }

@@ -40,8 +40,13 @@ def fde(pred: dict[str, torch.Tensor], target: torch.Tensor, mask: torch.Tensor,
 
 
 def fde_at(
-    pred: dict[str, torch.Tensor], target: torch.Tensor, mask: torch.Tensor, *, horizon: float = 10.0,
-    horizons: Sequence[float] = HORIZONS_S, squared: bool = False,
+    pred: dict[str, torch.Tensor],
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    *,
+    horizon: float = 10.0,
+    horizons: Sequence[float] = HORIZONS_S,
+    squared: bool = False,
 ) -> Metric:
     """Displacement of mode 0 at ``horizon`` seconds (valid only where that horizon is)."""
     horizons = tuple(float(h) for h in horizons)
@@ -53,7 +58,11 @@ def fde_at(
 
 
 def ade_at(
-    pred: dict[str, torch.Tensor], target: torch.Tensor, mask: torch.Tensor, *, horizon: float = 10.0,
+    pred: dict[str, torch.Tensor],
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    *,
+    horizon: float = 10.0,
     horizons: Sequence[float] = HORIZONS_S,
 ) -> Metric:
     """Mean displacement of mode 0 over the steps up to ``horizon`` seconds (the waypoints are at ``horizons`` only),

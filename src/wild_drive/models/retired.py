@@ -11,8 +11,12 @@ from typing import Any
 
 RETIRED: dict[tuple[str, str], dict[str, Any]] = {
     ("bridge", "moroformer"): {
-        "query_positions": False, "proposal_tasks": [], "group_embedding": True, "projector": "mlp",
-        "mask_unavailable_experts": True, "sampled_stacked_p": None,
+        "query_positions": False,
+        "proposal_tasks": [],
+        "group_embedding": True,
+        "projector": "mlp",
+        "mask_unavailable_experts": True,
+        "sampled_stacked_p": None,
     },
     ("bridge", "qformer"): {"cross_attention_freq": 1},
     ("bridge", "mlp"): {"hidden": None},
@@ -42,7 +46,9 @@ def without_retired(components: Mapping[str, Any], source: str = "checkpoint") -
         kept = dict(options)
         for key, value in retired.items():
             if key in kept and _plain(kept.pop(key)) != value:
-                raise ValueError(f"{source}: {kind} {name!r} has {key}={options[key]!r}, an option that was removed "
-                                 f"(docs/experiments.md, 'Options that left'); only {key}={value!r} still loads")
+                raise ValueError(
+                    f"{source}: {kind} {name!r} has {key}={options[key]!r}, an option that was removed "
+                    f"(docs/experiments.md, 'Options that left'); only {key}={value!r} still loads"
+                )
         out[kind] = {**ADDED.get((kind, name), {}), **kept}
     return out

@@ -25,20 +25,20 @@ LIDAR, CAMERA = 0, 1  # values of ``SceneFeatures.token_modality``
 
 @dataclass
 class SceneFeatures:
-    lidar_tokens: torch.Tensor    # (B, N_l, D) flattened BEV, row-major over (H_l, W_l); N_l = 0 without LiDAR encoder
-    camera_tokens: torch.Tensor   # (B, N_c, D) flattened camera grid, row-major over (H_c, W_c)
-    lidar_valid: torch.Tensor     # (B, N_l) bool, False where the sample's LiDAR is absent
-    camera_valid: torch.Tensor    # (B, N_c) bool
-    lidar_grid: tuple[int, int]   # (H_l, W_l); (0, 0) without LiDAR encoder
+    lidar_tokens: torch.Tensor  # (B, N_l, D) flattened BEV, row-major over (H_l, W_l); N_l = 0 without LiDAR encoder
+    camera_tokens: torch.Tensor  # (B, N_c, D) flattened camera grid, row-major over (H_c, W_c)
+    lidar_valid: torch.Tensor  # (B, N_l) bool, False where the sample's LiDAR is absent
+    camera_valid: torch.Tensor  # (B, N_c) bool
+    lidar_grid: tuple[int, int]  # (H_l, W_l); (0, 0) without LiDAR encoder
     camera_grid: tuple[int, int]  # (H_c, W_c)
-    lidar_coords: torch.Tensor    # (N_l, 2) float [row, col] of each LiDAR token (phi_l of eq. 2)
-    camera_coords: torch.Tensor   # (N_c, 2) float [row, col] of each camera token (phi_c of eq. 2)
-    cam_K: torch.Tensor           # (B, 3, 3) at the image's resolution
-    cam_RT: torch.Tensor          # (B, 4, 4) vehicle -> camera
-    camera_stride: float          # pixels per camera cell
+    lidar_coords: torch.Tensor  # (N_l, 2) float [row, col] of each LiDAR token (phi_l of eq. 2)
+    camera_coords: torch.Tensor  # (N_c, 2) float [row, col] of each camera token (phi_c of eq. 2)
+    cam_K: torch.Tensor  # (B, 3, 3) at the image's resolution
+    cam_RT: torch.Tensor  # (B, 4, 4) vehicle -> camera
+    camera_stride: float  # pixels per camera cell
     point_cloud_range: tuple[float, ...] | None  # LiDAR encoder's range (None without LiDAR encoder)
-    bev_cell: float | None        # metres per BEV cell
-    lidar_present: torch.Tensor   # (B,) bool (False for every sample without LiDAR encoder)
+    bev_cell: float | None  # metres per BEV cell
+    lidar_present: torch.Tensor  # (B,) bool (False for every sample without LiDAR encoder)
     camera_present: torch.Tensor  # (B,) bool
 
     @property
@@ -69,10 +69,12 @@ class SceneFeatures:
     def token_modality(self) -> torch.Tensor:
         """(N_l + N_c,) long: ``LIDAR`` (0) or ``CAMERA`` (1) per fused token."""
         device = self.lidar_tokens.device
-        return torch.cat((
-            torch.full((self.num_lidar,), LIDAR, dtype=torch.long, device=device),
-            torch.full((self.num_camera,), CAMERA, dtype=torch.long, device=device),
-        ))
+        return torch.cat(
+            (
+                torch.full((self.num_lidar,), LIDAR, dtype=torch.long, device=device),
+                torch.full((self.num_camera,), CAMERA, dtype=torch.long, device=device),
+            )
+        )
 
     def token_positions(self) -> torch.Tensor:
         """``(N_l + N_c, 3)`` per fused token: its cell's [row, col] in [0, 1] of its own grid, and its modality."""
@@ -160,20 +162,31 @@ def scene_features(
     lidar_tokens, lidar_valid, lidar_grid, lidar_coords = flatten(lidar_bev, lidar_present)
     camera_tokens, camera_valid, camera_grid, camera_coords = flatten(camera_features, camera_present)
     return SceneFeatures(
-        lidar_tokens=lidar_tokens, camera_tokens=camera_tokens,
-        lidar_valid=lidar_valid, camera_valid=camera_valid,
-        lidar_grid=lidar_grid, camera_grid=camera_grid,
-        lidar_coords=lidar_coords, camera_coords=camera_coords,
-        cam_K=cam_K.to(device), cam_RT=cam_RT.to(device), camera_stride=float(camera_stride),
+        lidar_tokens=lidar_tokens,
+        camera_tokens=camera_tokens,
+        lidar_valid=lidar_valid,
+        camera_valid=camera_valid,
+        lidar_grid=lidar_grid,
+        camera_grid=camera_grid,
+        lidar_coords=lidar_coords,
+        camera_coords=camera_coords,
+        cam_K=cam_K.to(device),
+        cam_RT=cam_RT.to(device),
+        camera_stride=float(camera_stride),
         point_cloud_range=tuple(point_cloud_range) if lidar_bev is not None else None,
         bev_cell=float(bev_cell) if lidar_bev is not None else None,
-        lidar_present=lidar_present, camera_present=camera_present,
+        lidar_present=lidar_present,
+        camera_present=camera_present,
     )
 
 
 def encode_scene(
-    camera_encoder: "CameraEncoder | None", lidar_encoder: "LidarEncoder | None", batch: "Batch",
-    *, camera_features: torch.Tensor | None = None, lidar_bev: torch.Tensor | None = None,
+    camera_encoder: "CameraEncoder | None",
+    lidar_encoder: "LidarEncoder | None",
+    batch: "Batch",
+    *,
+    camera_features: torch.Tensor | None = None,
+    lidar_bev: torch.Tensor | None = None,
 ) -> SceneFeatures:
     """Run both encoders (either may be None: camera-only / LiDAR-only models) and fuse their tokens;
     ``camera_features`` / ``lidar_bev`` given: that encoder's output as computed before (a frozen encoder's cache),
@@ -187,8 +200,12 @@ def encode_scene(
     else:
         lidar = lidar_encoder(batch.points, batch.points_mask) if lidar_bev is None else lidar_bev  # (B, H_l, W_l, D)
     return scene_features(
-        lidar_bev=lidar, camera_features=camera, cam_K=batch.cam_K, cam_RT=batch.cam_RT,
-        lidar_present=batch.lidar_present, camera_present=batch.camera_present,
+        lidar_bev=lidar,
+        camera_features=camera,
+        cam_K=batch.cam_K,
+        cam_RT=batch.cam_RT,
+        lidar_present=batch.lidar_present,
+        camera_present=batch.camera_present,
         camera_stride=camera_encoder.stride if camera_encoder is not None else 16.0,
         point_cloud_range=getattr(lidar_encoder, "point_cloud_range", None),
         bev_cell=getattr(lidar_encoder, "bev_cell", None),

@@ -13,7 +13,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-
 SPLIT_TAGS = {"training": "tr", "validation": "va", "testing": "te"}
 
 
@@ -32,8 +31,17 @@ def sequence_specs(cfg, seed: int) -> list:
         conditions = assign_conditions(n, np.random.default_rng([seed, split_idx]))
         for i, (weather, illum) in enumerate(conditions):
             seq_seed = int(np.random.SeedSequence([seed, split_idx, i]).generate_state(1)[0])
-            specs.append(SequenceSpec(split=split, name=f"syn{seed:03d}_{SPLIT_TAGS[split]}{i:03d}", index=i, weather=weather,
-                                      illumination=illum, seed=seq_seed, start_ms=start))
+            specs.append(
+                SequenceSpec(
+                    split=split,
+                    name=f"syn{seed:03d}_{SPLIT_TAGS[split]}{i:03d}",
+                    index=i,
+                    weather=weather,
+                    illumination=illum,
+                    seed=seq_seed,
+                    start_ms=start,
+                )
+            )
             start += 3_600_000 + int(root_rng.integers(0, 600_000))
     return specs
 
@@ -54,9 +62,15 @@ def world_fingerprint(cfg, seed: int) -> dict:
 
     from .labels import LABELS_FORMAT
 
-    return fingerprint.make("synth", {"seed": int(seed), "splits": OmegaConf.to_container(cfg.splits, resolve=True),
-                                      "world": OmegaConf.to_container(cfg.world, resolve=True),
-                                      "labels_format": LABELS_FORMAT})
+    return fingerprint.make(
+        "synth",
+        {
+            "seed": int(seed),
+            "splits": OmegaConf.to_container(cfg.splits, resolve=True),
+            "world": OmegaConf.to_container(cfg.world, resolve=True),
+            "labels_format": LABELS_FORMAT,
+        },
+    )
 
 
 def _clean_world(root: Path) -> None:
@@ -84,9 +98,14 @@ def generate(cfg, out_dir: Path | str, seed: int) -> Path:
     from .writer import write_sequence
 
     root = Path(out_dir)
-    reuse = fingerprint.claim(root, world_fingerprint(cfg, seed), what="a synthetic world",
-                              overwrite=bool(cfg.get("overwrite", False)), clean=_clean_world,
-                              owned=lambda p: p.name in (*SPLIT_TAGS, "world.json", ".complete"))
+    reuse = fingerprint.claim(
+        root,
+        world_fingerprint(cfg, seed),
+        what="a synthetic world",
+        overwrite=bool(cfg.get("overwrite", False)),
+        clean=_clean_world,
+        owned=lambda p: p.name in (*SPLIT_TAGS, "world.json", ".complete"),
+    )
     if reuse and (root / "world.json").is_file():
         return root  # complete, and what this config would write
     specs = sequence_specs(cfg, seed)
@@ -114,8 +133,12 @@ def generate(cfg, out_dir: Path | str, seed: int) -> Path:
         bar.close()
     from .labels import LABELS_FORMAT
 
-    meta = {"seed": seed, "labels_format": LABELS_FORMAT, "config": OmegaConf.to_container(cfg, resolve=True),
-            "sequences": [{**vars(s), **next(x for x in stats if x["sequence"] == f"{s.split}/{s.name}")} for s in specs]}
+    meta = {
+        "seed": seed,
+        "labels_format": LABELS_FORMAT,
+        "config": OmegaConf.to_container(cfg, resolve=True),
+        "sequences": [{**vars(s), **next(x for x in stats if x["sequence"] == f"{s.split}/{s.name}")} for s in specs],
+    }
     from wild_drive.atomic import write_json
 
     write_json(root / "world.json", meta, indent=1)  # last: its presence marks the world complete

@@ -24,10 +24,10 @@ MAX_DEPTH_M = 220.0
 
 @dataclass
 class CameraFrame:
-    image: np.ndarray      # (H, W, 3) uint8
-    depth: np.ndarray      # (H, W) float32 camera z in metres, 0 where sky
-    obstacle: np.ndarray   # (H, W) int32 obstacle index, -1 for terrain / sky
-    surface: np.ndarray    # (H, W) uint8 road / non-road / sky (``wild_drive.data.orad3d.freespace`` classes)
+    image: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32 camera z in metres, 0 where sky
+    obstacle: np.ndarray  # (H, W) int32 obstacle index, -1 for terrain / sky
+    surface: np.ndarray  # (H, W) uint8 road / non-road / sky (``wild_drive.data.orad3d.freespace`` classes)
 
 
 def hash_noise(ix: np.ndarray, iy: np.ndarray, seed: int = 0) -> np.ndarray:
@@ -66,13 +66,25 @@ def _terrain_colour(p: np.ndarray, hf: HeightField, half_width: float, weather: 
     return colour
 
 
-def render(*, hf: HeightField, parts: Parts, calib: Calibration, pose: np.ndarray, width: int, height: int,
-           weather: str, illumination: str, sun_azimuth: float, half_width: float, rng: np.random.Generator,
-           rays_vehicle: np.ndarray | None = None) -> CameraFrame:
+def render(
+    *,
+    hf: HeightField,
+    parts: Parts,
+    calib: Calibration,
+    pose: np.ndarray,
+    width: int,
+    height: int,
+    weather: str,
+    illumination: str,
+    sun_azimuth: float,
+    half_width: float,
+    rng: np.random.Generator,
+    rays_vehicle: np.ndarray | None = None,
+) -> CameraFrame:
     cw, il = CAMERA_WEATHER[weather], ILLUMINATION[illumination]
     R, t = pose[:3, :3], pose[:3, 3]
     dirs_v = pixel_rays(calib, width, height) if rays_vehicle is None else rays_vehicle
-    dirs = dirs_v @ R.T                                               # (N, 3) world
+    dirs = dirs_v @ R.T  # (N, 3) world
     origin = R @ (-calib.cam_RT[:3, :3].T @ calib.cam_RT[:3, 3]) + t
     schedule = distance_schedule(0.3, MAX_DEPTH_M, 0.12, 0.03)
     hit = cast(origin, dirs, hf, parts, MAX_DEPTH_M, schedule)
@@ -86,17 +98,32 @@ def render(*, hf: HeightField, parts: Parts, calib: Calibration, pose: np.ndarra
     if objects.any():
         pc = parts.colour[hit.part[objects]]
         q = p[objects]
-        colour[objects] = pc * (1 + 0.08 * hash_noise(np.floor(q[:, 0] * 8) + np.floor(q[:, 2] * 8) * 7919, np.floor(q[:, 1] * 8), 3))[:, None]
+        colour[objects] = (
+            pc
+            * (1 + 0.08 * hash_noise(np.floor(q[:, 0] * 8) + np.floor(q[:, 2] * 8) * 7919, np.floor(q[:, 1] * 8), 3))[
+                :, None
+            ]
+        )
 
     el = np.radians(il.sun_elevation_deg)
     sun = np.array([np.cos(el) * np.cos(sun_azimuth), np.cos(el) * np.sin(sun_azimuth), np.sin(el)])
     lambert = np.clip(hit.normal @ sun, 0, None) if el > 0 else np.zeros(n)
-    light = cw.ambient * (0.65 + 0.35 * np.clip(hit.normal[:, 2], 0, 1)) + 1.1 * il.sun_strength * cw.sun_fraction * lambert
+    light = (
+        cw.ambient * (0.65 + 0.35 * np.clip(hit.normal[:, 2], 0, 1)) + 1.1 * il.sun_strength * cw.sun_fraction * lambert
+    )
     light = light * (0.5 + 0.5 * il.sun_strength) if illumination != "bright_light" else light
     if il.headlights > 0:  # headlights: a forward cone, falling off with distance
         fwd = R[:, 1]
         cone = np.clip((dirs @ fwd - 0.9) / 0.1, 0, 1) ** 2
-        light = light + il.headlights * 6.0 * cone * np.minimum(1.0, (5.0 / np.maximum(hit.t, 0.1)) ** 2) / max(il.gain, 1e-3) * 0.05
+        light = (
+            light
+            + il.headlights
+            * 6.0
+            * cone
+            * np.minimum(1.0, (5.0 / np.maximum(hit.t, 0.1)) ** 2)
+            / max(il.gain, 1e-3)
+            * 0.05
+        )
     shaded = colour * light[:, None] * np.array(il.tint)
 
     up = np.clip(dirs[:, 2] * 4, 0, 1)[:, None]
@@ -119,11 +146,14 @@ def render(*, hf: HeightField, parts: Parts, calib: Calibration, pose: np.ndarra
     depth = np.where(ok, hit.t * cam[:, 2], 0.0).reshape(height, width)
     obstacle = np.where(objects, parts.obstacle[np.maximum(hit.part, 0)], -1).reshape(height, width)
     surface = surface_classes(p, terrain, ok, hf, half_width).reshape(height, width)
-    return CameraFrame((image * 255 + 0.5).astype(np.uint8), depth.astype(np.float32), obstacle.astype(np.int32),
-                       surface)
+    return CameraFrame(
+        (image * 255 + 0.5).astype(np.uint8), depth.astype(np.float32), obstacle.astype(np.int32), surface
+    )
 
 
-def surface_classes(p: np.ndarray, terrain: np.ndarray, hit: np.ndarray, hf: HeightField, half_width: float) -> np.ndarray:
+def surface_classes(
+    p: np.ndarray, terrain: np.ndarray, hit: np.ndarray, hf: HeightField, half_width: float
+) -> np.ndarray:
     """(N,) uint8 per ray: ``ROAD`` where it meets the track surface (not an impassable patch), ``SKY`` where it
     meets nothing, else ``NON_ROAD`` (off-track ground, obstacles, vegetation)."""
     from wild_drive.data.orad3d.freespace import NON_ROAD, ROAD, SKY

@@ -21,7 +21,7 @@ class MaxPyramid:
         while max(level.shape) > 1:
             h, w = (level.shape[0] + 1) // 2 * 2, (level.shape[1] + 1) // 2 * 2
             padded = np.full((h, w), -np.inf, dtype=level.dtype)
-            padded[:level.shape[0], :level.shape[1]] = level
+            padded[: level.shape[0], : level.shape[1]] = level
             level = padded.reshape(h // 2, 2, w // 2, 2).max(axis=(1, 3))
             levels.append(level)
         self.top = len(levels) - 1
@@ -37,5 +37,7 @@ class MaxPyramid:
         jx0, jx1 = np.right_shift(ix0, k), np.right_shift(ix1, k)
         jy0, jy1 = np.right_shift(iy0, k), np.right_shift(iy1, k)
         flat = self.flat
-        return np.maximum(np.maximum(flat[base + jy0 * width + jx0], flat[base + jy0 * width + jx1]),
-                          np.maximum(flat[base + jy1 * width + jx0], flat[base + jy1 * width + jx1]))
+        return np.maximum(
+            np.maximum(flat[base + jy0 * width + jx0], flat[base + jy0 * width + jx1]),
+            np.maximum(flat[base + jy1 * width + jx0], flat[base + jy1 * width + jx1]),
+        )

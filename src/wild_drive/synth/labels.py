@@ -45,8 +45,16 @@ RELEVANT_EDGE_M = 3.0
 # a blocked track's free side by room, impassable ground's own material): a world written before a change here is
 # not reused as if it were current (wild_drive.demo.stale_world)
 LABELS_FORMAT = 3
-EXTRA_KEYS = ("obstacle_range_m", "obstacle_bearing_deg", "obstacle_index", "obstacles_ahead", "speed_mps",
-              "arc_length_m", "lateral_offset_m", "suggested_action")
+EXTRA_KEYS = (
+    "obstacle_range_m",
+    "obstacle_bearing_deg",
+    "obstacle_index",
+    "obstacles_ahead",
+    "speed_mps",
+    "arc_length_m",
+    "lateral_offset_m",
+    "suggested_action",
+)
 
 
 def direction_bin(bearing_deg: float) -> str:
@@ -66,8 +74,10 @@ def location_bins(x: float, y: float) -> dict[str, str]:
     the bearing and the range from that point; NaN -> "none" for both."""
     if np.isnan(x) or np.isnan(y):
         return {"obstacle_direction": "none", "obstacle_distance": "none"}
-    return {"obstacle_direction": direction_bin(float(bearing(np.array([x, y])))),
-            "obstacle_distance": distance_bin(float(np.hypot(x, y)))}
+    return {
+        "obstacle_direction": direction_bin(float(bearing(np.array([x, y])))),
+        "obstacle_distance": distance_bin(float(np.hypot(x, y))),
+    }
 
 
 def to_vehicle(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -81,7 +91,9 @@ def bearing(v_xy: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(-v_xy[..., 0], v_xy[..., 1]))
 
 
-def terrain_labels(track: Track, s: float, impassable_from: float | None, impassable_material: str = "mud") -> tuple[str, str]:
+def terrain_labels(
+    track: Track, s: float, impassable_from: float | None, impassable_material: str = "mud"
+) -> tuple[str, str]:
     samples = np.arange(s + NEAR_FIELD_M[0], s + NEAR_FIELD_M[1], 0.5)
     pairs = [(track.segment_at(x).material, track.segment_at(x).difficulty) for x in samples]
     if impassable_from is not None:
@@ -93,8 +105,9 @@ def terrain_labels(track: Track, s: float, impassable_from: float | None, impass
     return str(material), str(difficulty)
 
 
-def obstacles_ahead(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray,
-                    shown: set[int] | None = None) -> list[dict]:
+def obstacles_ahead(
+    obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray, shown: set[int] | None = None
+) -> list[dict]:
     """Every obstacle ahead (centre in front, bearing within +-90 deg, footprint within 40 m, not passed) with its
     ``role`` under the rules of :func:`obstacle_labels`: ``corridor`` (a part below 2 m on the track's lateral span),
     ``beside`` (one within 3 m of the track edge), ``off`` (neither, or not in ``shown`` when that is given: it does
@@ -107,35 +120,72 @@ def obstacles_ahead(obstacles: list[Obstacle], track: Track, s: float, pose: np.
         centre_v = to_vehicle(pose, ob.xy)
         if fp[:, 1].max() < s or centre_v[1] <= 0:
             continue
-        corners = np.array([track.point(fp[:, 0], fp[:, 2]), track.point(fp[:, 1], fp[:, 3]),
-                            track.point(fp[:, 0], fp[:, 3]), track.point(fp[:, 1], fp[:, 2])]).reshape(-1, 2)
+        corners = np.array(
+            [
+                track.point(fp[:, 0], fp[:, 2]),
+                track.point(fp[:, 1], fp[:, 3]),
+                track.point(fp[:, 0], fp[:, 3]),
+                track.point(fp[:, 1], fp[:, 2]),
+            ]
+        ).reshape(-1, 2)
         rng_m = float(max(0.5, np.linalg.norm(to_vehicle(pose, corners), axis=1).min()))
         b = float(bearing(centre_v))
         if rng_m > OBSTACLE_RANGE_M or abs(b) > 90:
             continue
         low = fp[fp[:, 4] < 2.0]  # what stands on the ground: trunks, not crowns overhanging the track
-        near_track = (np.minimum(np.abs(low[:, 2]), np.abs(low[:, 3])) <= half + RELEVANT_EDGE_M) | ((low[:, 2] < 0) & (low[:, 3] > 0))
+        near_track = (np.minimum(np.abs(low[:, 2]), np.abs(low[:, 3])) <= half + RELEVANT_EDGE_M) | (
+            (low[:, 2] < 0) & (low[:, 3] > 0)
+        )
         on_corridor = bool(((fp[:, 3] > -half) & (fp[:, 2] < half) & (fp[:, 4] < 2.0)).any())
-        role = ("off" if not near_track.any() or (shown is not None and ob.index not in shown)
-                else "corridor" if on_corridor else "beside")
+        role = (
+            "off"
+            if not near_track.any() or (shown is not None and ob.index not in shown)
+            else "corridor"
+            if on_corridor
+            else "beside"
+        )
         ahead.append({"obstacle": ob, "range_m": rng_m, "bearing_deg": b, "xy": centre_v, "role": role})
     return ahead
 
 
-def obstacle_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray,
-                    shown: set[int] | None = None) -> dict:
+def obstacle_labels(
+    obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray, shown: set[int] | None = None
+) -> dict:
     ahead = obstacles_ahead(obstacles, track, s, pose, shown)
     relevant = [a for a in ahead if a["role"] != "off"]
-    objects = {"obstacles_ahead": [{"class": a["obstacle"].cls, "x": round(float(a["xy"][0]), 2),
-                                    "y": round(float(a["xy"][1]), 2), "range_m": round(a["range_m"], 2),
-                                    "role": a["role"]} for a in ahead]}
+    objects = {
+        "obstacles_ahead": [
+            {
+                "class": a["obstacle"].cls,
+                "x": round(float(a["xy"][0]), 2),
+                "y": round(float(a["xy"][1]), 2),
+                "range_m": round(a["range_m"], 2),
+                "role": a["role"],
+            }
+            for a in ahead
+        ]
+    }
     if not relevant:
-        return {"obstacle": "none", "obstacle_direction": "none", "obstacle_distance": "none",
-                "obstacle_range_m": None, "obstacle_bearing_deg": None, "obstacle_index": None, **objects}
+        return {
+            "obstacle": "none",
+            "obstacle_direction": "none",
+            "obstacle_distance": "none",
+            "obstacle_range_m": None,
+            "obstacle_bearing_deg": None,
+            "obstacle_index": None,
+            **objects,
+        }
     best = min(relevant, key=lambda a: (a["role"] != "corridor", a["range_m"]))  # the corridor first, else the nearest
     ob, rng_m, b = best["obstacle"], best["range_m"], best["bearing_deg"]
-    return {"obstacle": ob.cls, "obstacle_direction": direction_bin(b), "obstacle_distance": distance_bin(rng_m),
-            "obstacle_range_m": round(rng_m, 2), "obstacle_bearing_deg": round(b, 1), "obstacle_index": ob.index, **objects}
+    return {
+        "obstacle": ob.cls,
+        "obstacle_direction": direction_bin(b),
+        "obstacle_distance": distance_bin(rng_m),
+        "obstacle_range_m": round(rng_m, 2),
+        "obstacle_bearing_deg": round(b, 1),
+        "obstacle_index": ob.index,
+        **objects,
+    }
 
 
 def roomier_side(obstacles: list[Obstacle], s0: float, s1: float, edge: float) -> str:
@@ -143,7 +193,11 @@ def roomier_side(obstacles: list[Obstacle], s0: float, s1: float, edge: float) -
     around, from the whole lateral extent of their parts below 2 m (a row of pedestrians or a trunk may reach past
     the corridor's edge)."""
     lows = [ob.low_footprint() for ob in obstacles]
-    on = [fp for fp in lows if len(fp) and ((fp[:, 1] >= s0) & (fp[:, 0] <= s1) & (fp[:, 3] >= -edge) & (fp[:, 2] <= edge)).any()]
+    on = [
+        fp
+        for fp in lows
+        if len(fp) and ((fp[:, 1] >= s0) & (fp[:, 0] <= s1) & (fp[:, 3] >= -edge) & (fp[:, 2] <= edge)).any()
+    ]
     low = np.concatenate(on)
     return shorter_way_round(float(low[:, 2].min()), float(low[:, 3].max()), edge)
 
@@ -154,8 +208,9 @@ def shorter_way_round(lo: float, hi: float, edge: float) -> str:
     return "left" if edge - hi > lo + edge else "right"
 
 
-def drivable_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray,
-                    impassable_from: float | None) -> tuple[str, str]:
+def drivable_labels(
+    obstacles: list[Obstacle], track: Track, s: float, pose: np.ndarray, impassable_from: float | None
+) -> tuple[str, str]:
     half = track.width / 2
     s0, s1 = s + CORRIDOR_M[0], s + CORRIDOR_M[1]
     intervals = blocking_intervals(obstacles, s0, s1, half)
@@ -169,8 +224,13 @@ def drivable_labels(obstacles: list[Obstacle], track: Track, s: float, pose: np.
     gaps = [g for g in free_gaps(intervals, -half - SHOULDER_M, half + SHOULDER_M) if g[1] - g[0] >= MIN_GAP_M]
     if not gaps:
         return "blocked", roomier_side(obstacles, s0, s1, half + SHOULDER_M)
-    blockers = [ob for ob in obstacles if ob.role in ("partial", "block")
-                and ob.low_footprint()[:, 1].max() >= s0 and ob.low_footprint()[:, 0].min() <= s1] or obstacles
+    blockers = [
+        ob
+        for ob in obstacles
+        if ob.role in ("partial", "block")
+        and ob.low_footprint()[:, 1].max() >= s0
+        and ob.low_footprint()[:, 0].min() <= s1
+    ] or obstacles
     nearest = min(blockers, key=lambda ob: abs(ob.s - s))
     a, b = max(gaps, key=lambda g: g[1] - g[0])
     target = to_vehicle(pose, track.point(max(nearest.s, s + 5.0), (a + b) / 2))
@@ -191,16 +251,40 @@ def action_of_move(move: np.ndarray) -> str:
     return "turn_left" if b > 8 else "turn_right" if b < -8 else "go_straight"
 
 
-def frame_labels(*, weather: str, illumination: str, track: Track, obstacles: list[Obstacle], s: float, d: float,
-                 v: float, poses: np.ndarray, k: int, impassable_from: float | None, impassable_material: str = "mud",
-                 shown: set[int] | None = None) -> dict:
+def frame_labels(
+    *,
+    weather: str,
+    illumination: str,
+    track: Track,
+    obstacles: list[Obstacle],
+    s: float,
+    d: float,
+    v: float,
+    poses: np.ndarray,
+    k: int,
+    impassable_from: float | None,
+    impassable_material: str = "mud",
+    shown: set[int] | None = None,
+) -> dict:
     """A frame's labels; ``shown``: the obstacles its sensors show (None: every obstacle counts)."""
     pose = poses[k]
     terrain, difficulty = terrain_labels(track, s, impassable_from, impassable_material)
     availability, free_space = drivable_labels(obstacles, track, s, pose, impassable_from)
-    labels = {"weather": weather, "illumination": illumination, "availability": availability, "free_space": free_space,
-              "terrain": terrain, "difficulty": difficulty}
+    labels = {
+        "weather": weather,
+        "illumination": illumination,
+        "availability": availability,
+        "free_space": free_space,
+        "terrain": terrain,
+        "difficulty": difficulty,
+    }
     labels.update(obstacle_labels(obstacles, track, s, pose, shown))
-    labels.update({"speed_mps": round(float(v), 3), "arc_length_m": round(float(s), 2),
-                   "lateral_offset_m": round(float(d), 3), "suggested_action": suggested_action(poses, k, 50)})
+    labels.update(
+        {
+            "speed_mps": round(float(v), 3),
+            "arc_length_m": round(float(s), 2),
+            "lateral_offset_m": round(float(d), 3),
+            "suggested_action": suggested_action(poses, k, 50),
+        }
+    )
     return labels

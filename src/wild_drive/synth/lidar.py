@@ -36,26 +36,35 @@ def pandar40p_elevations() -> np.ndarray:
 
 @dataclass
 class LidarScan:
-    points_raw: np.ndarray   # (N, 5) float32 x, y, z, intensity, ring in the raw LiDAR frame
-    obstacle: np.ndarray     # (N,) int32 obstacle index; -1 terrain; -2 weather clutter
+    points_raw: np.ndarray  # (N, 5) float32 x, y, z, intensity, ring in the raw LiDAR frame
+    obstacle: np.ndarray  # (N,) int32 obstacle index; -1 terrain; -2 weather clutter
 
 
 def beam_directions(azimuth_res_deg: float) -> tuple[np.ndarray, np.ndarray]:
     """(R, 3) unit directions in the raw LiDAR frame and (R,) ring index."""
     elev = np.radians(pandar40p_elevations())
     az = np.radians(np.arange(0.0, 360.0, azimuth_res_deg))
-    E, A = np.meshgrid(elev, az, indexing="ij")        # (40, A)
+    E, A = np.meshgrid(elev, az, indexing="ij")  # (40, A)
     dirs = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1).reshape(-1, 3)
     ring = np.repeat(np.arange(40), len(az))
     return dirs, ring
 
 
-def scan(*, hf: HeightField, parts: Parts, calib: Calibration, pose: np.ndarray, weather: str,
-         azimuth_res_deg: float, max_range_m: float, rng: np.random.Generator) -> LidarScan:
+def scan(
+    *,
+    hf: HeightField,
+    parts: Parts,
+    calib: Calibration,
+    pose: np.ndarray,
+    weather: str,
+    azimuth_res_deg: float,
+    max_range_m: float,
+    rng: np.random.Generator,
+) -> LidarScan:
     lw = LIDAR_WEATHER[weather]
     dirs_raw, ring = beam_directions(azimuth_res_deg)
     R, t = pose[:3, :3], pose[:3, 3]
-    dirs = dirs_raw @ calib.lidar_R.T @ R.T                     # raw -> vehicle -> world
+    dirs = dirs_raw @ calib.lidar_R.T @ R.T  # raw -> vehicle -> world
     origin = R @ calib.lidar_T + t
     reach = min(max_range_m, lw.max_range_m)
     schedule = distance_schedule(0.5, reach, 0.15, 0.03)

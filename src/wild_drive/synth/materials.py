@@ -17,11 +17,11 @@ DIFFICULTIES = ("easy", "moderate", "hard", "impassable")
 class Material:
     name: str
     colour: tuple[float, float, float]  # linear RGB in [0, 1]
-    texture: float                      # relative amplitude of the colour noise
-    texture_scale: float                # metres per texture cell
-    reflectivity: float                 # LiDAR reflectivity in [0, 1]
-    roughness: float                    # height noise std, metres
-    difficulty: int                     # base index into DIFFICULTIES
+    texture: float  # relative amplitude of the colour noise
+    texture_scale: float  # metres per texture cell
+    reflectivity: float  # LiDAR reflectivity in [0, 1]
+    roughness: float  # height noise std, metres
+    difficulty: int  # base index into DIFFICULTIES
 
 
 MATERIALS: tuple[Material, ...] = (

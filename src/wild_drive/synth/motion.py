@@ -19,17 +19,17 @@ import numpy as np
 from .obstacles import Obstacle
 from .terrain import SENSOR_HEIGHT_M, HeightField, Track
 
-SHOULDER_M = 1.0      # the vehicle may leave the track by this much to pass an obstacle
-MIN_GAP_M = 2.6       # free width a vehicle needs
+SHOULDER_M = 1.0  # the vehicle may leave the track by this much to pass an obstacle
+MIN_GAP_M = 2.6  # free width a vehicle needs
 
 
 @dataclass
 class EgoPath:
-    t: np.ndarray        # (T,) seconds
-    s: np.ndarray        # (T,) arc length
-    d: np.ndarray        # (T,) lateral offset, left positive
-    v: np.ndarray        # (T,) m/s
-    pose: np.ndarray     # (T, 4, 4) world <- vehicle
+    t: np.ndarray  # (T,) seconds
+    s: np.ndarray  # (T,) arc length
+    d: np.ndarray  # (T,) lateral offset, left positive
+    v: np.ndarray  # (T,) m/s
+    pose: np.ndarray  # (T, 4, 4) world <- vehicle
     s_stop: float | None
 
 
@@ -92,13 +92,24 @@ def vehicle_rotation(theta: float, pitch: float, roll: float) -> np.ndarray:
     """World <- vehicle rotation: vehicle Y along heading theta (radians from +X), then pitch, roll."""
     from scipy.spatial.transform import Rotation
 
-    return (Rotation.from_euler("z", theta - np.pi / 2) * Rotation.from_euler("x", pitch)
-            * Rotation.from_euler("y", roll)).as_matrix()
+    return (
+        Rotation.from_euler("z", theta - np.pi / 2) * Rotation.from_euler("x", pitch) * Rotation.from_euler("y", roll)
+    ).as_matrix()
 
 
-def simulate(track: Track, hf: HeightField, obstacles: list[Obstacle], rng: np.random.Generator, *,
-             n_ticks: int, dt: float, speeds: dict[str, float], lateral_accel: float, stop_gap_m: float,
-             impassable_from: float | None) -> EgoPath:
+def simulate(
+    track: Track,
+    hf: HeightField,
+    obstacles: list[Obstacle],
+    rng: np.random.Generator,
+    *,
+    n_ticks: int,
+    dt: float,
+    speeds: dict[str, float],
+    lateral_accel: float,
+    stop_gap_m: float,
+    impassable_from: float | None,
+) -> EgoPath:
     plan = swerve_plan(track, obstacles)
     s_stop = stop_point(track, obstacles, impassable_from, stop_gap_m)
     partial_s = np.array([ob.s for ob in obstacles if ob.role == "partial"] + [1e9])

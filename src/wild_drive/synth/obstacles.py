@@ -25,12 +25,12 @@ class Obstacle:
     index: int
     cls: str
     role: str
-    xy: np.ndarray           # (2,) world centre
-    s: float                 # track coordinates of the centre
+    xy: np.ndarray  # (2,) world centre
+    s: float  # track coordinates of the centre
     d: float
-    radius: float            # xy footprint radius
+    radius: float  # xy footprint radius
     height: float
-    footprint: np.ndarray    # (K, 5) per part: s_min, s_max, d_min, d_max (track coordinates), bottom above ground
+    footprint: np.ndarray  # (K, 5) per part: s_min, s_max, d_min, d_max (track coordinates), bottom above ground
 
     def low_footprint(self, clearance: float = 2.0) -> np.ndarray:
         """(K', 4) extents of the parts a vehicle cannot pass under (tree crowns are left out)."""
@@ -42,15 +42,28 @@ class _PartList:
         self.rows: list[tuple] = []
 
     def add(self, kind, centre, size, yaw, colour, reflectivity):
-        self.rows.append((kind, np.asarray(centre, float), np.asarray(size, float), float(yaw),
-                          np.asarray(colour, float), float(reflectivity)))
+        self.rows.append(
+            (
+                kind,
+                np.asarray(centre, float),
+                np.asarray(size, float),
+                float(yaw),
+                np.asarray(colour, float),
+                float(reflectivity),
+            )
+        )
 
     def parts(self, obstacle: int) -> Parts:
         k = len(self.rows)
-        return Parts(kind=np.array([r[0] for r in self.rows]), centre=np.array([r[1] for r in self.rows]).reshape(k, 3),
-                     size=np.array([r[2] for r in self.rows]).reshape(k, 3), yaw=np.array([r[3] for r in self.rows]),
-                     colour=np.array([r[4] for r in self.rows]).reshape(k, 3),
-                     reflectivity=np.array([r[5] for r in self.rows]), obstacle=np.full(k, obstacle))
+        return Parts(
+            kind=np.array([r[0] for r in self.rows]),
+            centre=np.array([r[1] for r in self.rows]).reshape(k, 3),
+            size=np.array([r[2] for r in self.rows]).reshape(k, 3),
+            yaw=np.array([r[3] for r in self.rows]),
+            colour=np.array([r[4] for r in self.rows]).reshape(k, 3),
+            reflectivity=np.array([r[5] for r in self.rows]),
+            obstacle=np.full(k, obstacle),
+        )
 
 
 def _local(base, yaw, dx, dy, z):
@@ -68,16 +81,25 @@ def builder(name: str):
     def deco(fn: Builder) -> Builder:
         BUILDERS[name] = fn
         return fn
+
     return deco
 
 
 @builder("vehicle")
 def _vehicle(pl, rng, base, yaw, block):
-    colour = [(0.75, 0.1, 0.08), (0.1, 0.2, 0.6), (0.9, 0.9, 0.9), (0.15, 0.15, 0.15), (0.2, 0.45, 0.2)][rng.integers(5)]
+    colour = [(0.75, 0.1, 0.08), (0.1, 0.2, 0.6), (0.9, 0.9, 0.9), (0.15, 0.15, 0.15), (0.2, 0.45, 0.2)][
+        rng.integers(5)
+    ]
     length, width, height = (7.0, 2.5, 2.0) if block else (rng.uniform(4.0, 5.0), 1.85, 1.0)
     pl.add(BOX, _local(base, yaw, 0, 0, 0.35 + height / 2), (length / 2, width / 2, height / 2), yaw, colour, 0.7)
-    pl.add(BOX, _local(base, yaw, -0.3 * length / 2, 0, 0.35 + height + 0.3), (length * 0.3, width / 2 * 0.95, 0.3), yaw,
-           np.array(colour) * 0.6 + 0.1, 0.5)
+    pl.add(
+        BOX,
+        _local(base, yaw, -0.3 * length / 2, 0, 0.35 + height + 0.3),
+        (length * 0.3, width / 2 * 0.95, 0.3),
+        yaw,
+        np.array(colour) * 0.6 + 0.1,
+        0.5,
+    )
 
 
 @builder("pedestrian")
@@ -98,10 +120,14 @@ def _animal(pl, rng, base, yaw, block):
         colour = [(0.4, 0.25, 0.12), (0.85, 0.82, 0.75), (0.1, 0.08, 0.06)][rng.integers(3)]
         leg = 0.75 * k
         pl.add(ELLIPSOID, _local(base, yaw, 0, dy, leg + 0.3 * k), (0.8 * k, 0.3 * k, 0.35 * k), yaw, colour, 0.35)
-        pl.add(ELLIPSOID, _local(base, yaw, 0.85 * k, dy, leg + 0.6 * k), (0.25 * k, 0.14 * k, 0.16 * k), yaw, colour, 0.35)
+        pl.add(
+            ELLIPSOID, _local(base, yaw, 0.85 * k, dy, leg + 0.6 * k), (0.25 * k, 0.14 * k, 0.16 * k), yaw, colour, 0.35
+        )
         for lx in (-0.5, 0.5):
             for ly in (-0.15, 0.15):
-                pl.add(CYLINDER, _local(base, yaw, lx * k, dy + ly * k, 0), (0.06 * k, 0.06 * k, leg + 0.1), 0, colour, 0.3)
+                pl.add(
+                    CYLINDER, _local(base, yaw, lx * k, dy + ly * k, 0), (0.06 * k, 0.06 * k, leg + 0.1), 0, colour, 0.3
+                )
 
 
 @builder("rock")
@@ -111,7 +137,14 @@ def _rock(pl, rng, base, yaw, block):
         r = rng.uniform(0.9, 1.3) if block else rng.uniform(0.4, 1.1)
         radii = (r * rng.uniform(0.9, 1.3), r, r * rng.uniform(0.5, 0.8))
         g = rng.uniform(0.35, 0.55)
-        pl.add(ELLIPSOID, _local(base, yaw, 0, dy, radii[2] * 0.5), radii, yaw + rng.uniform(0, 3), (g, g * 0.97, g * 0.92), 0.4)
+        pl.add(
+            ELLIPSOID,
+            _local(base, yaw, 0, dy, radii[2] * 0.5),
+            radii,
+            yaw + rng.uniform(0, 3),
+            (g, g * 0.97, g * 0.92),
+            0.4,
+        )
 
 
 @builder("tree")
@@ -125,7 +158,14 @@ def _tree(pl, rng, base, yaw, block):
     r = rng.uniform(0.12, 0.3)
     pl.add(CYLINDER, _local(base, yaw, 0, 0, 0), (r, r, h), 0, (0.33, 0.24, 0.16), 0.3)
     crown = rng.uniform(1.3, 2.6)
-    pl.add(ELLIPSOID, _local(base, yaw, 0, 0, h + crown * 0.4), (crown, crown, crown * rng.uniform(1.0, 1.5)), 0, green, 0.6)
+    pl.add(
+        ELLIPSOID,
+        _local(base, yaw, 0, 0, h + crown * 0.4),
+        (crown, crown, crown * rng.uniform(1.0, 1.5)),
+        0,
+        green,
+        0.6,
+    )
 
 
 @builder("pole")
@@ -166,7 +206,9 @@ def _footprint(parts: Parts, track: Track) -> np.ndarray:
     h = track.heading[i]
     rel = xy - track.xy[i]
     d = -np.sin(h) * rel[:, 0] + np.cos(h) * rel[:, 1]
-    r_xy = np.where(parts.kind == BOX, np.hypot(parts.size[:, 0], parts.size[:, 1]), np.maximum(parts.size[:, 0], parts.size[:, 1]))
+    r_xy = np.where(
+        parts.kind == BOX, np.hypot(parts.size[:, 0], parts.size[:, 1]), np.maximum(parts.size[:, 0], parts.size[:, 1])
+    )
     r_xy = np.minimum(r_xy, radius)
     # A box across the track: its long axis' extent along the normal, not its circle.
     s = track.s[i]
@@ -180,8 +222,19 @@ def _footprint(parts: Parts, track: Track) -> np.ndarray:
     return out
 
 
-def place(obstacles: list[Obstacle], parts: list[Parts], cls: str, role: str, s: float, d: float, yaw_rel: float,
-          track: Track, hf: HeightField, rng: np.random.Generator, block: bool = False) -> None:
+def place(
+    obstacles: list[Obstacle],
+    parts: list[Parts],
+    cls: str,
+    role: str,
+    s: float,
+    d: float,
+    yaw_rel: float,
+    track: Track,
+    hf: HeightField,
+    rng: np.random.Generator,
+    block: bool = False,
+) -> None:
     xy = track.point(s, d)
     heading = float(track.heading_at(s))
     base = np.array([xy[0], xy[1], float(hf.height(xy[0], xy[1], smooth=True)) - 0.05])
@@ -192,16 +245,37 @@ def place(obstacles: list[Obstacle], parts: list[Parts], cls: str, role: str, s:
     bottom = np.where(p.kind == CYLINDER, p.centre[:, 2], p.centre[:, 2] - p.size[:, 2]) - base[2]
     fp = np.concatenate([_footprint(p, track), bottom[:, None]], axis=1)
     top = float((p.centre[:, 2] + p.size[:, 2]).max() - base[2])
-    obstacles.append(Obstacle(index, cls, role, xy, float(s), float(d),
-                              float(max(fp[:, 3].max() - fp[:, 2].min(), fp[:, 1].max() - fp[:, 0].min()) / 2), top, fp))
+    obstacles.append(
+        Obstacle(
+            index,
+            cls,
+            role,
+            xy,
+            float(s),
+            float(d),
+            float(max(fp[:, 3].max() - fp[:, 2].min(), fp[:, 1].max() - fp[:, 0].min()) / 2),
+            top,
+            fp,
+        )
+    )
     parts.append(p)
 
 
-def populate(track: Track, hf: HeightField, rng: np.random.Generator, *, events: list[tuple[float, str, str]],
-             tree_spacing_m: float, pole_line: bool, buildings: int, block: tuple[float, str] | None,
-             end_s: float, beside_offset_m: tuple[float, float] = (0.3, 1.8),
-             partial_inset_m: tuple[float, float] = (0.2, 0.9),
-             block_offset_m: tuple[float, float] = (0.0, 0.4)) -> tuple[list[Obstacle], Parts]:
+def populate(
+    track: Track,
+    hf: HeightField,
+    rng: np.random.Generator,
+    *,
+    events: list[tuple[float, str, str]],
+    tree_spacing_m: float,
+    pole_line: bool,
+    buildings: int,
+    block: tuple[float, str] | None,
+    end_s: float,
+    beside_offset_m: tuple[float, float] = (0.3, 1.8),
+    partial_inset_m: tuple[float, float] = (0.2, 0.9),
+    block_offset_m: tuple[float, float] = (0.0, 0.4),
+) -> tuple[list[Obstacle], Parts]:
     """Place the events (s, role, class), an optional track block, and the background.
 
     A ``partial`` obstacle's centre stands ``partial_inset_m`` inside a track edge; a ``beside`` one's
@@ -245,6 +319,16 @@ def populate(track: Track, hf: HeightField, rng: np.random.Generator, *, events:
             place(obstacles, parts, "pole", "background", s, side * (half + rng.uniform(4.5, 6.0)), 0.0, track, hf, rng)
     for _ in range(buildings):
         s = rng.uniform(10, end_s)
-        place(obstacles, parts, "building", "background", s, rng.choice([-1.0, 1.0]) * (half + rng.uniform(10, 22)),
-              rng.uniform(-0.3, 0.3), track, hf, rng)
+        place(
+            obstacles,
+            parts,
+            "building",
+            "background",
+            s,
+            rng.choice([-1.0, 1.0]) * (half + rng.uniform(10, 22)),
+            rng.uniform(-0.3, 0.3),
+            track,
+            hf,
+            rng,
+        )
     return obstacles, Parts.concat(parts)

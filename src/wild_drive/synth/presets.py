@@ -37,6 +37,8 @@ def load_config(preset: str = "tiny", **overrides: Any):
     for key, value in overrides.items():
         target = "world." + key if key in cfg.world else key
         if OmegaConf.select(cfg, target, default="__missing__") == "__missing__":
-            raise ValueError(f"unknown world option {key!r} (world options: {sorted(cfg.world)}; top level: {sorted(k for k in cfg if k != 'world')})")
+            raise ValueError(
+                f"unknown world option {key!r} (world options: {sorted(cfg.world)}; top level: {sorted(k for k in cfg if k != 'world')})"
+            )
         OmegaConf.update(cfg, target, value, merge=True)
     return cfg

@@ -23,25 +23,34 @@ import numpy as np
 class ConditionFrame:
     weather: str
     illumination: str
-    image: np.ndarray   # (H, W, 3) uint8
+    image: np.ndarray  # (H, W, 3) uint8
     points: np.ndarray  # (N, 5) float32 x, y, z, intensity, ring in the vehicle frame (X right, Y forward, Z up)
     labels: dict[str, Any]
 
 
-def condition_frames(conditions: Iterable[tuple[str, str]], *, preset: str = "tiny", seed: int = 0, sequence: int = 0,
-                     tick: int = 0, **overrides: Any) -> list[ConditionFrame]:
+def condition_frames(
+    conditions: Iterable[tuple[str, str]],
+    *,
+    preset: str = "tiny",
+    seed: int = 0,
+    sequence: int = 0,
+    tick: int = 0,
+    **overrides: Any,
+) -> list[ConditionFrame]:
     """Frame ``tick`` of the world's ``sequence``-th sequence (``preset``, ``seed``, world ``overrides`` as in
     :func:`wild_drive.synth.make_world`) under each ``(weather, illumination)`` of ``conditions``, in order."""
+    from . import sequence_specs
     from .presets import load_config
     from .weather import ILLUMINATIONS, WEATHERS
     from .world import build_sequence, render_frame
-    from . import sequence_specs
 
     conditions = [(str(w), str(i)) for w, i in conditions]
     for weather, illumination in conditions:
         if weather not in WEATHERS or illumination not in ILLUMINATIONS:
-            raise ValueError(f"condition_frames: ({weather!r}, {illumination!r}) is not a condition "
-                             f"(weathers {list(WEATHERS)}, illuminations {list(ILLUMINATIONS)})")
+            raise ValueError(
+                f"condition_frames: ({weather!r}, {illumination!r}) is not a condition "
+                f"(weathers {list(WEATHERS)}, illuminations {list(ILLUMINATIONS)})"
+            )
     cfg = load_config(preset, **overrides)
     specs = sequence_specs(cfg, seed)
     if not 0 <= sequence < len(specs):

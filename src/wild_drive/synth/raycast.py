@@ -25,13 +25,13 @@ REFINE_STEPS = 6
 
 @dataclass
 class Parts:
-    kind: np.ndarray         # (P,) BOX / CYLINDER / ELLIPSOID
-    centre: np.ndarray       # (P, 3) box / ellipsoid centre; cylinder base centre
-    size: np.ndarray         # (P, 3) box half extents; cylinder (r, r, height); ellipsoid radii
-    yaw: np.ndarray          # (P,)
-    colour: np.ndarray       # (P, 3)
+    kind: np.ndarray  # (P,) BOX / CYLINDER / ELLIPSOID
+    centre: np.ndarray  # (P, 3) box / ellipsoid centre; cylinder base centre
+    size: np.ndarray  # (P, 3) box half extents; cylinder (r, r, height); ellipsoid radii
+    yaw: np.ndarray  # (P,)
+    colour: np.ndarray  # (P, 3)
     reflectivity: np.ndarray  # (P,)
-    obstacle: np.ndarray     # (P,) obstacle index
+    obstacle: np.ndarray  # (P,) obstacle index
 
     def __len__(self) -> int:
         return len(self.kind)
@@ -46,21 +46,31 @@ class Parts:
         return centre, radius
 
     def select(self, mask: np.ndarray) -> "Parts":
-        return Parts(*(getattr(self, f)[mask] for f in ("kind", "centre", "size", "yaw", "colour", "reflectivity", "obstacle")))
+        return Parts(
+            *(getattr(self, f)[mask] for f in ("kind", "centre", "size", "yaw", "colour", "reflectivity", "obstacle"))
+        )
 
     @staticmethod
     def concat(parts: list["Parts"]) -> "Parts":
         fields = ("kind", "centre", "size", "yaw", "colour", "reflectivity", "obstacle")
         if not parts:
-            return Parts(np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros(0), np.zeros(0, int))
+            return Parts(
+                np.zeros(0, int),
+                np.zeros((0, 3)),
+                np.zeros((0, 3)),
+                np.zeros(0),
+                np.zeros((0, 3)),
+                np.zeros(0),
+                np.zeros(0, int),
+            )
         return Parts(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
 
 
 @dataclass
 class Hit:
-    t: np.ndarray        # (N,) distance along the unit ray, inf where nothing was hit
-    normal: np.ndarray   # (N, 3) world-frame unit normal
-    part: np.ndarray     # (N,) part index, -1 for terrain or miss
+    t: np.ndarray  # (N,) distance along the unit ray, inf where nothing was hit
+    normal: np.ndarray  # (N, 3) world-frame unit normal
+    part: np.ndarray  # (N,) part index, -1 for terrain or miss
 
     @property
     def hit(self) -> np.ndarray:
@@ -98,7 +108,7 @@ def _cylinder(o, d, size):
     r, height = size[:, 0], size[:, 2]
     a = d[:, 0] ** 2 + d[:, 1] ** 2
     b = 2 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1])
-    c = o[:, 0] ** 2 + o[:, 1] ** 2 - r ** 2
+    c = o[:, 0] ** 2 + o[:, 1] ** 2 - r**2
     disc = b * b - 4 * a * c
     with np.errstate(invalid="ignore", divide="ignore"):
         t_side = (-b - np.sqrt(disc)) / (2 * a)
@@ -107,7 +117,7 @@ def _cylinder(o, d, size):
     with np.errstate(divide="ignore", invalid="ignore"):
         t_top = (height - o[:, 2]) / d[:, 2]
     p_top = o + t_top[:, None] * d
-    top_ok = (t_top > 1e-3) & (p_top[:, 0] ** 2 + p_top[:, 1] ** 2 <= r ** 2) & (o[:, 2] > height)
+    top_ok = (t_top > 1e-3) & (p_top[:, 0] ** 2 + p_top[:, 1] ** 2 <= r**2) & (o[:, 2] > height)
     t = np.where(side_ok, t_side, np.inf)
     t = np.where(top_ok & (t_top < t), t_top, t)
     p = o + np.where(np.isfinite(t), t, 0)[:, None] * d
@@ -119,16 +129,16 @@ def _cylinder(o, d, size):
 
 def _ellipsoid(o, d, size):
     os_, ds_ = o / size, d / size
-    a = (ds_ ** 2).sum(1)
+    a = (ds_**2).sum(1)
     b = 2 * (os_ * ds_).sum(1)
-    c = (os_ ** 2).sum(1) - 1
+    c = (os_**2).sum(1) - 1
     disc = b * b - 4 * a * c
     with np.errstate(invalid="ignore"):
         t = (-b - np.sqrt(disc)) / (2 * a)
     ok = (disc >= 0) & (t > 1e-3)
     t = np.where(ok, t, np.inf)
     p = o + np.where(ok, t, 0)[:, None] * d
-    normal = p / size ** 2
+    normal = p / size**2
     normal /= np.linalg.norm(normal, axis=1, keepdims=True) + 1e-12
     return t, normal
 
@@ -143,7 +153,7 @@ def candidate_pairs(origin: np.ndarray, dirs: np.ndarray, parts: Parts, t_max: f
     (a searchsorted range), so the cost grows with the pairs, not with rays x parts.
     """
     centre_b, radius_b = parts.bounds()
-    oc = centre_b - origin                                   # (P, 3)
+    oc = centre_b - origin  # (P, 3)
     dist_xy = np.hypot(oc[:, 0], oc[:, 1])
     near = np.flatnonzero(np.linalg.norm(oc, axis=1) - radius_b < t_max)
     az = np.arctan2(dirs[:, 1], dirs[:, 0])
@@ -166,7 +176,7 @@ def candidate_pairs(origin: np.ndarray, dirs: np.ndarray, parts: Parts, t_max: f
                 continue
             cand = np.concatenate(pieces)
         tca = dirs[cand] @ oc[p]
-        d2 = oc[p] @ oc[p] - tca ** 2
+        d2 = oc[p] @ oc[p] - tca**2
         ok = (d2 <= radius_b[p] ** 2) & (tca + radius_b[p] > 0)
         rays.append(cand[ok])
         pids.append(np.full(int(ok.sum()), p))
@@ -231,8 +241,9 @@ def clear_of_ground(hf: HeightField, first: np.ndarray, last: np.ndarray, margin
     return np.minimum(first[:, 2], last[:, 2]) - margin > hf.rough_bound.bound(ix0, iy0, ix1, iy1)
 
 
-def march_terrain(origin: np.ndarray, dirs: np.ndarray, hf: HeightField, t_limit: np.ndarray,
-                  schedule: np.ndarray, block: int = 12) -> np.ndarray:
+def march_terrain(
+    origin: np.ndarray, dirs: np.ndarray, hf: HeightField, t_limit: np.ndarray, schedule: np.ndarray, block: int = 12
+) -> np.ndarray:
     """(N,) distance to the first terrain crossing before t_limit (inf where none).
 
     The distances of ``schedule`` are sampled in blocks of ``block``; a ray whose segment over a block stays above
@@ -252,17 +263,17 @@ def march_terrain(origin: np.ndarray, dirs: np.ndarray, hf: HeightField, t_limit
     for start in range(1, len(schedule), block):
         if len(active) == 0:
             break
-        ts = schedule[start: start + block]                      # (B,)
+        ts = schedule[start : start + block]  # (B,)
         d = dirs[active]
-        last = origin + ts[-1] * d                                # (Na, 3)
+        last = origin + ts[-1] * d  # (Na, 3)
         f_last = np.empty(len(active), dtype=prev_f.dtype)
         crossed = np.zeros(len(active), dtype=bool)
         clear = clear_of_ground(hf, origin + ts[0] * d, last)
         f_last[clear] = last[clear, 2] - hf.height(last[clear, 0], last[clear, 1])
-        near = np.flatnonzero(~clear)                            # rays that may cross in this block
+        near = np.flatnonzero(~clear)  # rays that may cross in this block
         if len(near):
             dn = d[near]
-            pts = origin + ts[None, :, None] * dn[:, None, :]     # (Nn, B, 3)
+            pts = origin + ts[None, :, None] * dn[:, None, :]  # (Nn, B, 3)
             f = pts[..., 2] - hf.height(pts[..., 0], pts[..., 1])  # (Nn, B)
             f_last[near] = f[:, -1]
             f_all = np.concatenate([prev_f[near, None], f], axis=1)
@@ -289,8 +300,9 @@ def march_terrain(origin: np.ndarray, dirs: np.ndarray, hf: HeightField, t_limit
     return t_hit.astype(np.float64)
 
 
-def cast(origin: np.ndarray, dirs: np.ndarray, hf: HeightField, parts: Parts, t_max: float,
-         schedule: np.ndarray) -> Hit:
+def cast(
+    origin: np.ndarray, dirs: np.ndarray, hf: HeightField, parts: Parts, t_max: float, schedule: np.ndarray
+) -> Hit:
     """First hit of each unit ray (N, 3) from ``origin`` against the parts, then the terrain."""
     hit = cast_parts(origin, dirs, parts, t_max)
     t_ter = march_terrain(origin, dirs, hf, np.minimum(hit.t, t_max), schedule)

@@ -33,21 +33,36 @@ import re
 
 import numpy as np
 
-WEATHER_TEMPLATES = ("{weather} weather, {illum}.", "The sky is {weather}, with {illum}.",
-                     "It is {weather}, in {illum}.", "Conditions are {weather} under {illum}.")
+WEATHER_TEMPLATES = (
+    "{weather} weather, {illum}.",
+    "The sky is {weather}, with {illum}.",
+    "It is {weather}, in {illum}.",
+    "Conditions are {weather} under {illum}.",
+)
 ILLUM_WORDS = {"bright_light": "bright light", "daylight": "daylight", "twilight": "twilight", "darkness": "darkness"}
-WEATHER_WORDS = {"sunny": ("sunny", "clear and sunny"), "cloudy": ("cloudy", "overcast and cloudy"),
-                 "rainy": ("rainy", "wet and rainy"), "snowy": ("snowy", "cold and snowy"),
-                 "foggy": ("foggy", "hazy and foggy")}
-AREA_TEMPLATES = ("A {terrain} track, {difficulty_phrase}; the way is {availability}, free space towards the {free}.",
-                  "The {terrain} surface ahead is {difficulty_phrase}. Passage is {availability}, open to the {free}.",
-                  "Driving on {terrain}, {difficulty_phrase}; the road is {availability} with room to the {free}.")
+WEATHER_WORDS = {
+    "sunny": ("sunny", "clear and sunny"),
+    "cloudy": ("cloudy", "overcast and cloudy"),
+    "rainy": ("rainy", "wet and rainy"),
+    "snowy": ("snowy", "cold and snowy"),
+    "foggy": ("foggy", "hazy and foggy"),
+}
+AREA_TEMPLATES = (
+    "A {terrain} track, {difficulty_phrase}; the way is {availability}, free space towards the {free}.",
+    "The {terrain} surface ahead is {difficulty_phrase}. Passage is {availability}, open to the {free}.",
+    "Driving on {terrain}, {difficulty_phrase}; the road is {availability} with room to the {free}.",
+)
 DIFFICULTY_PHRASES = ("{d} to traverse", "traversability is {d}", "{d} going")
-AVAILABILITY_WORDS = {"clear": ("clear", "clear of obstacles"), "partially_blocked": ("partially blocked", "partially-blocked"),
-                      "blocked": ("blocked", "completely blocked")}
-OBSTACLE_TEMPLATES = ("A {obstacle} on the {direction}, {distance} range ({range:.0f} m).",
-                      "There is a {obstacle} to the {direction}, at {distance} distance ({range:.0f} m).",
-                      "{Obstacle} at the {direction}, {distance} range ({range:.0f} m), may affect movement.")
+AVAILABILITY_WORDS = {
+    "clear": ("clear", "clear of obstacles"),
+    "partially_blocked": ("partially blocked", "partially-blocked"),
+    "blocked": ("blocked", "completely blocked"),
+}
+OBSTACLE_TEMPLATES = (
+    "A {obstacle} on the {direction}, {distance} range ({range:.0f} m).",
+    "There is a {obstacle} to the {direction}, at {distance} distance ({range:.0f} m).",
+    "{Obstacle} at the {direction}, {distance} range ({range:.0f} m), may affect movement.",
+)
 NONE_PHRASES = ("None.", "None affecting the vehicle.", "None visible on the route.")
 OBSTACLE_WORDS = {"unknown": "unknown object"}
 DECISIONS = {"go_straight": "Go straight", "turn_left": "Turn left", "turn_right": "Turn right", "stop": "Stop"}
@@ -61,23 +76,32 @@ def _words(value: str, rng: np.random.Generator) -> str:
 
 def compose(labels: dict, rng: np.random.Generator) -> str:
     pick = lambda seq: seq[rng.integers(len(seq))]  # noqa: E731
-    weather = pick(WEATHER_TEMPLATES).format(weather=pick(WEATHER_WORDS[labels["weather"]]),
-                                             illum=ILLUM_WORDS[labels["illumination"]])
+    weather = pick(WEATHER_TEMPLATES).format(
+        weather=pick(WEATHER_WORDS[labels["weather"]]), illum=ILLUM_WORDS[labels["illumination"]]
+    )
     weather = weather[0].upper() + weather[1:]
     area = pick(AREA_TEMPLATES).format(
-        terrain=labels["terrain"], difficulty_phrase=pick(DIFFICULTY_PHRASES).format(d=labels["difficulty"]),
-        availability=pick(AVAILABILITY_WORDS[labels["availability"]]), free=_words(labels["free_space"], rng))
+        terrain=labels["terrain"],
+        difficulty_phrase=pick(DIFFICULTY_PHRASES).format(d=labels["difficulty"]),
+        availability=pick(AVAILABILITY_WORDS[labels["availability"]]),
+        free=_words(labels["free_space"], rng),
+    )
     if labels["obstacle"] == "none":
         obstacle = pick(NONE_PHRASES)
     else:
         word = OBSTACLE_WORDS.get(labels["obstacle"], labels["obstacle"])
-        obstacle = pick(OBSTACLE_TEMPLATES).format(obstacle=word, Obstacle=word.capitalize(),
-                                                   direction=_words(labels["obstacle_direction"], rng),
-                                                   distance=labels["obstacle_distance"],
-                                                   range=labels.get("obstacle_range_m") or 0.0)
+        obstacle = pick(OBSTACLE_TEMPLATES).format(
+            obstacle=word,
+            Obstacle=word.capitalize(),
+            direction=_words(labels["obstacle_direction"], rng),
+            distance=labels["obstacle_distance"],
+            range=labels.get("obstacle_range_m") or 0.0,
+        )
     action = labels.get("suggested_action", "go_straight")
     decision = DECISIONS[action] + (pick(ADVICE) if action != "stop" else "") + "."
-    return " ".join(f"{i}.{h}: {body}" for i, (h, body) in enumerate(zip(HEADERS, (weather, area, obstacle, decision)), 1))
+    return " ".join(
+        f"{i}.{h}: {body}" for i, (h, body) in enumerate(zip(HEADERS, (weather, area, obstacle, decision)), 1)
+    )
 
 
 def _find(field: str, values, aliases: dict | None = None) -> str | None:
@@ -95,13 +119,18 @@ def parse(text: str) -> dict[str, str | None]:
     from wild_drive.vocab import vocabularies
 
     vocab = vocabularies()
-    parts = re.split(r"([1-4])\.\s*(?:Weather|Passable Area|Obstacles Affecting Vehicle Movement|Recommended Driving Decision):", text)
+    parts = re.split(
+        r"([1-4])\.\s*(?:Weather|Passable Area|Obstacles Affecting Vehicle Movement|Recommended Driving Decision):",
+        text,
+    )
     fields = {int(parts[i]): parts[i + 1] for i in range(1, len(parts) - 1, 2)}
     weather_f, area_f, obstacle_f, decision_f = (fields.get(i, "") for i in (1, 2, 3, 4))
     out: dict[str, str | None] = {
-        "weather": _find(weather_f, vocab["weather"]), "illumination": _find(weather_f, vocab["illumination"]),
+        "weather": _find(weather_f, vocab["weather"]),
+        "illumination": _find(weather_f, vocab["illumination"]),
         "terrain": _find(area_f.split(",")[0].split(";")[0].split(".")[0] + " " + area_f, vocab["terrain"]),
-        "difficulty": _find(area_f, vocab["difficulty"]), "availability": _find(area_f, vocab["availability"]),
+        "difficulty": _find(area_f, vocab["difficulty"]),
+        "availability": _find(area_f, vocab["availability"]),
     }
     free = re.search(r"(?:towards the|to the)\s+([a-z \-]+?)[.;,]", area_f.lower())
     out["free_space"] = _find(free.group(1), vocab["free_space"]) if free else None

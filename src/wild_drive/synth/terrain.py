@@ -24,14 +24,14 @@ class Segment:
     s1: float
     material: str
     difficulty: str
-    severity: int = 0   # 1 raises the material's base difficulty: rougher and darker
+    severity: int = 0  # 1 raises the material's base difficulty: rougher and darker
 
 
 @dataclass
 class Track:
-    s: np.ndarray         # (S,) arc length, metres, spacing ds
-    xy: np.ndarray        # (S, 2) centreline
-    heading: np.ndarray   # (S,) direction of travel, radians from +X
+    s: np.ndarray  # (S,) arc length, metres, spacing ds
+    xy: np.ndarray  # (S, 2) centreline
+    heading: np.ndarray  # (S,) direction of travel, radians from +X
     width: float
     segments: list[Segment]
     ds: float
@@ -61,13 +61,21 @@ def _smooth_noise(n: int, rng: np.random.Generator, corr: int) -> np.ndarray:
     """(n,) zero-mean unit-ish noise correlated over ~corr samples."""
     from scipy.ndimage import gaussian_filter1d
 
-    x = gaussian_filter1d(rng.standard_normal(n + 4 * corr), corr, mode="wrap")[2 * corr: 2 * corr + n]
+    x = gaussian_filter1d(rng.standard_normal(n + 4 * corr), corr, mode="wrap")[2 * corr : 2 * corr + n]
     return x / (x.std() + 1e-9)
 
 
-def make_track(length_m: float, rng: np.random.Generator, *, width: float, max_curvature: float,
-               track_materials: dict[str, float], segment_m: tuple[float, float], severity_p: float,
-               ds: float = 0.5) -> Track:
+def make_track(
+    length_m: float,
+    rng: np.random.Generator,
+    *,
+    width: float,
+    max_curvature: float,
+    track_materials: dict[str, float],
+    segment_m: tuple[float, float],
+    severity_p: float,
+    ds: float = 0.5,
+) -> Track:
     n = int(length_m / ds) + 1
     s = np.arange(n) * ds
     curvature = np.clip(_smooth_noise(n, rng, int(25 / ds)) * max_curvature * 0.55, -max_curvature, max_curvature)
@@ -96,12 +104,12 @@ class HeightField:
     x0: float
     y0: float
     res: float
-    smooth: np.ndarray     # (H, W) metres, rows = y
-    rough: np.ndarray      # (H, W)
-    material: np.ndarray   # (H, W) int8 material id
-    track_s: np.ndarray    # (H, W) float32 arc length of the nearest centreline point
-    track_d: np.ndarray    # (H, W) float32 signed lateral offset (left positive)
-    severity: np.ndarray   # (H, W) float32 0..2 (impassable patches 2): roughness / darkening
+    smooth: np.ndarray  # (H, W) metres, rows = y
+    rough: np.ndarray  # (H, W)
+    material: np.ndarray  # (H, W) int8 material id
+    track_s: np.ndarray  # (H, W) float32 arc length of the nearest centreline point
+    track_d: np.ndarray  # (H, W) float32 signed lateral offset (left positive)
+    severity: np.ndarray  # (H, W) float32 0..2 (impassable patches 2): roughness / darkening
 
     @property
     def zmax(self) -> float:
@@ -179,10 +187,18 @@ def _hills(X: np.ndarray, Y: np.ndarray, rng: np.random.Generator, amplitude: fl
     return amplitude * z / 3.0
 
 
-def make_heightfield(track: Track, rng: np.random.Generator, *, margin_m: float, res: float,
-                     hill_amplitude: float, ground_materials: dict[str, float],
-                     impassable_from: float | None = None, impassable_material: str = "mud",
-                     relief_m: tuple[float, float] = (0.05, 0.30)) -> HeightField:
+def make_heightfield(
+    track: Track,
+    rng: np.random.Generator,
+    *,
+    margin_m: float,
+    res: float,
+    hill_amplitude: float,
+    ground_materials: dict[str, float],
+    impassable_from: float | None = None,
+    impassable_material: str = "mud",
+    relief_m: tuple[float, float] = (0.05, 0.30),
+) -> HeightField:
     from scipy.ndimage import gaussian_filter, gaussian_filter1d
     from scipy.spatial import cKDTree
 
@@ -244,7 +260,14 @@ def make_heightfield(track: Track, rng: np.random.Generator, *, margin_m: float,
     rough = smooth + rough_std * noise + relief
     if impassable_from is not None:  # deep ruts and puddles: a dip the sensors can see
         rough = np.where(severity >= 2, rough - 0.25 + 0.15 * np.sin(d * 2.5), rough)
-    return HeightField(x0=float(xs[0]), y0=float(ys[0]), res=res, smooth=smooth.astype(np.float32),
-                       rough=rough.astype(np.float32), material=material.astype(np.int8),
-                       track_s=s.astype(np.float32), track_d=d.astype(np.float32),
-                       severity=severity.astype(np.float32))
+    return HeightField(
+        x0=float(xs[0]),
+        y0=float(ys[0]),
+        res=res,
+        smooth=smooth.astype(np.float32),
+        rough=rough.astype(np.float32),
+        material=material.astype(np.int8),
+        track_s=s.astype(np.float32),
+        track_d=d.astype(np.float32),
+        severity=severity.astype(np.float32),
+    )

@@ -24,19 +24,19 @@ ILLUMINATIONS = ("bright_light", "daylight", "twilight", "darkness")
 class CameraWeather:
     sky_zenith: tuple[float, float, float]
     sky_horizon: tuple[float, float, float]
-    sun_fraction: float       # share of direct sunlight that reaches the ground (clouds)
+    sun_fraction: float  # share of direct sunlight that reaches the ground (clouds)
     ambient: float
-    visibility_m: float       # exp(-d / V) haze / fog
-    streaks: float            # rain streaks per 1000 pixels
-    flakes: float             # snow flakes per 1000 pixels
+    visibility_m: float  # exp(-d / V) haze / fog
+    streaks: float  # rain streaks per 1000 pixels
+    flakes: float  # snow flakes per 1000 pixels
     wet_darkening: float
 
 
 @dataclass(frozen=True)
 class LidarWeather:
     max_range_m: float
-    dropout: float            # fraction of returns lost
-    clutter: float            # fraction of rays returning from the air
+    dropout: float  # fraction of returns lost
+    clutter: float  # fraction of rays returning from the air
     clutter_range_m: tuple[float, float]
     clutter_intensity: tuple[float, float]
     intensity_scale: float
@@ -62,9 +62,9 @@ LIDAR_WEATHER = {
 class Illumination:
     sun_elevation_deg: float
     sun_strength: float
-    gain: float               # exposure of the whole image (sky included)
+    gain: float  # exposure of the whole image (sky included)
     tint: tuple[float, float, float]
-    noise: float              # sensor noise std, in [0, 1] units after gain
+    noise: float  # sensor noise std, in [0, 1] units after gain
     headlights: float
 
 

@@ -54,9 +54,15 @@ def local_path(seq: Sequence, tick: int, rng: np.random.Generator) -> dict:
     past = _path(positions[: tick + 1][::-1], pose)
     shift = float(rng.uniform(-1.5, 1.5))
     hmi = lambda path: [[p[0] + shift, p[1], p[2]] for p in path]  # noqa: E731
-    return {"trajectory_ins": future, "trajectory_ins_past": past, "trajectory_hmi": hmi(future),
-            "trajectory_hmi_past": hmi(past), "timestamp": int(seq.stamps[tick]), "curvature": 0.0,
-            "utm_pose": [0.0, 0.0, 0.0]}
+    return {
+        "trajectory_ins": future,
+        "trajectory_ins_past": past,
+        "trajectory_hmi": hmi(future),
+        "trajectory_hmi_past": hmi(past),
+        "timestamp": int(seq.stamps[tick]),
+        "curvature": 0.0,
+        "utm_pose": [0.0, 0.0, 0.0],
+    }
 
 
 def _png(path: Path, array: np.ndarray) -> None:
@@ -103,4 +109,8 @@ def write_sequence(spec: SequenceSpec, cfg, root: Path, progress: Callable[[int]
         n_points.append(len(frame.lidar.points_raw))
         if progress is not None:
             progress(1)
-    return {"sequence": f"{spec.split}/{spec.name}", "frames": len(seq.frame_ticks), "mean_points": float(np.mean(n_points))}
+    return {
+        "sequence": f"{spec.split}/{spec.name}",
+        "frames": len(seq.frame_ticks),
+        "mean_points": float(np.mean(n_points)),
+    }

@@ -34,12 +34,18 @@ def header_lines(command: str, invocations: list[dict], seeds: list[int], multir
         key = (i.get("command"), i.get("git"))
         if key not in seen:
             seen.append(key)
-            notes.append(f"Runs: `{i.get('command')}` (git {i.get('git')}, started {i.get('started')}, {i.get('machine')}).")
+            notes.append(
+                f"Runs: `{i.get('command')}` (git {i.get('git')}, started {i.get('started')}, {i.get('machine')})."
+            )
     notes += [f"Runs: `{m}` (Hydra multirun, each job's .hydra/)." for m in multiruns]
     if not invocations and not multiruns:
-        notes.append("Runs: no suite.jsonl and no multirun job in the runs folder (the command that made them is unknown).")
-    notes.append(f"Seeds {', '.join(map(str, seeds)) or '-'}: mean ± sample standard deviation over the seeds that ran "
-                 "each row (no ± with one).")
+        notes.append(
+            "Runs: no suite.jsonl and no multirun job in the runs folder (the command that made them is unknown)."
+        )
+    notes.append(
+        f"Seeds {', '.join(map(str, seeds)) or '-'}: mean ± sample standard deviation over the seeds that ran "
+        "each row (no ± with one)."
+    )
     return notes
 
 
@@ -53,8 +59,16 @@ def _data_dir(invocations: list[dict], jobs) -> Path | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from wild_drive.tables.collect import (MixedRunsError, check_provenance, collect, invocations, multirun_commands,
-                                           multirun_jobs, provenance, scorers)
+    from wild_drive.tables.collect import (
+        MixedRunsError,
+        check_provenance,
+        collect,
+        invocations,
+        multirun_commands,
+        multirun_jobs,
+        provenance,
+        scorers,
+    )
     from wild_drive.tables.statistics import statistics_table
     from wild_drive.tables.write import to_markdown, write_table
 
@@ -62,12 +76,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", default="logs/tables", help="a runs folder of the suite or of table multiruns")
     parser.add_argument("--out", default="docs/tables")
     parser.add_argument("--tables", nargs="+", default=list(TABLES), choices=list(TABLES))
-    parser.add_argument("--seeds", type=int, nargs="+",
-                        help="default: those the suite (RUNS/suite.jsonl) and the multirun jobs ran")
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", help="default: those the suite (RUNS/suite.jsonl) and the multirun jobs ran"
+    )
     parser.add_argument("--results", help="also write the results page here (e.g. docs/results.md)")
-    parser.add_argument("--metadata", help="the builder's metadata.json (default: DATA_DIR/orc2p/metadata.json of the runs)")
-    parser.add_argument("--allow-mixed", action="store_true",
-                        help="write tables from pieces of different code revisions or data (each named in the header)")
+    parser.add_argument(
+        "--metadata", help="the builder's metadata.json (default: DATA_DIR/orc2p/metadata.json of the runs)"
+    )
+    parser.add_argument(
+        "--allow-mixed",
+        action="store_true",
+        help="write tables from pieces of different code revisions or data (each named in the header)",
+    )
     args = parser.parse_args(argv)
     runs, out = Path(args.runs).resolve(), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -85,8 +105,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"python -m wild_drive.tables: {mixed}", file=sys.stderr)
             return 2
     header = header_lines(command, found, seeds, multirun_commands(jobs))
-    header.append("Made by " + "; ".join(f"{what} {', '.join(values) or 'unrecorded'}" for what, values in made_by.items())
-                  + ".")
+    header.append(
+        "Made by " + "; ".join(f"{what} {', '.join(values) or 'unrecorded'}" for what, values in made_by.items()) + "."
+    )
     combined, collected = [], {}
     metadata = Path(args.metadata) if args.metadata else _data_dir(found, jobs)
     if metadata is not None and metadata.is_file():
@@ -100,7 +121,9 @@ def main(argv: list[str] | None = None) -> int:
         notes = list(header)
         if any(c.path.startswith("bertscore/") for c in table.columns):
             models = scorers(runs, table, seeds)
-            notes.append(f"BERT-P / BERT-F1: BERTScore precision / F1 with {'; '.join(models) or 'no model (no captions scored)'}.")
+            notes.append(
+                f"BERT-P / BERT-F1: BERTScore precision / F1 with {'; '.join(models) or 'no model (no captions scored)'}."
+            )
         paths = write_table(table, lines, notes, out)
         combined.append(to_markdown(table, lines, notes[2:]))
         bad = sum(line.status != "ok" for line in lines)
@@ -109,8 +132,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.results:
         from wild_drive.tables.results import results_page
 
-        page = results_page(header, time_lines(runs, seeds), collected, combined, plots=[
-            Path(os.path.relpath(out / f"{name}.png", Path(args.results).resolve().parent)) for name in collected])
+        page = results_page(
+            header,
+            time_lines(runs, seeds),
+            collected,
+            combined,
+            plots=[
+                Path(os.path.relpath(out / f"{name}.png", Path(args.results).resolve().parent)) for name in collected
+            ],
+        )
         Path(args.results).write_text(page)
         print(f"results -> {args.results}")
     return 0
@@ -133,9 +163,11 @@ def time_lines(runs: Path, seeds: list[int]) -> list[str]:
             continue
         ok, bad = per_seed.setdefault(seed, [0.0, 0.0])
         per_seed[seed] = [ok + record["seconds"], bad] if record.get("ok") else [ok, bad + record["seconds"]]
-    return [f"seed {seed}: {ok / 60:.1f} min of jobs that finished" + (f", {bad / 60:.1f} min in failed or interrupted "
-            "ones" if bad else "") for seed, (ok, bad) in sorted(per_seed.items())] or [
-        "No job of these seeds has run."]
+    return [
+        f"seed {seed}: {ok / 60:.1f} min of jobs that finished"
+        + (f", {bad / 60:.1f} min in failed or interrupted ones" if bad else "")
+        for seed, (ok, bad) in sorted(per_seed.items())
+    ] or ["No job of these seeds has run."]
 
 
 if __name__ == "__main__":

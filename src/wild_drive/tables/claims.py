@@ -19,6 +19,7 @@ HELD, FAILED, NOT_MEASURED = "held", "failed", "not measured"
 @dataclass(frozen=True)
 class Ref:
     """One cell: the row of ``table`` with this experiment / evaluation / report part, in ``column``."""
+
     table: str
     experiment: str
     column: str
@@ -66,7 +67,10 @@ def check(claim: Claim, lines: Mapping[str, Sequence[Line]]) -> Verdict:
     details, outcomes, missing = [], [], []
     for c in claim.comparisons():
         (bl, b), (wl, w) = _find(lines, c.better), _find(lines, c.worse)
-        names = [r.label or (line.row.label if line is not None else r.experiment) for r, line in ((c.better, bl), (c.worse, wl))]
+        names = [
+            r.label or (line.row.label if line is not None else r.experiment)
+            for r, line in ((c.better, bl), (c.worse, wl))
+        ]
         what = f"{c.better.column}" + ("" if c.better.evaluation == "clean" else f" ({c.better.evaluation})")
         if b is None or w is None:
             outcomes.append(NOT_MEASURED)
@@ -88,27 +92,40 @@ def check(claim: Claim, lines: Mapping[str, Sequence[Line]]) -> Verdict:
 
 def _captioning() -> list[Comparison]:
     others = ("qformer_tiny", "lidar_only_tiny", "llava_tiny")
-    return [Comparison(Ref("captioning", "wild_drive_tiny", col), Ref("captioning", other, col))
-            for col in ("B-1", "B-2", "B-4", "BERT-P") for other in others]
+    return [
+        Comparison(Ref("captioning", "wild_drive_tiny", col), Ref("captioning", other, col))
+        for col in ("B-1", "B-2", "B-4", "BERT-P")
+        for other in others
+    ]
 
 
 ABLATION_COLUMNS = ("B-4", "BERT-P", "slot acc. %")  # the paper's Tab. IV has B-1, B-4, BERT-P; slot accuracy is ours
 
 
 def _moro_over_qformer() -> list[Comparison]:
-    return [Comparison(Ref("ablation", "wild_drive_tiny", col), Ref("ablation", "qformer_tiny", col))
-            for col in ABLATION_COLUMNS]
+    return [
+        Comparison(Ref("ablation", "wild_drive_tiny", col), Ref("ablation", "qformer_tiny", col))
+        for col in ABLATION_COLUMNS
+    ]
 
 
 def _both_sensors() -> list[Comparison]:
-    return [Comparison(Ref("ablation", "qformer_tiny", col), Ref("ablation", alone, col))
-            for col in ABLATION_COLUMNS for alone in ("camera_only_tiny", "lidar_only_tiny")]
+    return [
+        Comparison(Ref("ablation", "qformer_tiny", col), Ref("ablation", alone, col))
+        for col in ABLATION_COLUMNS
+        for alone in ("camera_only_tiny", "lidar_only_tiny")
+    ]
 
 
 def _stable_under_failure() -> list[Comparison]:
     """Under each single-sensor failure MoRo-Former's slot accuracy stays above the Q-Former's."""
-    return [Comparison(Ref("bridges", "wild_drive_tiny", "slot acc. %", failure),
-                       Ref("bridges", "qformer_tiny", "slot acc. %", failure)) for failure in ("camera_blackout", "lidar_failure")]
+    return [
+        Comparison(
+            Ref("bridges", "wild_drive_tiny", "slot acc. %", failure),
+            Ref("bridges", "qformer_tiny", "slot acc. %", failure),
+        )
+        for failure in ("camera_blackout", "lidar_failure")
+    ]
 
 
 def _routing_shift() -> list[Comparison]:
@@ -122,29 +139,55 @@ def _routing_shift() -> list[Comparison]:
 
 def _planning(others: Sequence[str]) -> Callable[[], list[Comparison]]:
     """Wild-Drive's FDE@10s and minADE below each of ``others``' (experiments of the planning table)."""
+
     def comparisons() -> list[Comparison]:
-        return [Comparison(Ref("planning", "wild_drive_tiny", col), Ref("planning", other, col), higher_is_better=False)
-                for col in ("FDE@10s (m)", "minADE@5") for other in others]
+        return [
+            Comparison(Ref("planning", "wild_drive_tiny", col), Ref("planning", other, col), higher_is_better=False)
+            for col in ("FDE@10s (m)", "minADE@5")
+            for other in others
+        ]
 
     return comparisons
 
 
 CLAIMS = (
-    Claim("Wild-Drive captions best", "Sec. V-C, Tab. II: Wild-Drive achieves the best BLEU-1/2/4 and BERT-P among the "
-          "LLM-based methods", _captioning),
-    Claim("MoRo-Former over Q-Former", "Sec. V-D, Tab. IV: MoRo-Former over a Q-Former with the same encoders "
-          "and number of queries", _moro_over_qformer),
-    Claim("camera + LiDAR over either alone", "Sec. V-D, Tab. IV: removing the camera or the LiDAR branch drops "
-          "BLEU and BERT-P",
-          _both_sensors),
-    Claim("more stable under single-sensor failure", "Abstract, Sec. V-C: Wild-Drive remains more stable under degraded "
-          "sensing than fixed fusion (BEV-LLM's Q-Former)", _stable_under_failure),
-    Claim("routing moves away from a failed sensor", "Sec. V-C: when one modality is degraded, the router emphasizes "
-          "the most reliable expert (the working sensor's expert gets more of the queries)", _routing_shift),
-    Claim("LLM-based GRU over the classic planners", "Sec. V-C, Tab. III: Wild-Drive's FDE and minADE below "
-          "CoverNet, MTP and MultiPath (no LLM)", _planning(("covernet_tiny", "mtp_tiny", "multipath_tiny"))),
-    Claim("MoRo-Former's GRU over BEV-LLM-GRU", "Sec. V-C, Tab. III: Wild-Drive's FDE and minADE below BEV-LLM-GRU "
-          "(Q-Former, planning token, GRU)", _planning(("qformer_tiny",))),
+    Claim(
+        "Wild-Drive captions best",
+        "Sec. V-C, Tab. II: Wild-Drive achieves the best BLEU-1/2/4 and BERT-P among the LLM-based methods",
+        _captioning,
+    ),
+    Claim(
+        "MoRo-Former over Q-Former",
+        "Sec. V-D, Tab. IV: MoRo-Former over a Q-Former with the same encoders and number of queries",
+        _moro_over_qformer,
+    ),
+    Claim(
+        "camera + LiDAR over either alone",
+        "Sec. V-D, Tab. IV: removing the camera or the LiDAR branch drops BLEU and BERT-P",
+        _both_sensors,
+    ),
+    Claim(
+        "more stable under single-sensor failure",
+        "Abstract, Sec. V-C: Wild-Drive remains more stable under degraded "
+        "sensing than fixed fusion (BEV-LLM's Q-Former)",
+        _stable_under_failure,
+    ),
+    Claim(
+        "routing moves away from a failed sensor",
+        "Sec. V-C: when one modality is degraded, the router emphasizes "
+        "the most reliable expert (the working sensor's expert gets more of the queries)",
+        _routing_shift,
+    ),
+    Claim(
+        "LLM-based GRU over the classic planners",
+        "Sec. V-C, Tab. III: Wild-Drive's FDE and minADE below CoverNet, MTP and MultiPath (no LLM)",
+        _planning(("covernet_tiny", "mtp_tiny", "multipath_tiny")),
+    ),
+    Claim(
+        "MoRo-Former's GRU over BEV-LLM-GRU",
+        "Sec. V-C, Tab. III: Wild-Drive's FDE and minADE below BEV-LLM-GRU (Q-Former, planning token, GRU)",
+        _planning(("qformer_tiny",)),
+    ),
 )
 
 

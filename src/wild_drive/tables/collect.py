@@ -14,9 +14,8 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from wild_drive.tables.spec import TRAINING, Column, Row, Table
 from wild_drive.tables.protocol import evaluated, read_json
-
+from wild_drive.tables.spec import TRAINING, Column, Row, Table
 
 NOT_RUN = "not run"
 NO_FRAMES = "no test frames with"  # a condition row whose evaluation had none of its frames: not a failure
@@ -33,8 +32,8 @@ class Cell:
 class Line:
     row: Row
     cells: dict[str, Cell]
-    seeds: list[int]                                         # the seeds whose values are in the cells
-    problems: dict[int, str] = field(default_factory=dict)   # seed -> why it has none
+    seeds: list[int]  # the seeds whose values are in the cells
+    problems: dict[int, str] = field(default_factory=dict)  # seed -> why it has none
 
     @property
     def status(self) -> str:
@@ -77,9 +76,11 @@ def row_report(runs: Path, seed: int, row: Row) -> tuple[dict[str, Any] | None, 
                 return None, f"{NO_FRAMES} {' '.join(row.report.split('/')[1:])}"
             return None, f"{output.name} has no {row.report!r}"
         return part, None
-    checks = [(experiment / f"{row.evaluation}.failed.json", f"evaluation {row.evaluation} failed"),
-              (experiment / "train" / "failed.json", "training failed"),
-              (root / "encoders" / "failed.json", "encoder stage failed")]
+    checks = [
+        (experiment / f"{row.evaluation}.failed.json", f"evaluation {row.evaluation} failed"),
+        (experiment / "train" / "failed.json", "training failed"),
+        (root / "encoders" / "failed.json", "encoder stage failed"),
+    ]
     after = TRAINING.get(row.experiment)
     if after is not None and after.after:
         checks.append((root / after.after / "train" / "failed.json", f"its base {after.after} failed"))
@@ -118,13 +119,20 @@ def collect(runs: Path, table: Table, seeds: list[int]) -> list[Line]:
                 problems[seed] = problem
             else:
                 parts[seed] = part
-                roots[seed] = read_json(Path(runs) / f"seed{seed}" / row.experiment / f"{row.evaluation}.json") if from_root else part
+                roots[seed] = (
+                    read_json(Path(runs) / f"seed{seed}" / row.experiment / f"{row.evaluation}.json")
+                    if from_root
+                    else part
+                )
         cells = {}
         for column in table.columns:
             found = (_number(column_value(roots[seed], part, row, column)) for seed, part in parts.items())
             values = [v * column.scale for v in found if v is not None]
-            cells[column.header] = Cell(statistics.fmean(values) if values else None,
-                                        statistics.stdev(values) if len(values) > 1 else None, len(values))
+            cells[column.header] = Cell(
+                statistics.fmean(values) if values else None,
+                statistics.stdev(values) if len(values) > 1 else None,
+                len(values),
+            )
         lines.append(Line(row, cells, sorted(parts), problems))
     return lines
 
@@ -159,6 +167,7 @@ def invocations(runs: Path) -> list[dict[str, Any]]:
 @dataclass(frozen=True)
 class Job:
     """One job of a table multirun, as its Hydra folder's ``.hydra/`` records it."""
+
     folder: Path
     table: str
     experiment: str
@@ -180,8 +189,9 @@ def multirun_jobs(runs: Path) -> list[Job]:
         experiment = next((o.split("=", 1)[1] for o in overrides if o.lstrip("+").startswith("experiment=")), None)
         if experiment is None:
             raise ValueError(f"{config_file.parent}: a table job without +experiment=... in its overrides.yaml")
-        found.append(Job(config_file.parent.parent, str(config.table.name), experiment, int(config.seed),
-                         tuple(overrides)))
+        found.append(
+            Job(config_file.parent.parent, str(config.table.name), experiment, int(config.seed), tuple(overrides))
+        )
     return found
 
 
@@ -194,8 +204,16 @@ def multirun_commands(jobs: list[Job]) -> list[str]:
         rest = [o for o in mine[0].overrides if not o.startswith(swept)]
         seeds = ",".join(str(s) for s in sorted({job.seed for job in mine}))
         experiments = ",".join(dict.fromkeys(job.experiment for job in mine))
-        commands.append(" ".join(["python -m wild_drive.train --multirun", *rest, f"seed={seeds}",
-                                  f"(jobs of +experiment={experiments})"]))
+        commands.append(
+            " ".join(
+                [
+                    "python -m wild_drive.train --multirun",
+                    *rest,
+                    f"seed={seeds}",
+                    f"(jobs of +experiment={experiments})",
+                ]
+            )
+        )
     return commands
 
 
@@ -239,10 +257,14 @@ def check_provenance(runs: Path, found: dict[str, dict[str, list[str]]]) -> None
     problems = []
     for what, values in found.items():
         if len(values) > 1:
-            kinds = "; ".join(f"{value}: {', '.join(names[:3])}" + (f" and {len(names) - 3} more" if len(names) > 3 else "")
-                              for value, names in values.items())
+            kinds = "; ".join(
+                f"{value}: {', '.join(names[:3])}" + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+                for value, names in values.items()
+            )
             problems.append(f"{len(values)} {what}s ({kinds})")
         # one value (or none recorded): nothing to refuse
     if problems:
-        raise MixedRunsError(f"{runs}: its jobs come from {' and '.join(problems)}; a table mixes no runs of different "
-                             "code or data (rerun the stale ones, or pass --allow-mixed to write it anyway)")
+        raise MixedRunsError(
+            f"{runs}: its jobs come from {' and '.join(problems)}; a table mixes no runs of different "
+            "code or data (rerun the stale ones, or pass --allow-mixed to write it anyway)"
+        )

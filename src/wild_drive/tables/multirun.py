@@ -48,8 +48,7 @@ def _key(override: str) -> str:
 def training_overrides(task_overrides: list[str]) -> list[str]:
     """The job's command-line overrides that go to every training it runs (the table's and the protocol's own left
     out)."""
-    return [o for o in task_overrides
-            if not any(_key(o) == k or _key(o).startswith(f"{k}.") for k in OWN_KEYS)]
+    return [o for o in task_overrides if not any(_key(o) == k or _key(o).startswith(f"{k}.") for k in OWN_KEYS)]
 
 
 def sweep_started(runs: Path) -> float:
@@ -73,20 +72,29 @@ def table_job(cfg: DictConfig) -> list[str]:
     evaluations = OmegaConf.to_container(cfg.table.evaluations) if cfg.table.get("evaluations") is not None else None
     pieces = needed(name, evaluations)
     if experiment is None:
-        raise ValueError(f"+table={name} is a multirun (python -m wild_drive.train --multirun +table={name} seed=0): "
-                         "each of its jobs gets a row's +experiment=...")
+        raise ValueError(
+            f"+table={name} is a multirun (python -m wild_drive.train --multirun +table={name} seed=0): "
+            "each of its jobs gets a row's +experiment=..."
+        )
     if experiment not in pieces:
-        raise ValueError(f"+table={name}: +experiment={experiment} is not one of its rows' experiments "
-                         f"({', '.join(pieces)})")
+        raise ValueError(
+            f"+table={name}: +experiment={experiment} is not one of its rows' experiments ({', '.join(pieces)})"
+        )
     runs, seed = Path(str(hydra.sweep.dir)).resolve(), int(cfg.seed)
     runs.mkdir(parents=True, exist_ok=True)
     with locked(runs / "data"):  # a fresh checkout: the first job builds the embedded benchmark, the others wait
         prepare_embedded_data(cfg)
-    settings = Settings(data=Path(str(cfg.paths.data_dir)).resolve(), timings=runs / "timings.jsonl",
-                        train_overrides=tuple(training_overrides(list(hydra.overrides.task))),
-                        eval_overrides=tuple(str(o) for o in cfg.table.eval_overrides), started=sweep_started(runs))
+    settings = Settings(
+        data=Path(str(cfg.paths.data_dir)).resolve(),
+        timings=runs / "timings.jsonl",
+        train_overrides=tuple(training_overrides(list(hydra.overrides.task))),
+        eval_overrides=tuple(str(o) for o in cfg.table.eval_overrides),
+        started=sweep_started(runs),
+    )
     failed = run_experiment(runs / f"seed{seed}", seed, experiment, pieces[experiment], settings)
     if failed:
-        raise RuntimeError(f"{'; '.join(failed)} did not finish (failed.json in {runs / f'seed{seed}'}); run the same "
-                           "command again to retry")
+        raise RuntimeError(
+            f"{'; '.join(failed)} did not finish (failed.json in {runs / f'seed{seed}'}); run the same "
+            "command again to retry"
+        )
     return [f"seed {seed} {experiment} {e}" for e in pieces[experiment]]

@@ -44,6 +44,7 @@ class Interrupted(RuntimeError):
 class Settings:
     """What every piece of a run shares: the data folder (holding ``orc2p/``), the Hydra overrides of every training
     and every evaluation, where the timings go, and when the run started (a piece failed since then is not retried)."""
+
     data: Path
     timings: Path
     train_overrides: tuple[str, ...] = ()
@@ -57,9 +58,15 @@ def git_revision(start: Path | None = None) -> str:
     """``HEAD``'s commit of the checkout holding ``start`` (this package), ``+dirty`` with uncommitted changes."""
     where = str(start or Path(__file__).resolve().parent)
     try:
-        head = subprocess.run(["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", where, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                               text=True, check=True).stdout.strip()
+        head = subprocess.run(
+            ["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", where, "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown (not a git checkout)"
     return head + ("+dirty" if dirty else "")
@@ -145,8 +152,9 @@ def run_job(name: str, work: Callable[[], object], log_file: Path, failed_file: 
         code = 1
         if read_json(failed_file) is None:
             failed_file.parent.mkdir(parents=True, exist_ok=True)
-            failed_file.write_text(json.dumps({"error": f"{type(error).__name__}: {error}",
-                                               "traceback": traceback.format_exc()}, indent=2))
+            failed_file.write_text(
+                json.dumps({"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()}, indent=2)
+            )
     finally:
         seconds = time.perf_counter() - start
         root.removeHandler(handler)
@@ -185,8 +193,15 @@ def _failed_since(failed_file: Path, started: float) -> bool:
     return failed_file.is_file() and failed_file.stat().st_mtime >= started
 
 
-def _piece(name: str, target: Path, done: Callable[[], bool], work: Callable[[], object], log_file: Path,
-           failed_file: Path, settings: Settings) -> bool:
+def _piece(
+    name: str,
+    target: Path,
+    done: Callable[[], bool],
+    work: Callable[[], object],
+    log_file: Path,
+    failed_file: Path,
+    settings: Settings,
+) -> bool:
     """Make one piece under its lock, unless it is finished or failed since the run started; True when finished."""
     with locked(target):
         if done():
@@ -201,17 +216,34 @@ def stage_checkpoint(root: Path) -> Path:
 
 
 def _train_common(seed: int, settings: Settings) -> list[str]:
-    return [*TRAIN_DEFAULTS, f"paths.data_dir={settings.data}", f"seed={seed}", "test=false", "ckpt_path=auto",
-            *settings.train_overrides]
+    return [
+        *TRAIN_DEFAULTS,
+        f"paths.data_dir={settings.data}",
+        f"seed={seed}",
+        "test=false",
+        "ckpt_path=auto",
+        *settings.train_overrides,
+    ]
 
 
 def ensure_stage(root: Path, seed: int, settings: Settings) -> bool:
     """The seed's encoder stage (``phase=encoders`` of the stage experiment) in ``root/encoders``."""
     stage = root / "encoders"
-    overrides = [f"+experiment={settings.stage_experiment}", *_train_common(seed, settings), "phase=encoders",
-                 f"paths.output_dir={stage}"]
-    return _piece(f"seed {seed} encoder stage", stage, lambda: trained(stage), train_run(overrides), stage / "train.log",
-                  stage / "failed.json", settings)
+    overrides = [
+        f"+experiment={settings.stage_experiment}",
+        *_train_common(seed, settings),
+        "phase=encoders",
+        f"paths.output_dir={stage}",
+    ]
+    return _piece(
+        f"seed {seed} encoder stage",
+        stage,
+        lambda: trained(stage),
+        train_run(overrides),
+        stage / "train.log",
+        stage / "failed.json",
+        settings,
+    )
 
 
 def ensure_training(root: Path, seed: int, experiment: str, settings: Settings) -> bool:
@@ -225,8 +257,9 @@ def ensure_training(root: Path, seed: int, experiment: str, settings: Settings) 
             return False
         base = finished_phase(root / after.after / "train" / "phase1")
         if base is None:
-            raise FileNotFoundError(f"{root / after.after / 'train'}: trained, but no phase1/done.json to start "
-                                    f"{experiment} from")
+            raise FileNotFoundError(
+                f"{root / after.after / 'train'}: trained, but no phase1/done.json to start {experiment} from"
+            )
         start = [f"init_from='{base['best']}'"]
     else:
         if not ensure_stage(root, seed, settings):
@@ -234,8 +267,15 @@ def ensure_training(root: Path, seed: int, experiment: str, settings: Settings) 
         start = [f"encoders_from='{stage_checkpoint(root)}'"]
     train_dir = root / experiment / "train"
     overrides = [f"+experiment={experiment}", *_train_common(seed, settings), *start, f"paths.output_dir={train_dir}"]
-    return _piece(f"seed {seed} {experiment} training", train_dir, lambda: trained(train_dir), train_run(overrides),
-                  train_dir / "train.log", train_dir / "failed.json", settings)
+    return _piece(
+        f"seed {seed} {experiment} training",
+        train_dir,
+        lambda: trained(train_dir),
+        train_run(overrides),
+        train_dir / "train.log",
+        train_dir / "failed.json",
+        settings,
+    )
 
 
 def ensure_evaluation(root: Path, seed: int, experiment: str, name: str, settings: Settings) -> bool:
@@ -244,12 +284,31 @@ def ensure_evaluation(root: Path, seed: int, experiment: str, name: str, setting
     from wild_drive.demo import final_checkpoint
 
     folder, output = root / experiment, root / experiment / f"{name}.json"
-    work = lambda: eval_run([  # noqa: E731  (the checkpoint is read when the piece runs, after its training)
-        f"ckpt='{final_checkpoint(folder / 'train')}'", f"paths.data_dir={settings.data}", f"seed={seed}",
-        "split=testing", *EVALUATIONS[name], *settings.eval_overrides, f"paths.output_dir={folder / f'eval_{name}'}",
-        f"output_file={output}", f"predictions_file={folder / (name + '_predictions.jsonl')}"])()
-    return _piece(f"seed {seed} {experiment} {name}", output, lambda: evaluated(output), work,
-                  folder / f"eval_{name}" / "eval.log", folder / f"{name}.failed.json", settings)
+
+    def work():  # the checkpoint is read when the piece runs, after its training
+        return eval_run(
+            [
+                f"ckpt='{final_checkpoint(folder / 'train')}'",
+                f"paths.data_dir={settings.data}",
+                f"seed={seed}",
+                "split=testing",
+                *EVALUATIONS[name],
+                *settings.eval_overrides,
+                f"paths.output_dir={folder / f'eval_{name}'}",
+                f"output_file={output}",
+                f"predictions_file={folder / (name + '_predictions.jsonl')}",
+            ]
+        )()
+
+    return _piece(
+        f"seed {seed} {experiment} {name}",
+        output,
+        lambda: evaluated(output),
+        work,
+        folder / f"eval_{name}" / "eval.log",
+        folder / f"{name}.failed.json",
+        settings,
+    )
 
 
 def run_experiment(root: Path, seed: int, experiment: str, evaluations: list[str], settings: Settings) -> list[str]:
@@ -257,5 +316,8 @@ def run_experiment(root: Path, seed: int, experiment: str, evaluations: list[str
     they need first. Returns the pieces that did not finish (empty: all did)."""
     if not ensure_training(root, seed, experiment, settings):
         return [f"seed {seed} {experiment} training (or what it starts from)"]
-    return [f"seed {seed} {experiment} {name}" for name in evaluations
-            if not ensure_evaluation(root, seed, experiment, name, settings)]
+    return [
+        f"seed {seed} {experiment} {name}"
+        for name in evaluations
+        if not ensure_evaluation(root, seed, experiment, name, settings)
+    ]

@@ -27,10 +27,14 @@ def split_statistics(metadata: dict[str, Any], source: str = "metadata.json") ->
         def present(slot: str) -> int:
             return sum(1 for n in labels[slot].values() if n > 0)
 
-        stats[split] = {"sequences": int(counts["sequences"]), "frames": int(counts["samples"]),
-                        "obstacle frames": int(counts["samples"]) - int(labels["obstacle"].get("none", 0)),
-                        "weathers": present("weather"), "illuminations": present("illumination"),
-                        "terrains": present("terrain")}
+        stats[split] = {
+            "sequences": int(counts["sequences"]),
+            "frames": int(counts["samples"]),
+            "obstacle frames": int(counts["samples"]) - int(labels["obstacle"].get("none", 0)),
+            "weathers": present("weather"),
+            "illuminations": present("illumination"),
+            "terrains": present("terrain"),
+        }
     return stats
 
 
@@ -43,11 +47,17 @@ def statistics_table(metadata_path: Path) -> tuple[Table, list[Line]]:
     stats = split_statistics(metadata, str(path))
     total = {c: sum(s[c] for s in stats.values()) for c in ("sequences", "frames", "obstacle frames")}
     for c, slot in (("weathers", "weather"), ("illuminations", "illumination"), ("terrains", "terrain")):
-        total[c] = len({v for split in metadata["label_distribution"].values() for v, n in split[slot].items() if n > 0})
+        total[c] = len(
+            {v for split in metadata["label_distribution"].values() for v, n in split[slot].items() if n > 0}
+        )
     stats["all"] = total
     world = Path(str(metadata.get("root", path.parent))).name  # the world's folder name: no machine's path in a table
-    table = Table("orc2p_statistics", f"OR-C2P statistics ({world})",
-                  rows=tuple(Row(split, "-", "-") for split in stats), columns=tuple(Column(c, c, 1, 0) for c in COLUMNS),
-                  plot="frames")
+    table = Table(
+        "orc2p_statistics",
+        f"OR-C2P statistics ({world})",
+        rows=tuple(Row(split, "-", "-") for split in stats),
+        columns=tuple(Column(c, c, 1, 0) for c in COLUMNS),
+        plot="frames",
+    )
     lines = [Line(row, {c: Cell(float(stats[row.label][c]), None, 1) for c in COLUMNS}, [], {}) for row in table.rows]
     return table, lines

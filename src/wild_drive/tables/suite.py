@@ -27,32 +27,70 @@ from wild_drive.tables.protocol import Interrupted, Settings, git_revision, run_
 from wild_drive.tables.spec import EVALUATIONS, TABLES, jobs, table
 
 
-def run_seed(data: Path, root: Path, seed: int, needed: dict[str, list[str]], *, train_overrides=(),
-             eval_overrides=(), timings: Path, started: float | None = None) -> None:
+def run_seed(
+    data: Path,
+    root: Path,
+    seed: int,
+    needed: dict[str, list[str]],
+    *,
+    train_overrides=(),
+    eval_overrides=(),
+    timings: Path,
+    started: float | None = None,
+) -> None:
     """Every piece of one seed that is not finished yet (:mod:`~wild_drive.tables.protocol`; those needing a failed one
     are left out): ``needed`` maps each experiment to its evaluations."""
-    settings = Settings(data=data, timings=timings, train_overrides=tuple(train_overrides),
-                        eval_overrides=tuple(eval_overrides), started=time.time() if started is None else started)
+    settings = Settings(
+        data=data,
+        timings=timings,
+        train_overrides=tuple(train_overrides),
+        eval_overrides=tuple(eval_overrides),
+        started=time.time() if started is None else started,
+    )
     for experiment, evaluations in needed.items():
         run_experiment(root, seed, experiment, evaluations, settings)
 
 
-def run_suite(tables: list[str], *, runs: Path, data: Path, seeds: list[int], train_overrides=(), eval_overrides=(),
-              evaluations: list[str] | None = None, command: str | None = None) -> None:
+def run_suite(
+    tables: list[str],
+    *,
+    runs: Path,
+    data: Path,
+    seeds: list[int],
+    train_overrides=(),
+    eval_overrides=(),
+    evaluations: list[str] | None = None,
+    command: str | None = None,
+) -> None:
     """Record the invocation in ``RUNS/suite.jsonl``, then run every seed's jobs."""
     runs.mkdir(parents=True, exist_ok=True)
     needed = jobs([table(name) for name in tables], evaluations)
-    invocation = {"command": command or shlex.join(["python", "-m", "wild_drive.tables.suite", *sys.argv[1:]]),
-                  "git": git_revision(), "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                  "machine": f"{platform.machine()}, {platform.processor() or platform.platform()}",
-                  "tables": tables, "seeds": seeds, "data_dir": str(data), "train_overrides": list(train_overrides),
-                  "eval_overrides": list(eval_overrides), "evaluations": evaluations}
+    invocation = {
+        "command": command or shlex.join(["python", "-m", "wild_drive.tables.suite", *sys.argv[1:]]),
+        "git": git_revision(),
+        "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()}, {platform.processor() or platform.platform()}",
+        "tables": tables,
+        "seeds": seeds,
+        "data_dir": str(data),
+        "train_overrides": list(train_overrides),
+        "eval_overrides": list(eval_overrides),
+        "evaluations": evaluations,
+    }
     with open(runs / "suite.jsonl", "a") as lines:
         lines.write(json.dumps(invocation) + "\n")
     started = time.time()
     for seed in seeds:
-        run_seed(data, runs / f"seed{seed}", seed, needed, train_overrides=train_overrides,
-                 eval_overrides=eval_overrides, timings=runs / "timings.jsonl", started=started)
+        run_seed(
+            data,
+            runs / f"seed{seed}",
+            seed,
+            needed,
+            train_overrides=train_overrides,
+            eval_overrides=eval_overrides,
+            timings=runs / "timings.jsonl",
+            started=started,
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,16 +100,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", default="logs/tables")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--out", default="docs/tables", help="where the tables are written after the runs")
-    parser.add_argument("--evaluations", nargs="+", choices=list(EVALUATIONS),
-                        help="only these evaluations (default: every one the tables name)")
+    parser.add_argument(
+        "--evaluations",
+        nargs="+",
+        choices=list(EVALUATIONS),
+        help="only these evaluations (default: every one the tables name)",
+    )
     parser.add_argument("--train", nargs="*", default=[], metavar="OVERRIDE", help="Hydra overrides of every training")
     parser.add_argument("--eval", nargs="*", default=[], metavar="OVERRIDE", help="Hydra overrides of every evaluation")
     args = parser.parse_args(argv)
     data, runs = Path(args.data_dir).resolve(), Path(args.runs).resolve()
     command = shlex.join(["python", "-m", "wild_drive.tables.suite", *(sys.argv[1:] if argv is None else argv)])
     try:
-        run_suite(args.tables, runs=runs, data=data, seeds=args.seeds, train_overrides=args.train,
-                  eval_overrides=args.eval, evaluations=args.evaluations, command=command)
+        run_suite(
+            args.tables,
+            runs=runs,
+            data=data,
+            seeds=args.seeds,
+            train_overrides=args.train,
+            eval_overrides=args.eval,
+            evaluations=args.evaluations,
+            command=command,
+        )
     except Interrupted as stop:
         print(f"[suite] {stop}", file=sys.stderr)
         return 130

@@ -36,16 +36,31 @@ def to_csv(table: Table, lines: Sequence[Line], header: Sequence[str]) -> str:
         for column in table.columns:
             cell = line.cells[column.header]
             cells += ["" if cell.mean is None else f"{cell.mean:.6g}", "" if cell.std is None else f"{cell.std:.6g}"]
-        writer.writerow([line.row.group, line.row.label, line.row.experiment, line.row.evaluation, line.status,
-                         " ".join(map(str, line.seeds))] + cells)
+        writer.writerow(
+            [
+                line.row.group,
+                line.row.label,
+                line.row.experiment,
+                line.row.evaluation,
+                line.status,
+                " ".join(map(str, line.seeds)),
+            ]
+            + cells
+        )
     return out.getvalue()
 
 
 def to_markdown(table: Table, lines: Sequence[Line], header: Sequence[str]) -> str:
     grouped = _grouped(lines)
     heads = (["", "row"] if grouped else ["row"]) + [c.header for c in table.columns] + ["seeds"]
-    out = [f"### {table.title}", "", *(f"{note}  " for note in header), "",
-           "| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    out = [
+        f"### {table.title}",
+        "",
+        *(f"{note}  " for note in header),
+        "",
+        "| " + " | ".join(heads) + " |",
+        "|" + "---|" * len(heads),
+    ]
     for line in lines:
         label = line.row.label if line.status == "ok" else f"{line.row.label} **({line.status})**"
         cells = ([line.row.group] if grouped else []) + [label]
@@ -55,8 +70,20 @@ def to_markdown(table: Table, lines: Sequence[Line], header: Sequence[str]) -> s
     return "\n".join(out) + "\n"
 
 
-LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{",
-                 "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "²": r"$^2$", "±": r"$\pm$"}
+LATEX_SPECIAL = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "²": r"$^2$",
+    "±": r"$\pm$",
+}
 
 
 def latex_escape(text: str) -> str:
@@ -67,9 +94,15 @@ def to_latex(table: Table, lines: Sequence[Line], header: Sequence[str]) -> str:
     grouped = _grouped(lines)
     heads = (["", "row"] if grouped else ["row"]) + [c.header for c in table.columns]
     out = [f"% {note}" for note in header]
-    out += [r"\begin{table}[t]", r"\centering", f"\\caption{{{latex_escape(table.title)}}}",
-            r"\begin{tabular}{" + "l" * (2 if grouped else 1) + "r" * len(table.columns) + "}", r"\toprule",
-            " & ".join(latex_escape(h) for h in heads) + r" \\", r"\midrule"]
+    out += [
+        r"\begin{table}[t]",
+        r"\centering",
+        f"\\caption{{{latex_escape(table.title)}}}",
+        r"\begin{tabular}{" + "l" * (2 if grouped else 1) + "r" * len(table.columns) + "}",
+        r"\toprule",
+        " & ".join(latex_escape(h) for h in heads) + r" \\",
+        r"\midrule",
+    ]
     for line in lines:
         label = latex_escape(line.row.label) + ("" if line.status == "ok" else f" ({latex_escape(line.status)})")
         cells = ([latex_escape(line.row.group)] if grouped else []) + [label]

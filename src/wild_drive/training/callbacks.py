@@ -70,5 +70,8 @@ class LineProgress(L.Callback):
         where = Path(trainer.default_root_dir).name
         epochs = trainer.max_epochs if trainer.max_epochs and trainer.max_epochs > 0 else "?"
         total_text = int(total) if math.isfinite(total) else "?"
-        print(f"{where} epoch {trainer.current_epoch + 1}/{epochs}: step {trainer.global_step}/{total_text}, "
-              f"{rate:.2f} steps/s, {duration(elapsed)} so far, {left}", flush=True)
+        print(
+            f"{where} epoch {trainer.current_epoch + 1}/{epochs}: step {trainer.global_step}/{total_text}, "
+            f"{rate:.2f} steps/s, {duration(elapsed)} so far, {left}",
+            flush=True,
+        )

@@ -36,7 +36,9 @@ def load_checkpoint(path: str | Path, what: str = "checkpoint") -> dict[str, Any
     with path.open("rb") as fh:
         magic = fh.read(4)
     if magic != b"PK\x03\x04":  # torch.save writes a zip archive
-        raise CheckpointError(f"{what} {path}: not a PyTorch checkpoint (not a zip archive: truncated or another format)")
+        raise CheckpointError(
+            f"{what} {path}: not a PyTorch checkpoint (not a zip archive: truncated or another format)"
+        )
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError ... for a file it cannot read
@@ -44,15 +46,19 @@ def load_checkpoint(path: str | Path, what: str = "checkpoint") -> dict[str, Any
         fault = next((line for line in lines if "Unsupported global" in line), lines[0] if lines else "")
         if "Unsupported global" in fault:
             fault = f"it holds objects beyond plain data, which weights-only loading refuses: {fault}"
-        raise CheckpointError(f"{what} {path}: not a readable checkpoint ({type(exc).__name__}: {fault[:300]})") from None
+        raise CheckpointError(
+            f"{what} {path}: not a readable checkpoint ({type(exc).__name__}: {fault[:300]})"
+        ) from None
     if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint:
         raise CheckpointError(f"{what} {path}: not a Lightning checkpoint (no state_dict)")
     hparams = checkpoint.get("hyper_parameters")
     accepted = set(inspect.signature(WildDriveModule.__init__).parameters) - {"self"}
     if not isinstance(hparams, dict) or "components" not in hparams or not set(hparams) <= accepted:
         names = sorted(hparams) if isinstance(hparams, dict) else hparams
-        raise CheckpointError(f"{what} {path}: not a wild-drive checkpoint (its hyper_parameters {names} are not "
-                              "WildDriveModule's: another program's or another module's checkpoint)")
+        raise CheckpointError(
+            f"{what} {path}: not a wild-drive checkpoint (its hyper_parameters {names} are not "
+            "WildDriveModule's: another program's or another module's checkpoint)"
+        )
     return checkpoint
 
 
@@ -67,8 +73,10 @@ def module_from_checkpoint(path: str | Path):
     try:
         module.load_state_dict(checkpoint["state_dict"], strict=True)
     except RuntimeError as exc:
-        raise CheckpointError(f"checkpoint {path}: its weights do not fit the model its hyper_parameters describe "
-                              f"({str(exc).splitlines()[0]})") from None
+        raise CheckpointError(
+            f"checkpoint {path}: its weights do not fit the model its hyper_parameters describe "
+            f"({str(exc).splitlines()[0]})"
+        ) from None
     return module, checkpoint
 
 

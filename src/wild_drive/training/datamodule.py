@@ -47,7 +47,9 @@ class ORC2PDataModule(L.LightningDataModule):
         self.test_split, self.image_size = test_split, image_size
         self.augmentations = list(augmentations or [])
         self.freespace = freespace  # load the gt_image masks (a free-space head trains on them)
-        self.obstacle_location = obstacle_location  # load the labelled obstacle's location (an obstacle head trains on it)
+        self.obstacle_location = (
+            obstacle_location  # load the labelled obstacle's location (an obstacle head trains on it)
+        )
         self.cache_frames = cache_frames  # keep decoded frames in memory after their first read (ORC2PDataset)
         # where frozen encoders' tokens are cached (None: not; "auto": beside encoders_from); the training run attaches
         # them to the training and validation datasets (wild_drive.training.encoder_cache)
@@ -79,8 +81,13 @@ class ORC2PDataModule(L.LightningDataModule):
             from wild_drive.data.dataset import ORC2PDataset
 
             self.datasets[split] = ORC2PDataset(
-                self.manifest(split), transforms=self._transforms(split), seed=self.seed, image_size=self.image_size,
-                freespace=self.freespace, obstacle_location=self.obstacle_location, cache_frames=self.cache_frames,
+                self.manifest(split),
+                transforms=self._transforms(split),
+                seed=self.seed,
+                image_size=self.image_size,
+                freespace=self.freespace,
+                obstacle_location=self.obstacle_location,
+                cache_frames=self.cache_frames,
             )
         return self.datasets[split]
 

@@ -52,14 +52,31 @@ def weights_digest(module: torch.nn.Module) -> str:
     return h.hexdigest()[:16]
 
 
-def token_fingerprint(kind: str, encoder_cfg: Any, encoder: torch.nn.Module, dataset, split: str,
-                      states: tuple[str, ...], precision: str, device: torch.device) -> dict[str, Any]:
+def token_fingerprint(
+    kind: str,
+    encoder_cfg: Any,
+    encoder: torch.nn.Module,
+    dataset,
+    split: str,
+    states: tuple[str, ...],
+    precision: str,
+    device: torch.device,
+) -> dict[str, Any]:
     """What one store's tokens depend on (:func:`wild_drive.fingerprint.make`): a file of another is not read."""
-    config = {"kind": kind, "encoder": encoder_cfg, "split": split, "states": list(states),
-              "image_size": list(dataset.image_size) if dataset.image_size else None,
-              "precision": str(precision), "device": device.type}
-    inputs = {"weights": weights_digest(encoder), "manifest": fingerprint.input_digest(dataset.manifest_path),
-              "root": fingerprint.input_digest(dataset.root)}
+    config = {
+        "kind": kind,
+        "encoder": encoder_cfg,
+        "split": split,
+        "states": list(states),
+        "image_size": list(dataset.image_size) if dataset.image_size else None,
+        "precision": str(precision),
+        "device": device.type,
+    }
+    inputs = {
+        "weights": weights_digest(encoder),
+        "manifest": fingerprint.input_digest(dataset.manifest_path),
+        "root": fingerprint.input_digest(dataset.root),
+    }
     return fingerprint.make("encoder_tokens", config, inputs)
 
 
@@ -73,14 +90,25 @@ def dropped_input(kind: str, image_shape: tuple[int, ...], device: torch.device)
     slot, masked out, as ``collate`` pads it)."""
     from types import SimpleNamespace
 
-    return SimpleNamespace(image=torch.zeros(1, *image_shape, device=device),
-                           points=torch.zeros(1, 1, 4, device=device),
-                           points_mask=torch.zeros(1, 1, dtype=torch.bool, device=device))
+    return SimpleNamespace(
+        image=torch.zeros(1, *image_shape, device=device),
+        points=torch.zeros(1, 1, 4, device=device),
+        points_mask=torch.zeros(1, 1, dtype=torch.bool, device=device),
+    )
 
 
-def compute_tokens(kind: str, encoder: torch.nn.Module, dataset, states: tuple[str, ...], *, made_by: dict,
-                   collate_fn: Callable, batch_size: int, device: torch.device,
-                   context: Callable[[], AbstractContextManager]) -> EncoderTokens:
+def compute_tokens(
+    kind: str,
+    encoder: torch.nn.Module,
+    dataset,
+    states: tuple[str, ...],
+    *,
+    made_by: dict,
+    collate_fn: Callable,
+    batch_size: int,
+    device: torch.device,
+    context: Callable[[], AbstractContextManager],
+) -> EncoderTokens:
     """Every frame of ``dataset`` in every state through ``encoder`` (in eval mode, under ``context``), in batches
     as training forms them, and the dropped sensor's grid."""
     from wild_drive.data.augment.mirror import Mirror
@@ -102,13 +130,17 @@ def compute_tokens(kind: str, encoder: torch.nn.Module, dataset, states: tuple[s
                     grids.append(exact_storage(out.cpu()))
                 per_state.append(grids)
             with context():
-                dropped = run_encoder(kind, encoder, dropped_input(kind, tuple(view[0]["image"].shape), device))[0].cpu()
+                dropped = run_encoder(kind, encoder, dropped_input(kind, tuple(view[0]["image"].shape), device))[
+                    0
+                ].cpu()
     finally:
         encoder.train(was_training)
     dtype = dropped.dtype
     chunks = [g for grids in per_state for g in grids]
     narrow = all(g.dtype == chunks[0].dtype for g in chunks)
-    tokens = torch.stack([torch.cat([g if narrow else g.to(dtype) for g in grids]) for grids in per_state])  # (S, N, H, W, D)
+    tokens = torch.stack(
+        [torch.cat([g if narrow else g.to(dtype) for g in grids]) for grids in per_state]
+    )  # (S, N, H, W, D)
     return EncoderTokens(kind=kind, fingerprint=made_by, states=states, tokens=tokens, dropped=dropped, dtype=dtype)
 
 
@@ -119,8 +151,13 @@ class EncoderTokenCache(L.Callback):
         self.folder = Path(folder)
 
     def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        attach_tokens(pl_module, trainer.datamodule, self.folder, precision=str(trainer.precision),
-                      context=trainer.precision_plugin.train_step_context)
+        attach_tokens(
+            pl_module,
+            trainer.datamodule,
+            self.folder,
+            precision=str(trainer.precision),
+            context=trainer.precision_plugin.train_step_context,
+        )
 
 
 def cached_kinds(module, datamodule) -> list[str]:
@@ -137,8 +174,9 @@ def cached_kinds(module, datamodule) -> list[str]:
     return kinds
 
 
-def attach_tokens(module, datamodule, folder: Path, *, precision: str,
-                  context: Callable[[], AbstractContextManager]) -> None:
+def attach_tokens(
+    module, datamodule, folder: Path, *, precision: str, context: Callable[[], AbstractContextManager]
+) -> None:
     from wild_drive.data.collate import Collate
 
     kinds = cached_kinds(module, datamodule)
@@ -149,18 +187,36 @@ def attach_tokens(module, datamodule, folder: Path, *, precision: str,
             continue
         states = token_states(dataset.transforms)
         if states is None:
-            log.info("encoder tokens: %s's transforms %s are not all cacheable: its encoders run", split, dataset.transforms)
+            log.info(
+                "encoder tokens: %s's transforms %s are not all cacheable: its encoders run", split, dataset.transforms
+            )
             continue
         for kind in kinds:
             encoder = getattr(module.model, f"{kind}_encoder")
-            wanted = token_fingerprint(kind, module.hparams["components"][f"{kind}_encoder"], encoder, dataset, split,
-                                       states, precision, device)
+            wanted = token_fingerprint(
+                kind,
+                module.hparams["components"][f"{kind}_encoder"],
+                encoder,
+                dataset,
+                split,
+                states,
+                precision,
+                device,
+            )
             path = folder / f"{kind}-{split}-{fingerprint.digest(wanted)}.pt"
             store = load(path, wanted, frames=len(dataset))
             if store is None:
-                store = compute_tokens(kind, encoder, dataset, states, made_by=wanted,
-                                       collate_fn=Collate(max_points=datamodule.max_points, seed=datamodule.seed),
-                                       batch_size=datamodule.batch_size, device=device, context=context)
+                store = compute_tokens(
+                    kind,
+                    encoder,
+                    dataset,
+                    states,
+                    made_by=wanted,
+                    collate_fn=Collate(max_points=datamodule.max_points, seed=datamodule.seed),
+                    batch_size=datamodule.batch_size,
+                    device=device,
+                    context=context,
+                )
                 store.save(path)
                 store = load(path, wanted, frames=len(dataset))  # memory-mapped from the file just written
                 log.info("encoder tokens: %s %s computed into %s", kind, split, path)
@@ -177,8 +233,10 @@ def encoder_cache(cfg, module, datamodule) -> EncoderTokenCache | None:
     if option == "auto":
         stage = cfg.get("encoders_from")
         if not stage:
-            log.info("data.encoder_cache=auto keeps the tokens beside encoders_from, which this run has not: "
-                     "its encoders run every step")
+            log.info(
+                "data.encoder_cache=auto keeps the tokens beside encoders_from, which this run has not: "
+                "its encoders run every step"
+            )
             return None
         return EncoderTokenCache(Path(str(stage)).parent / "encoder_tokens")
     return EncoderTokenCache(Path(str(option)))

@@ -50,8 +50,13 @@ def eval_options(cfg: DictConfig) -> dict[str, Any]:
         raise ValueError(f"decoding={decoding!r}: one of {list(DECODINGS)}")
     if quantize not in QUANTIZATIONS:
         raise ValueError(f"quantize={quantize!r}: one of {list(QUANTIZATIONS)}")
-    return {"split": str(cfg.split), "bridge_tokens": bridge_tokens, "corruption": corruption, "decoding": decoding,
-            "quantize": quantize}
+    return {
+        "split": str(cfg.split),
+        "bridge_tokens": bridge_tokens,
+        "corruption": corruption,
+        "decoding": decoding,
+        "quantize": quantize,
+    }
 
 
 def checkpoint_data(cfg: DictConfig, checkpoint: dict[str, Any]) -> dict[str, Any]:
@@ -62,8 +67,10 @@ def checkpoint_data(cfg: DictConfig, checkpoint: dict[str, Any]) -> dict[str, An
     data = OmegaConf.to_container(cfg.data, resolve=True)
     for key, trained in data_options(checkpoint).items():
         if data.get(key) is not None and data[key] != trained:
-            raise ValueError(f"data.{key}={data[key]!r} but the checkpoint {cfg.ckpt} was trained with {trained!r}; "
-                             "drop the override (eval reproduces the training's data options)")
+            raise ValueError(
+                f"data.{key}={data[key]!r} but the checkpoint {cfg.ckpt} was trained with {trained!r}; "
+                "drop the override (eval reproduces the training's data options)"
+            )
         data[key] = trained
     return data
 
@@ -74,9 +81,11 @@ def eval_fingerprint(cfg: DictConfig, options: dict[str, Any], data: dict[str, A
     from wild_drive import fingerprint
 
     shaping = {k: v for k, v in data.items() if k not in ("manifest_dir", "num_workers", "cache_frames")}
-    return fingerprint.make("eval", {**options, "seed": int(cfg.seed), "data": shaping},
-                            {"checkpoint": fingerprint.input_digest(cfg.ckpt),
-                             "manifests": fingerprint.input_digest(data["manifest_dir"])})
+    return fingerprint.make(
+        "eval",
+        {**options, "seed": int(cfg.seed), "data": shaping},
+        {"checkpoint": fingerprint.input_digest(cfg.ckpt), "manifests": fingerprint.input_digest(data["manifest_dir"])},
+    )
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
@@ -85,7 +94,6 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     from wild_drive.plugins import discover
     from wild_drive.training.datamodule import ORC2PDataModule
     from wild_drive.training.report import format_table, model_label, model_parameters, summarize
-
     from wild_drive.training.run import quiet_duplicate_logging
 
     quiet_duplicate_logging()
@@ -108,11 +116,25 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     if not trainer.is_global_zero:  # one report, written once
         return {}
     scorer = cfg.get("bertscore")
-    report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons,
-                       bertscore=OmegaConf.to_container(scorer, resolve=True) if scorer is not None else None)
-    report.update({"checkpoint": str(cfg.ckpt), "split": cfg.split, "corruption": corruption, "bridge_tokens": bridge_tokens,
-                   "model": model_label(module.hparams["components"]), "params": model_parameters(module),
-                   "fingerprint": made_by, "decoding": options["decoding"], "quantize": options["quantize"]})
+    report = summarize(
+        module.test_records,
+        train_manifest=datamodule.manifest("training"),
+        horizons=module.model.planner.horizons,
+        bertscore=OmegaConf.to_container(scorer, resolve=True) if scorer is not None else None,
+    )
+    report.update(
+        {
+            "checkpoint": str(cfg.ckpt),
+            "split": cfg.split,
+            "corruption": corruption,
+            "bridge_tokens": bridge_tokens,
+            "model": model_label(module.hparams["components"]),
+            "params": model_parameters(module),
+            "fingerprint": made_by,
+            "decoding": options["decoding"],
+            "quantize": options["quantize"],
+        }
+    )
     if hasattr(module.decoder, "acceptance"):  # speculative decoding: how much of the drafts the model kept
         report["speculative"] = module.decoder.acceptance()
     if cfg.get("predictions_file"):  # one JSON line per frame (records.prediction_records), before the metrics

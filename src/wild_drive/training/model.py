@@ -27,14 +27,16 @@ from wild_drive.models.bridges.moroformer import switch_balance_loss
 
 @dataclass
 class StepOutput:
-    planner: dict[str, torch.Tensor]          # trajs (B, M, T, 2), logits (B, M)
-    losses: dict[str, torch.Tensor]           # text, waypoint, slots, scene_slots (those that apply)
+    planner: dict[str, torch.Tensor]  # trajs (B, M, T, 2), logits (B, M)
+    losses: dict[str, torch.Tensor]  # text, waypoint, slots, scene_slots (those that apply)
     route_logits: torch.Tensor | None = None  # (B, Q, 3)
     route_assignment: torch.Tensor | None = None
 
 
-ENCODER_WARMUP_NEEDS = ("the encoder warm-up (phase1_encoder_epochs) needs a scene_slot_head, a freespace_head or an "
-                        "obstacle_head (its only losses)")
+ENCODER_WARMUP_NEEDS = (
+    "the encoder warm-up (phase1_encoder_epochs) needs a scene_slot_head, a freespace_head or an "
+    "obstacle_head (its only losses)"
+)
 
 
 def pool_scene(scene) -> torch.Tensor:
@@ -59,7 +61,9 @@ def swap_bridge_tokens(bridged):
     right then, they did not read from the bridge (``bridge_tokens=shuffled`` in ``python -m wild_drive.eval``)."""
     batch = bridged.tokens.shape[0]
     if batch < 2:
-        raise ValueError("bridge_tokens=shuffled swaps the bridge tokens between samples: it needs batches of 2 or more")
+        raise ValueError(
+            "bridge_tokens=shuffled swaps the bridge tokens between samples: it needs batches of 2 or more"
+        )
     order = (torch.arange(batch, device=bridged.tokens.device) + batch // 2) % batch
     return replace(bridged, tokens=bridged.tokens[order], mask=bridged.mask[order])
 
@@ -118,10 +122,14 @@ class WildDrive(nn.Module):
         self.slot_head = _maybe_build("slot_head", slot_head, seed=seed, in_dim=context_dim)
         if hasattr(self.slot_head, "bind_llm"):  # a head that scores values with the LLM's word embeddings
             if self.llm is None:
-                raise ValueError(f"slot_head={slot_head.get('name')} reads the LLM's word embeddings: the experiment has no LLM")
+                raise ValueError(
+                    f"slot_head={slot_head.get('name')} reads the LLM's word embeddings: the experiment has no LLM"
+                )
             self.slot_head.bind_llm(self.llm)
         # optional L_scene_slots on the fused encoder tokens F'_lc (before the bridge): a probe, it writes nothing for the LLM
-        self.scene_slot_head = _maybe_build("slot_head", scene_slot_head, seed=seed, key="scene_slot_head", in_dim=model_dim)
+        self.scene_slot_head = _maybe_build(
+            "slot_head", scene_slot_head, seed=seed, key="scene_slot_head", in_dim=model_dim
+        )
         # optional L_freespace: the road fraction of each encoder cell (batches with a gt_image mask)
         self.freespace_head = _maybe_build("freespace_head", freespace_head, seed=seed, in_dim=model_dim)
         # optional L_obstacle: the BEV cell of the labelled obstacle (batches with its location)
@@ -138,10 +146,13 @@ class WildDrive(nn.Module):
             if cached[kind] is None or encoder is None:
                 continue
             if torch.is_grad_enabled() and any(p.requires_grad for p in encoder.parameters()):
-                raise ValueError(f"the batch carries cached {kind} encoder tokens, but the {kind} encoder trains: "
-                                 "a cache serves frozen encoders only (data.encoder_cache)")
-        return encode_scene(self.camera_encoder, self.lidar_encoder, batch,
-                            camera_features=cached["camera"], lidar_bev=cached["lidar"])
+                raise ValueError(
+                    f"the batch carries cached {kind} encoder tokens, but the {kind} encoder trains: "
+                    "a cache serves frozen encoders only (data.encoder_cache)"
+                )
+        return encode_scene(
+            self.camera_encoder, self.lidar_encoder, batch, camera_features=cached["camera"], lidar_bev=cached["lidar"]
+        )
 
     @property
     def routed(self) -> bool:
@@ -195,8 +206,9 @@ class WildDrive(nn.Module):
         ``L_obstacle`` (the last two only for batches with their targets)."""
         losses: dict[str, torch.Tensor] = {}
         if self.scene_slot_head is not None:
-            losses["scene_slots"] = self.scene_slot_head.loss(scene.fused_tokens, scene.fused_valid, batch.labels,
-                                                              positions=positions)
+            losses["scene_slots"] = self.scene_slot_head.loss(
+                scene.fused_tokens, scene.fused_valid, batch.labels, positions=positions
+            )
         for key, head in (("freespace", self.freespace_head), ("obstacle", self.obstacle_head)):  # dense targets
             loss = head.loss(scene, batch) if head is not None else None  # None: the batch has no target
             if loss is not None:
@@ -217,8 +229,9 @@ class WildDrive(nn.Module):
         return self.bridge(self.encode(batch))
 
     @torch.no_grad()
-    def predict(self, batch: Batch, max_new_tokens: int = 96, bridge_tokens: str = "own",
-                decoder: Any = None) -> tuple[list[str] | None, dict[str, torch.Tensor], Any]:
+    def predict(
+        self, batch: Batch, max_new_tokens: int = 96, bridge_tokens: str = "own", decoder: Any = None
+    ) -> tuple[list[str] | None, dict[str, torch.Tensor], Any]:
         """Inference: greedy captions, then the planner on the planning-token state. ``bridge_tokens="shuffled"``: the
         LLM reads another sample's bridge tokens (:func:`swap_bridge_tokens`). ``decoder``: a caption decoder
         ``decoder(llm, tokens, mask, batch) -> (texts, plan_state)`` instead of greedy ``generate``

@@ -88,15 +88,31 @@ class WildDriveModule(L.LightningModule):
         if route_target not in ROUTE_TARGETS:
             raise ValueError(f"route_target must be one of {ROUTE_TARGETS}, got {route_target!r}")
         self.route_target = route_target  # phase 2's L_route target (wild_drive.training.route_targets)
-        defaults = {"text": 1.0, "waypoint": 1.0, "slots": 1.0, "scene_slots": 1.0, "freespace": 1.0, "obstacle": 1.0,
-                    "route_balance": 0.01}  # FusionXDrive's weight of the load-balancing loss (gumbel routing only)
+        defaults = {
+            "text": 1.0,
+            "waypoint": 1.0,
+            "slots": 1.0,
+            "scene_slots": 1.0,
+            "freespace": 1.0,
+            "obstacle": 1.0,
+            "route_balance": 0.01,
+        }  # FusionXDrive's weight of the load-balancing loss (gumbel routing only)
         self.loss_weights = {**defaults, **(loss_weights or {})}
-        self.optimizer_cfg = {"lr": 3e-4, "weight_decay": 0.01, "warmup_steps": 20, "lr_scale": None, **(optimizer or {})}
+        self.optimizer_cfg = {
+            "lr": 3e-4,
+            "weight_decay": 0.01,
+            "warmup_steps": 20,
+            "lr_scale": None,
+            **(optimizer or {}),
+        }
         self.max_new_tokens = max_new_tokens
         # Phase 1 trains and evaluates with every expert stacked ("all", the paper; "sampled" layouts are a variant);
         # phase 2 and inference route hard. Routing trained end to end in phase 1 ("gumbel") evaluates hard-routed.
         stacked_eval = phase == 1 and phase1_train_routing != "gumbel"
-        self.routing = {"train": phase1_train_routing if phase == 1 else "hard", "eval": "all" if stacked_eval else "hard"}
+        self.routing = {
+            "train": phase1_train_routing if phase == 1 else "hard",
+            "eval": "all" if stacked_eval else "hard",
+        }
         # the first epochs of phase 1 may train stacked ("all") before the sampled layouts start
         self.phase1_stacked_epochs = int(phase1_stacked_epochs) if phase == 1 else 0
         # and before them an encoder warm-up: only the heads on the encoder tokens train the encoders
@@ -110,17 +126,23 @@ class WildDriveModule(L.LightningModule):
         # encoders that an encoder stage trained (``encoders_from``): no warm-up here, fixed from the first step
         self.phase1_encoders_given = bool(phase1_encoders_given) and phase == 1
         if self.phase1_encoders_given and (self.phase1_encoder_epochs or not self.phase1_freeze_encoders):
-            raise ValueError("phase1_encoders_given: the encoders come trained from an encoder stage, so phase 1 keeps "
-                             "them fixed (phase1_freeze_encoders) and has no warm-up of its own (phase1_encoder_epochs=0)")
+            raise ValueError(
+                "phase1_encoders_given: the encoders come trained from an encoder stage, so phase 1 keeps "
+                "them fixed (phase1_freeze_encoders) and has no warm-up of its own (phase1_encoder_epochs=0)"
+            )
         if self.phase1_freeze_encoders and not (self.phase1_encoder_epochs or self.phase1_encoders_given):
-            raise ValueError("phase1_freeze_encoders keeps the encoders as the warm-up left them: it needs "
-                             "phase1_encoder_epochs >= 1 or encoders from an encoder stage (fixed random encoders would "
-                             "carry nothing)")
+            raise ValueError(
+                "phase1_freeze_encoders keeps the encoders as the warm-up left them: it needs "
+                "phase1_encoder_epochs >= 1 or encoders from an encoder stage (fixed random encoders would "
+                "carry nothing)"
+            )
         # and the learning-rate schedule may start again when it ends, so what first trains then starts at the full rate
         self.phase1_restart_schedule = bool(phase1_restart_schedule) and phase == 1
         if self.phase1_restart_schedule and not self.phase1_encoder_epochs:
-            raise ValueError("phase1_restart_schedule starts the schedule again after the encoder warm-up: it needs "
-                             "phase1_encoder_epochs >= 1")
+            raise ValueError(
+                "phase1_restart_schedule starts the schedule again after the encoder warm-up: it needs "
+                "phase1_encoder_epochs >= 1"
+            )
         self.model.set_routing(self.routing["eval"])
         self._set_trainable()
         self.parameter_groups()  # a bad optimizer.lr_scale fails here, not at the first step
@@ -218,8 +240,10 @@ class WildDriveModule(L.LightningModule):
         groups = self.trainable_modules()
         unknown = sorted(set(scales) - set(groups))
         if unknown:
-            raise ValueError(f"optimizer.lr_scale names {unknown}, which phase {self.phase} does not train "
-                             f"(its parameter groups: {sorted(groups)})")
+            raise ValueError(
+                f"optimizer.lr_scale names {unknown}, which phase {self.phase} does not train "
+                f"(its parameter groups: {sorted(groups)})"
+            )
         placed: set[int] = set()
         out = []
         for name, params in groups.items():
@@ -240,7 +264,8 @@ class WildDriveModule(L.LightningModule):
         # docs/experiments.md); not under mixed precision
         # with gradient clipping, which Lightning refuses for an optimiser that unscales inside its step
         fused = all(p.is_floating_point() and p.device.type in ("cpu", "cuda") for p in params) and not (
-            "mixed" in str(self.trainer.precision) and (self.trainer.gradient_clip_val or 0) > 0)
+            "mixed" in str(self.trainer.precision) and (self.trainer.gradient_clip_val or 0) > 0
+        )
         optimiser = torch.optim.AdamW(groups, lr=cfg["lr"], weight_decay=cfg["weight_decay"], fused=fused)
         total = max(int(self.trainer.estimated_stepping_batches), 1)
         restart_at = 0
@@ -277,8 +302,9 @@ class WildDriveModule(L.LightningModule):
                 bridge = self.model.bridge
                 routed = bridge.route_and_decode(self.model.encode(batch))  # once, for the logits and the targets
                 targets = loss_route_targets(self.model, batch, routed)  # (B, T_r)
-                loss, accuracy = route_loss(routed.route_logits,
-                                            per_query_targets(bridge.route_task, bridge.routed_tasks, targets))
+                loss, accuracy = route_loss(
+                    routed.route_logits, per_query_targets(bridge.route_task, bridge.routed_tasks, targets)
+                )
             else:
                 loss, accuracy = route_loss(self.model.route(batch).route_logits, availability_targets(batch))
             self.log(f"{stage}/route_acc", accuracy, batch_size=size, prog_bar=True, sync_dist=True)
@@ -301,8 +327,9 @@ class WildDriveModule(L.LightningModule):
         from wild_drive.training.records import prediction_records
 
         self.model.set_routing(self.routing["eval"])
-        texts, pred, bridged = self.model.predict(batch, max_new_tokens=self.max_new_tokens, bridge_tokens=self.bridge_tokens,
-                                                  decoder=self.decoder)
+        texts, pred, bridged = self.model.predict(
+            batch, max_new_tokens=self.max_new_tokens, bridge_tokens=self.bridge_tokens, decoder=self.decoder
+        )
         self.test_records.extend(prediction_records(batch, texts, pred, bridged))
 
     def on_test_epoch_start(self) -> None:

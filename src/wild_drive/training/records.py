@@ -11,7 +11,9 @@ import torch
 from wild_drive.batch import Batch
 
 
-def prediction_records(batch: Batch, texts: list[str] | None, pred: dict[str, torch.Tensor], bridged: Any) -> list[dict]:
+def prediction_records(
+    batch: Batch, texts: list[str] | None, pred: dict[str, torch.Tensor], bridged: Any
+) -> list[dict]:
     """One JSON-ready dict per sample: captions (predicted / reference), labels, trajectories, routing."""
     from wild_drive.build.qa import parse_caption
 
@@ -47,8 +49,10 @@ def prediction_records(batch: Batch, texts: list[str] | None, pred: dict[str, to
         if assignment is not None:
             record["route_counts"] = np.bincount(assignment[i], minlength=3).tolist()  # [LiDAR, camera, fusion]
             if route_task is not None:  # the same per routed task
-                record["route_counts_by_task"] = {TASKS[t]: np.bincount(assignment[i][route_task == t], minlength=3).tolist()
-                                                  for t in sorted(set(route_task.tolist()))}
+                record["route_counts_by_task"] = {
+                    TASKS[t]: np.bincount(assignment[i][route_task == t], minlength=3).tolist()
+                    for t in sorted(set(route_task.tolist()))
+                }
         records.append(record)
     return records
 
@@ -71,8 +75,10 @@ def trajectory_metrics(records: Sequence[dict], horizons: Sequence[float]) -> di
         "hit_rate_2m": aggregate(hit_rate(pred, target, mask, threshold=2.0)),
         "miss_rate_2m": aggregate(miss_rate(pred, target, mask, threshold=2.0)),
         **{f"fde_{h:g}s": aggregate(fde_at(pred, target, mask, horizon=h, horizons=horizons)) for h in horizons},
-        **{f"fde_{h:g}s_sq": aggregate(fde_at(pred, target, mask, horizon=h, horizons=horizons, squared=True))
-           for h in horizons},
+        **{
+            f"fde_{h:g}s_sq": aggregate(fde_at(pred, target, mask, horizon=h, horizons=horizons, squared=True))
+            for h in horizons
+        },
         **{f"ade_{h:g}s": aggregate(ade_at(pred, target, mask, horizon=h, horizons=horizons)) for h in horizons},
     }
 

@@ -20,8 +20,9 @@ def read_manifest_labels(manifest: Path) -> list[dict[str, str]]:
 CONDITIONS = ("weather", "illumination")
 
 
-def summarize(records: Sequence[dict], *, train_manifest: Path, horizons: Sequence[float],
-              bertscore: dict[str, Any] | None = None) -> dict[str, Any]:
+def summarize(
+    records: Sequence[dict], *, train_manifest: Path, horizons: Sequence[float], bertscore: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """Per-slot accuracy, macro-F1 and confusion, parse rate, BLEU, BERTScore (with ``bertscore``: ``{model,
     num_layers}``, wild_drive.metrics.bertscore), the planning errors of the model and of the baselines on ``records``,
     and the same (bar the confusion) per weather and per illumination (``by_condition``)."""
@@ -34,7 +35,9 @@ def summarize(records: Sequence[dict], *, train_manifest: Path, horizons: Sequen
         "planning": trajectory_metrics(records, horizons),
         "baselines": {
             "majority_class": {"slot_accuracy": slot_accuracy([majority] * len(truth), truth)},
-            "constant_velocity": {"planning": trajectory_metrics(constant_velocity_records(records, horizons), horizons)},
+            "constant_velocity": {
+                "planning": trajectory_metrics(constant_velocity_records(records, horizons), horizons)
+            },
         },
     }
     if "predicted_caption" in records[0]:
@@ -50,21 +53,29 @@ def summarize(records: Sequence[dict], *, train_manifest: Path, horizons: Sequen
         from wild_drive.metrics.bertscore import DEFAULT_LAYERS, DEFAULT_MODEL, bert_scores, mean_scores
 
         model, layers = bertscore.get("model") or DEFAULT_MODEL, int(bertscore.get("num_layers") or DEFAULT_LAYERS)
-        scores = bert_scores([r["predicted_caption"] for r in records], [r["caption"] for r in records], model=model,
-                             num_layers=layers)
+        scores = bert_scores(
+            [r["predicted_caption"] for r in records], [r["caption"] for r in records], model=model, num_layers=layers
+        )
         report["bertscore"] = {"model": str(model), "num_layers": layers, **mean_scores(scores)}
-    report["by_condition"] = {condition: {value: _group_summary(records, rows, horizons, scores)
-                                          for value, rows in _group_rows(records, condition).items()}
-                              for condition in CONDITIONS}
+    report["by_condition"] = {
+        condition: {
+            value: _group_summary(records, rows, horizons, scores)
+            for value, rows in _group_rows(records, condition).items()
+        }
+        for condition in CONDITIONS
+    }
     if "route_counts" in records[0]:
         report["routing_share"] = routing_share(records, lambda r: r["route_counts"])
     if "route_counts_by_task" in records[0]:
         tasks = list(records[0]["route_counts_by_task"])
-        report["routing_share_by_task"] = {t: routing_share(records, lambda r, t=t: r["route_counts_by_task"][t]) for t in tasks}
+        report["routing_share_by_task"] = {
+            t: routing_share(records, lambda r, t=t: r["route_counts_by_task"][t]) for t in tasks
+        }
         for condition in ("illumination", "weather"):
             report[f"routing_share_by_{condition}"] = {
                 value: {t: routing_share(group, lambda r, t=t: r["route_counts_by_task"][t]) for t in tasks}
-                for value, group in _groups(records, condition).items()}
+                for value, group in _groups(records, condition).items()
+            }
     return report
 
 
@@ -111,6 +122,7 @@ def _groups(records: Sequence[dict], key: str) -> dict[str, list[dict]]:
 
 def model_label(components: dict[str, Any]) -> str:
     """The model a checkpoint holds, named by its components' registry names: ``camera + lidar > bridge > llm > planner``."""
+
     def name(kind: str) -> str | None:
         part = components.get(kind)
         return str(part["name"]) if isinstance(part, dict) and part.get("name") else None

@@ -35,8 +35,15 @@ def loss_route_targets(model, batch: Batch, routed) -> torch.Tensor:
     scores = []  # per expert: (B, T_r)
     for expert in range(len(EXPERTS)):
         tokens = bridge.with_expert(routed, expert)
-        scores.append(torch.stack([model.llm.text_log_likelihood(tokens.tokens, tokens.mask, text, given=given)
-                                   for given, text in scored], dim=1))  # (B, T_r)
+        scores.append(
+            torch.stack(
+                [
+                    model.llm.text_log_likelihood(tokens.tokens, tokens.mask, text, given=given)
+                    for given, text in scored
+                ],
+                dim=1,
+            )
+        )  # (B, T_r)
     scores = torch.stack(scores, dim=-1)  # (B, T_r, 3)
     scores = scores.masked_fill(~routed.available[:, None, :], float("-inf"))
     return scores.argmax(-1)

@@ -22,13 +22,24 @@ from wild_drive.atomic import write_json, write_jsonl
 log = logging.getLogger(__name__)
 
 RESUME = ("last", "auto")  # ckpt_path values that resume this folder's run (auto: or start it where there is none)
-COMPONENTS = ("camera_encoder", "lidar_encoder", "bridge", "llm", "planner", "slot_head", "scene_slot_head",
-              "freespace_head", "obstacle_head")
+COMPONENTS = (
+    "camera_encoder",
+    "lidar_encoder",
+    "bridge",
+    "llm",
+    "planner",
+    "slot_head",
+    "scene_slot_head",
+    "freespace_head",
+    "obstacle_head",
+)
 
 
 def component_config(cfg: DictConfig) -> dict[str, Any]:
     """Registry names + resolved arguments of every component (what checkpoints store)."""
-    components = {k: OmegaConf.to_container(cfg[k], resolve=True) if cfg.get(k) is not None else None for k in COMPONENTS}
+    components = {
+        k: OmegaConf.to_container(cfg[k], resolve=True) if cfg.get(k) is not None else None for k in COMPONENTS
+    }
     components["model_dim"] = int(cfg.model_dim)
     return components
 
@@ -58,7 +69,9 @@ def load_weights(module, path: str) -> None:
     try:
         module.load_state_dict(state, strict=True)
     except RuntimeError as exc:
-        raise CheckpointError(f"init_from {path}: its weights are not this model's ({str(exc).splitlines()[0]})") from None
+        raise CheckpointError(
+            f"init_from {path}: its weights are not this model's ({str(exc).splitlines()[0]})"
+        ) from None
     log.info("initialised from %s", path)
 
 
@@ -72,11 +85,16 @@ def build_phase(cfg: DictConfig, phase: int):
     warmup = 0 if given else int(cfg.phase.get("phase1_encoder_epochs", 0))
     # phase 2 drops the camera or the LiDAR (p = 1/3 each); phase 1 too with phase1_modality_drop, so the caption path
     # has seen single-modality input, but never the encoder stage (its heads learn from both sensors)
-    drop = phase == 2 or (phase == 1 and bool(cfg.phase.get("phase1_modality_drop", False))
-                          and not is_encoder_stage(cfg, phase))
-    datamodule = ORC2PDataModule(**OmegaConf.to_container(cfg.data, resolve=True), seed=int(cfg.seed),
-                                 modality_drop=drop, freespace=phase == 1 and cfg.get("freespace_head") is not None,
-                                 obstacle_location=phase == 1 and cfg.get("obstacle_head") is not None)
+    drop = phase == 2 or (
+        phase == 1 and bool(cfg.phase.get("phase1_modality_drop", False)) and not is_encoder_stage(cfg, phase)
+    )
+    datamodule = ORC2PDataModule(
+        **OmegaConf.to_container(cfg.data, resolve=True),
+        seed=int(cfg.seed),
+        modality_drop=drop,
+        freespace=phase == 1 and cfg.get("freespace_head") is not None,
+        obstacle_location=phase == 1 and cfg.get("obstacle_head") is not None,
+    )
     module = WildDriveModule(
         components=component_config(cfg),
         phase=phase,
@@ -109,8 +127,10 @@ def phase_epochs(cfg: DictConfig, phase: int) -> int:
     if phase == 1 and cfg.get("encoders_from"):
         epochs -= int(cfg.phase.get("phase1_encoder_epochs", 0))
         if epochs < 1:
-            raise ValueError(f"phase 1 from encoders_from has {epochs} epochs left after the "
-                             f"{cfg.phase.phase1_encoder_epochs} of the encoder warm-up (phase.settings.phase1.max_epochs)")
+            raise ValueError(
+                f"phase 1 from encoders_from has {epochs} epochs left after the "
+                f"{cfg.phase.phase1_encoder_epochs} of the encoder warm-up (phase.settings.phase1.max_epochs)"
+            )
     return epochs
 
 
@@ -126,16 +146,20 @@ def load_encoder_stage(module, path: str) -> None:
 
     file = Path(path)
     if not file.is_file():
-        raise FileNotFoundError(f"encoders_from: {file} does not exist (an encoder stage writes "
-                                "RUN/phase1/checkpoints/last.ckpt: python -m wild_drive.train +experiment=... phase=encoders)")
+        raise FileNotFoundError(
+            f"encoders_from: {file} does not exist (an encoder stage writes "
+            "RUN/phase1/checkpoints/last.ckpt: python -m wild_drive.train +experiment=... phase=encoders)"
+        )
     checkpoint = load_checkpoint(file, what="encoders_from")
     theirs = checkpoint.get("hyper_parameters", {}).get("components", {})
     ours = module.hparams["components"]
     kinds = [kind for kind in ENCODER_SIDE if ours.get(kind) is not None]  # what this experiment has of the stage's
     for kind in (*kinds, "model_dim"):
         if theirs.get(kind) != ours.get(kind):
-            raise ValueError(f"encoders_from: {file} has {kind} {theirs.get(kind)!r}, this experiment "
-                             f"{ours.get(kind)!r}: an encoder stage serves the rows with its own encoders and heads")
+            raise ValueError(
+                f"encoders_from: {file} has {kind} {theirs.get(kind)!r}, this experiment "
+                f"{ours.get(kind)!r}: an encoder stage serves the rows with its own encoders and heads"
+            )
     prefixes = tuple(f"model.{kind}." for kind in kinds)
     state = {k: v for k, v in checkpoint["state_dict"].items() if k.startswith(prefixes)}
     missing, _ = module.load_state_dict(state, strict=False)  # the rest of the model is not the stage's
@@ -171,15 +195,20 @@ def run_phase(cfg: DictConfig, phase: int, phase_dir: Path, init_from: str | Non
         tensorboard={"save_dir": str(phase_dir)},
     )
     epochs = phase_epochs(cfg, phase)
-    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False, default_root_dir=str(phase_dir),
-                          max_epochs=epochs)
+    trainer = instantiate(
+        cfg.trainer, callbacks=callbacks, logger=loggers or False, default_root_dir=str(phase_dir), max_epochs=epochs
+    )
     # our own checkpoints: hyper-parameters and RNG states as plain data, so weights-only loading reads them
     trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=True)
     best = _best_checkpoint(trainer, phase_dir)
-    metrics: dict[str, Any] = {f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
+    metrics: dict[str, Any] = {
+        f"phase{phase}/{k}": float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1
+    }
     if cfg.get("test") and not trainer.fast_dev_run and not is_encoder_stage(cfg, phase):  # a stage has no captions
         trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=True)  # under DDP: sharded, gathered
-        report = summarize(module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons)
+        report = summarize(
+            module.test_records, train_manifest=datamodule.manifest("training"), horizons=module.model.planner.horizons
+        )
         report.update(model=model_label(module.hparams["components"]), params=model_parameters(module))
         if trainer.is_global_zero:
             write_jsonl(phase_dir / "test_records.jsonl", module.test_records)
@@ -300,6 +329,8 @@ def train_job(cfg: DictConfig) -> dict[str, Any]:
     except Exception as error:
         out_dir = Path(cfg.paths.output_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        write_json(out_dir / "failed.json", {"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()})
+        write_json(
+            out_dir / "failed.json", {"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()}
+        )
         log.error("job failed: %s: %s (details in %s)", type(error).__name__, error, out_dir / "failed.json")
         raise

@@ -22,13 +22,24 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from wild_drive import fingerprint
 from wild_drive.fingerprint import StaleOutputError
 
+
 class RunFolderError(StaleOutputError):
     """``hydra.run.dir`` is not a folder this run may write: another run's, or none to resume."""
 
 
 # top-level keys that do not change what a run computes
-IGNORED = ("paths", "logger", "ckpt_path", "test", "task_name", "hydra", "optimized_metric", "encoders_from", "init_from",
-           "build_if_missing")
+IGNORED = (
+    "paths",
+    "logger",
+    "ckpt_path",
+    "test",
+    "task_name",
+    "hydra",
+    "optimized_metric",
+    "encoders_from",
+    "init_from",
+    "build_if_missing",
+)
 IGNORED_DATA = ("manifest_dir", "num_workers", "cache_frames")
 
 
@@ -43,9 +54,11 @@ def run_fingerprint(cfg: DictConfig) -> dict[str, Any]:
         config.get("data", {}).pop(key, None)
     # of the callbacks only the checkpointing shapes the run (a progress bar, an InterruptAtEpoch drill do not)
     config["callbacks"] = {k: v for k, v in (config.get("callbacks") or {}).items() if k == "model_checkpoint"}
-    inputs = {"manifests": fingerprint.input_digest(cfg.data.manifest_dir),
-              "encoders_from": fingerprint.input_digest(cfg.get("encoders_from")),
-              "init_from": fingerprint.input_digest(cfg.get("init_from"))}
+    inputs = {
+        "manifests": fingerprint.input_digest(cfg.data.manifest_dir),
+        "encoders_from": fingerprint.input_digest(cfg.get("encoders_from")),
+        "init_from": fingerprint.input_digest(cfg.get("init_from")),
+    }
     return fingerprint.make("train", config, inputs)
 
 
@@ -64,12 +77,16 @@ def claim_run_folder(cfg: DictConfig, out_dir: Path) -> None:
     start_over = f"delete {out_dir} to start over, or pass another hydra.run.dir"
     if have is None:
         if left:
-            raise RunFolderError(f"{out_dir} holds a run ({left[0].relative_to(out_dir)}) but no "
-                                   f"{fingerprint.FILE} (an older version's run): {start_over}")
+            raise RunFolderError(
+                f"{out_dir} holds a run ({left[0].relative_to(out_dir)}) but no "
+                f"{fingerprint.FILE} (an older version's run): {start_over}"
+            )
         if resume:
-            raise RunFolderError(f"ckpt_path=last but {out_dir} holds no run to resume (no {fingerprint.FILE}, no "
-                                    "phase*/checkpoints/last.ckpt): check hydra.run.dir, or drop ckpt_path=last to "
-                                    "start a new run there")
+            raise RunFolderError(
+                f"ckpt_path=last but {out_dir} holds no run to resume (no {fingerprint.FILE}, no "
+                "phase*/checkpoints/last.ckpt): check hydra.run.dir, or drop ckpt_path=last to "
+                "start a new run there"
+            )
         out_dir.mkdir(parents=True, exist_ok=True)
         fingerprint.write(out_dir, wanted)
         return
@@ -77,5 +94,7 @@ def claim_run_folder(cfg: DictConfig, out_dir: Path) -> None:
         diff = "; ".join(fingerprint.differences(have, wanted))
         raise RunFolderError(f"{out_dir} holds a run of another configuration ({diff}): {start_over}")
     if left and cfg.get("ckpt_path") in (None, ""):
-        raise RunFolderError(f"{out_dir} already holds this run ({', '.join(str(p.relative_to(out_dir)) for p in left[:3])}): "
-                               f"pass ckpt_path=last to resume it, or {start_over}")
+        raise RunFolderError(
+            f"{out_dir} already holds this run ({', '.join(str(p.relative_to(out_dir)) for p in left[:3])}): "
+            f"pass ckpt_path=last to resume it, or {start_over}"
+        )

@@ -53,7 +53,8 @@ def check_labels(labels: Mapping[str, Any], source: str, slots: tuple[str, ...] 
             raise AnnotationFailure(f"{source}: no {slot!r} label", reason=f"missing {slot}")
         value = labels[slot]
         if value not in vocab[slot]:
-            raise AnnotationFailure(f"{source}: {slot} = {value!r} is not in its vocabulary {vocab[slot]}",
-                                    reason=f"bad {slot}")
+            raise AnnotationFailure(
+                f"{source}: {slot} = {value!r} is not in its vocabulary {vocab[slot]}", reason=f"bad {slot}"
+            )
         out[slot] = value
     return out

@@ -11,12 +11,30 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 
-_W = r"(?:^|(?<=[^a-z]))"   # word start
-_E = r"(?=$|[^a-z])"        # word end
+_W = r"(?:^|(?<=[^a-z]))"  # word start
+_E = r"(?=$|[^a-z])"  # word end
 
 DIRECTIONS = [
-    ("front_left", [r"front[\s\-_]*left", r"left[\s\-_]*front", r"ahead (?:and|to the|on the) left", r"forward[\s\-]*left", r"upper left"]),
-    ("front_right", [r"front[\s\-_]*right", r"right[\s\-_]*front", r"ahead (?:and|to the|on the) right", r"forward[\s\-]*right", r"upper right"]),
+    (
+        "front_left",
+        [
+            r"front[\s\-_]*left",
+            r"left[\s\-_]*front",
+            r"ahead (?:and|to the|on the) left",
+            r"forward[\s\-]*left",
+            r"upper left",
+        ],
+    ),
+    (
+        "front_right",
+        [
+            r"front[\s\-_]*right",
+            r"right[\s\-_]*front",
+            r"ahead (?:and|to the|on the) right",
+            r"forward[\s\-]*right",
+            r"upper right",
+        ],
+    ),
     ("left", [r"left(?:[\s\-]?(?:side|hand))?"]),
     ("right", [r"right(?:[\s\-]?(?:side|hand))?"]),
     ("front", [r"front", r"ahead", r"forward", r"straight", r"center", r"centre", r"middle"]),
@@ -33,13 +51,50 @@ TABLES: dict[str, list[tuple[str, list[str]]]] = {
     "illumination": [
         ("darkness", [r"night\w*", r"dark\w*", r"pitch[\s\-]black", r"low[\s\-]light", r"unlit"]),
         ("twilight", [r"twilight", r"dusk", r"dawn", r"sunset", r"sunrise", r"evening", r"golden hour", r"dim\w*"]),
-        ("bright_light", [r"bright(?:[\s\-_]light)?", r"strong (?:sun)?light", r"intense (?:sun)?light", r"glar\w*", r"harsh (?:sun)?light", r"direct sunlight"]),
-        ("daylight", [r"day\w*", r"daylight", r"daytime", r"well[\s\-]lit", r"good (?:light|visibility)", r"normal light\w*"]),
+        (
+            "bright_light",
+            [
+                r"bright(?:[\s\-_]light)?",
+                r"strong (?:sun)?light",
+                r"intense (?:sun)?light",
+                r"glar\w*",
+                r"harsh (?:sun)?light",
+                r"direct sunlight",
+            ],
+        ),
+        (
+            "daylight",
+            [r"day\w*", r"daylight", r"daytime", r"well[\s\-]lit", r"good (?:light|visibility)", r"normal light\w*"],
+        ),
     ],
     "availability": [  # a value may appear twice: negations of "blocked" outrank "blocked", which outranks "open"
-        ("partially_blocked", [r"partial\w*", r"partly", r"narrow\w*", r"some obstruct\w*", r"limited", r"restricted", r"semi[\s\-]blocked"]),
-        ("clear", [r"not (?:blocked|obstructed)", r"unobstructed", r"unblocked", r"fully (?:passable|open)", r"clear\w*"]),
-        ("blocked", [r"blocked", r"obstructed", r"no (?:passable|drivable) (?:area|path|way)", r"impassable", r"closed", r"dead[\s\-]end"]),
+        (
+            "partially_blocked",
+            [
+                r"partial\w*",
+                r"partly",
+                r"narrow\w*",
+                r"some obstruct\w*",
+                r"limited",
+                r"restricted",
+                r"semi[\s\-]blocked",
+            ],
+        ),
+        (
+            "clear",
+            [r"not (?:blocked|obstructed)", r"unobstructed", r"unblocked", r"fully (?:passable|open)", r"clear\w*"],
+        ),
+        (
+            "blocked",
+            [
+                r"blocked",
+                r"obstructed",
+                r"no (?:passable|drivable) (?:area|path|way)",
+                r"impassable",
+                r"closed",
+                r"dead[\s\-]end",
+            ],
+        ),
         ("clear", [r"open", r"free of", r"wide", r"passable"]),
     ],
     "free_space": DIRECTIONS,
@@ -53,33 +108,126 @@ TABLES: dict[str, list[tuple[str, list[str]]]] = {
         ("dirt", [r"dirt", r"soil", r"earth\w*", r"unpaved", r"dust\w*", r"track", r"trail", r"ground"]),
     ],
     "difficulty": [
-        ("impassable", [r"impassable", r"untraversable", r"not (?:passable|traversable|drivable)", r"cannot be (?:passed|traversed|crossed)"]),
+        (
+            "impassable",
+            [
+                r"impassable",
+                r"untraversable",
+                r"not (?:passable|traversable|drivable)",
+                r"cannot be (?:passed|traversed|crossed)",
+            ],
+        ),
         ("hard", [r"hard", r"difficult", r"challenging", r"rough", r"treacherous", r"very (?:uneven|bumpy)", r"steep"]),
         ("moderate", [r"moderate\w*", r"uneven", r"bumpy", r"some care", r"caution\w*", r"medium"]),
         ("easy", [r"easy", r"easily", r"smooth\w*", r"flat", r"firm", r"good traction", r"simple", r"effortless"]),
     ],
     "obstacle": [
-        ("none", [r"no (?:\w+ )?obstacles?", r"none", r"nothing", r"clear of obstacles", r"no (?:\w+ )?objects?", r"without obstacles?"]),
-        ("pedestrian", [r"pedestrians?", r"persons?", r"people", r"humans?", r"walkers?", r"hikers?", r"man", r"woman"]),
-        ("vehicle", [r"vehicles?", r"cars?", r"trucks?", r"tractors?", r"buses", r"bus", r"motorcycles?", r"jeeps?", r"suvs?"]),
-        ("animal", [r"animals?", r"cows?", r"cattle", r"sheep", r"goats?", r"dogs?", r"horses?", r"deer", r"yaks?", r"livestock"]),
+        (
+            "none",
+            [
+                r"no (?:\w+ )?obstacles?",
+                r"none",
+                r"nothing",
+                r"clear of obstacles",
+                r"no (?:\w+ )?objects?",
+                r"without obstacles?",
+            ],
+        ),
+        (
+            "pedestrian",
+            [r"pedestrians?", r"persons?", r"people", r"humans?", r"walkers?", r"hikers?", r"man", r"woman"],
+        ),
+        (
+            "vehicle",
+            [r"vehicles?", r"cars?", r"trucks?", r"tractors?", r"buses", r"bus", r"motorcycles?", r"jeeps?", r"suvs?"],
+        ),
+        (
+            "animal",
+            [
+                r"animals?",
+                r"cows?",
+                r"cattle",
+                r"sheep",
+                r"goats?",
+                r"dogs?",
+                r"horses?",
+                r"deer",
+                r"yaks?",
+                r"livestock",
+            ],
+        ),
         ("tree", [r"trees?", r"trunks?", r"branch\w*", r"logs?", r"bush\w*", r"shrubs?"]),
         ("pole", [r"poles?", r"posts?", r"pylons?", r"bollards?", r"signs?", r"towers?"]),
-        ("building", [r"buildings?", r"houses?", r"walls?", r"huts?", r"sheds?", r"barns?", r"fences?", r"structures?"]),
+        (
+            "building",
+            [r"buildings?", r"houses?", r"walls?", r"huts?", r"sheds?", r"barns?", r"fences?", r"structures?"],
+        ),
         ("rock", [r"rocks?", r"boulders?", r"stones?"]),
         ("unknown", [r"unknown", r"unidentified", r"objects?", r"debris", r"obstacles?", r"something"]),
     ],
     "obstacle_direction": DIRECTIONS,
     "obstacle_distance": [
-        ("near", [r"near\w*", r"close(?:[\s\-]by| to| range)?", r"immediate\w*", r"very close", r"adjacent", r"right in front"]),
+        (
+            "near",
+            [
+                r"near\w*",
+                r"close(?:[\s\-]by| to| range)?",
+                r"immediate\w*",
+                r"very close",
+                r"adjacent",
+                r"right in front",
+            ],
+        ),
         ("far", [r"far\w*", r"distant", r"in the distance", r"long[\s\-]range", r"remote"]),
-        ("mid", [r"mid\w*", r"medium", r"moderate distance", r"some distance", r"intermediate", r"a few (?:tens of )?meters"]),
+        (
+            "mid",
+            [
+                r"mid\w*",
+                r"medium",
+                r"moderate distance",
+                r"some distance",
+                r"intermediate",
+                r"a few (?:tens of )?meters",
+            ],
+        ),
     ],
     "action": [
         ("stop", [r"stop\w*", r"halt\w*", r"brake", r"wait\w*", r"do not (?:proceed|move|drive)"]),
-        ("turn_left", [r"turn(?:ing)? (?:to the )?left", r"steer(?:ing)? (?:to the )?left", r"bear left", r"veer left", r"go left", r"left turn"]),
-        ("turn_right", [r"turn(?:ing)? (?:to the )?right", r"steer(?:ing)? (?:to the )?right", r"bear right", r"veer right", r"go right", r"right turn"]),
-        ("go_straight", [r"straight", r"continue\w*", r"proceed\w*", r"keep going", r"go forward", r"move forward", r"drive forward", r"maintain"]),
+        (
+            "turn_left",
+            [
+                r"turn(?:ing)? (?:to the )?left",
+                r"steer(?:ing)? (?:to the )?left",
+                r"bear left",
+                r"veer left",
+                r"go left",
+                r"left turn",
+            ],
+        ),
+        (
+            "turn_right",
+            [
+                r"turn(?:ing)? (?:to the )?right",
+                r"steer(?:ing)? (?:to the )?right",
+                r"bear right",
+                r"veer right",
+                r"go right",
+                r"right turn",
+            ],
+        ),
+        (
+            "go_straight",
+            [
+                r"straight",
+                r"continue\w*",
+                r"proceed\w*",
+                r"keep going",
+                r"go forward",
+                r"move forward",
+                r"drive forward",
+                r"maintain",
+            ],
+        ),
     ],
 }
 
@@ -93,7 +241,10 @@ _ANCHOR = re.compile(r"(?:to|towards|toward|on|at) the ([a-z]+(?:[\s\-][a-z]+)?)
 
 @lru_cache(maxsize=None)
 def _compiled(slot: str) -> list[tuple[str, re.Pattern[str]]]:
-    return [(value, re.compile(_W + "(?:" + "|".join(patterns) + ")" + _E, re.IGNORECASE)) for value, patterns in TABLES[slot]]
+    return [
+        (value, re.compile(_W + "(?:" + "|".join(patterns) + ")" + _E, re.IGNORECASE))
+        for value, patterns in TABLES[slot]
+    ]
 
 
 def pick(slot: str, text: str) -> str | None:

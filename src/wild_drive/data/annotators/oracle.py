@@ -13,6 +13,8 @@ class OracleAnnotator(Annotator):
     def annotate(self, frame: Any) -> dict[str, str]:
         labels = frame.labels()
         if labels is None:
-            raise AnnotationFailure(f"{frame}: no labels/ file (oracle needs a synthetic world)", reason="oracle: no labels file")
+            raise AnnotationFailure(
+                f"{frame}: no labels/ file (oracle needs a synthetic world)", reason="oracle: no labels file"
+            )
         path = frame.paths.get("labels", frame)
         return check_labels(labels, str(path))

@@ -45,8 +45,14 @@ FIELD_OF = {
     "action": ("decision",),
 }
 DEFAULTS = {
-    "weather": "sunny", "illumination": "daylight", "availability": "clear", "free_space": "front",
-    "terrain": "dirt", "difficulty": "moderate", "obstacle": "unknown", "obstacle_direction": "front",
+    "weather": "sunny",
+    "illumination": "daylight",
+    "availability": "clear",
+    "free_space": "front",
+    "terrain": "dirt",
+    "difficulty": "moderate",
+    "obstacle": "unknown",
+    "obstacle_direction": "front",
     "obstacle_distance": "mid",
 }
 
@@ -60,7 +66,7 @@ def split_fields(text: str) -> dict[str, str]:
         title = header.group(2).lower()
         name = next((f for f in FIELDS if any(w in title for w in _FIELD_WORDS[f])), None)
         if name is not None and name not in fields:
-            fields[name] = text[header.end():end].strip()
+            fields[name] = text[header.end() : end].strip()
     return fields
 
 
@@ -96,7 +102,9 @@ class SceneTextAnnotator(Annotator):
         missing = [slot for slot in SCENE_SLOTS if parsed[slot] is None]
         self.unmapped.update(missing)
         if missing and self.on_unmapped == "skip":
-            raise AnnotationFailure(f"{source}: cannot map {missing} from {text[:200]!r}", reason=f"scene_text: no {missing[0]}")
+            raise AnnotationFailure(
+                f"{source}: cannot map {missing} from {text[:200]!r}", reason=f"scene_text: no {missing[0]}"
+            )
         labels = {slot: parsed[slot] or DEFAULTS[slot] for slot in SCENE_SLOTS}
         out = check_labels(labels, source)
         if parsed["action"] is not None:

@@ -24,15 +24,18 @@ from wild_drive.data.annotators.keywords import pick
 from wild_drive.data.annotators.scene_text import DEFAULTS
 from wild_drive.registry import register
 
-_FALLBACK_TEMPLATE = "<|im_start|>user\n<|vision_start|><|image_pad|><|vision_end|>{prompt}<|im_end|>\n<|im_start|>assistant\n"
+_FALLBACK_TEMPLATE = (
+    "<|im_start|>user\n<|vision_start|><|image_pad|><|vision_end|>{prompt}<|im_end|>\n<|im_start|>assistant\n"
+)
 
 
 def task_prompt(task: str) -> str:
     from wild_drive.build import qa
 
     spec = qa.default_spec()
-    options = "; ".join(f"{slot}: one of {', '.join(v.replace('_', ' ') for v in spec.vocab[slot])}"
-                        for slot in spec.task_slots(task))
+    options = "; ".join(
+        f"{slot}: one of {', '.join(v.replace('_', ' ') for v in spec.vocab[slot])}" for slot in spec.task_slots(task)
+    )
     return f"{qa.question(task, spec)} Answer with exactly one word per field ({options}), in the form: {spec.answers[task]}"
 
 
@@ -92,10 +95,12 @@ class VLMAnnotator(Annotator):
     def ask(self, image: Any, prompt: str) -> str:
         import torch
 
-        inputs = self.processor(text=[self._prompt_text(prompt)], images=[image], return_tensors="pt").to(self.model.device)
+        inputs = self.processor(text=[self._prompt_text(prompt)], images=[image], return_tensors="pt").to(
+            self.model.device
+        )
         with torch.no_grad():
             out = self.model.generate(**inputs, max_new_tokens=self.max_new_tokens, do_sample=False)
-        return self.processor.batch_decode(out[:, inputs["input_ids"].shape[1]:], skip_special_tokens=True)[0].strip()
+        return self.processor.batch_decode(out[:, inputs["input_ids"].shape[1] :], skip_special_tokens=True)[0].strip()
 
     def annotate(self, frame: Any) -> dict[str, str]:
         from PIL import Image
@@ -108,8 +113,9 @@ class VLMAnnotator(Annotator):
         missing = [slot for slot in SCENE_SLOTS if parsed.get(slot) is None]
         self.unmapped.update(missing)
         if missing and self.on_unmapped == "skip":
-            raise AnnotationFailure(f"{frame}: the VLM's answers do not give {missing}: {self.last_answers}",
-                                    reason=f"vlm: no {missing[0]}")
+            raise AnnotationFailure(
+                f"{frame}: the VLM's answers do not give {missing}: {self.last_answers}", reason=f"vlm: no {missing[0]}"
+            )
         out = check_labels({slot: parsed.get(slot) or DEFAULTS[slot] for slot in SCENE_SLOTS}, f"vlm {frame}")
         if parsed.get("action"):
             out["action"] = parsed["action"]

@@ -67,10 +67,17 @@ class Mirror:
         points = sample["points"].clone()  # (N, 5) x, y, z, intensity, ring
         points[:, 0] = -points[:, 0]
         out["points"] = points
-        cam_K, cam_RT = mirror_calibration(sample["cam_K"].numpy(), sample["cam_RT"].numpy(), width=sample["image"].shape[-1])
+        cam_K, cam_RT = mirror_calibration(
+            sample["cam_K"].numpy(), sample["cam_RT"].numpy(), width=sample["image"].shape[-1]
+        )
         out["cam_K"] = torch.as_tensor(cam_K, dtype=sample["cam_K"].dtype)
         out["cam_RT"] = torch.as_tensor(cam_RT, dtype=sample["cam_RT"].dtype)
-        for key in ("waypoints", "velocity", "obstacle_xy", "obstacle_roles"):  # (T, 2), (2,), (2,), (K, 3) [x right, y forward, ...]
+        for key in (
+            "waypoints",
+            "velocity",
+            "obstacle_xy",
+            "obstacle_roles",
+        ):  # (T, 2), (2,), (2,), (K, 3) [x right, y forward, ...]
             if sample.get(key) is None:
                 continue
             value = sample[key].clone()

@@ -78,7 +78,9 @@ class LensOcclusion(CameraCorruption):
         _, h, w = image.shape
         radius = math.sqrt(coverage * h * w / (count * math.pi))
         centres = _rand(generator, count, 2) * torch.tensor([h, w])
-        ys, xs = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij")
+        ys, xs = torch.meshgrid(
+            torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij"
+        )
         dist = torch.sqrt((ys[None] - centres[:, 0, None, None]) ** 2 + (xs[None] - centres[:, 1, None, None]) ** 2)
         alpha = torch.sigmoid((radius - dist) / max(radius * 0.1, 1.0)).amax(dim=0)  # (H, W)
         smudge = torch.tensor([0.12, 0.10, 0.07])[:, None, None]

@@ -17,7 +17,9 @@ from wild_drive.data.corruptions.base import availability_label, seeded_generato
 class ModalityDrop:
     def __init__(self, *, p_drop_camera: float = 1 / 3, p_drop_lidar: float = 1 / 3) -> None:
         if p_drop_camera < 0 or p_drop_lidar < 0 or p_drop_camera + p_drop_lidar > 1:
-            raise ValueError(f"ModalityDrop: probabilities {p_drop_camera}, {p_drop_lidar} must be >= 0 and sum to <= 1")
+            raise ValueError(
+                f"ModalityDrop: probabilities {p_drop_camera}, {p_drop_lidar} must be >= 0 and sum to <= 1"
+            )
         self.p_drop_camera = p_drop_camera
         self.p_drop_lidar = p_drop_lidar
 

@@ -30,8 +30,8 @@ _ROTATION_TOL = 1e-3
 
 @dataclass(frozen=True)
 class Calibration:
-    cam_K: np.ndarray    # (3, 3)
-    cam_RT: np.ndarray   # (4, 4) vehicle -> camera
+    cam_K: np.ndarray  # (3, 3)
+    cam_RT: np.ndarray  # (4, 4) vehicle -> camera
     lidar_R: np.ndarray  # (3, 3) raw lidar -> vehicle
     lidar_T: np.ndarray  # (3,)
 
@@ -65,7 +65,9 @@ def parse_calibration(text: str, path: Path | str) -> Calibration:
         try:
             floats = np.array([float(v) for v in rest.replace(",", " ").split()], dtype=np.float64)
         except ValueError:
-            raise CalibrationError(path, f"{key} (line {lineno}) holds a value that is not a number: {rest[:60]!r}") from None
+            raise CalibrationError(
+                path, f"{key} (line {lineno}) holds a value that is not a number: {rest[:60]!r}"
+            ) from None
         if floats.size != _SIZES[key]:
             raise CalibrationError(path, f"{key} (line {lineno}) has {floats.size} values, expected {_SIZES[key]}")
         if not np.isfinite(floats).all():
@@ -79,7 +81,9 @@ def parse_calibration(text: str, path: Path | str) -> Calibration:
     lidar_R = values["lidar_R"].reshape(3, 3)
     lidar_T = values.get("lidar_T", np.zeros(3))
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1], atol=1e-6):
-        raise CalibrationError(path, f"cam_K is not an intrinsics matrix (fx={K[0, 0]}, fy={K[1, 1]}, last row {K[2].tolist()})")
+        raise CalibrationError(
+            path, f"cam_K is not an intrinsics matrix (fx={K[0, 0]}, fy={K[1, 1]}, last row {K[2].tolist()})"
+        )
     if not np.allclose(RT[3], [0, 0, 0, 1], atol=1e-6):
         raise CalibrationError(path, f"cam_RT's last row is {RT[3].tolist()}, expected [0, 0, 0, 1]")
     _check_rotation(path, "cam_RT[:3, :3]", RT[:3, :3])
@@ -100,8 +104,13 @@ def format_calibration(calib: Calibration) -> str:
     def row(key: str, m: np.ndarray) -> str:
         return f"{key}: " + " ".join(repr(float(v)) for v in np.asarray(m).ravel()) + " \n"
 
-    return (row("cam_K", calib.cam_K) + row("cam_RT", calib.cam_RT) + row("lidar_R", calib.lidar_R)
-            + "lidar_T: " + " ".join(f"{float(v):g}" for v in calib.lidar_T))
+    return (
+        row("cam_K", calib.cam_K)
+        + row("cam_RT", calib.cam_RT)
+        + row("lidar_R", calib.lidar_R)
+        + "lidar_T: "
+        + " ".join(f"{float(v):g}" for v in calib.lidar_T)
+    )
 
 
 def write_calibration(path: Path | str, calib: Calibration) -> None:

@@ -146,8 +146,11 @@ class Sequence:
             else:
                 missing.append(ts)
         if missing:
-            raise PoseError(path, f"no pose for {len(missing)} frame(s), first {missing[0]} "
-                                  f"(nearest row more than {POSE_TOLERANCE_MS} ms away)")
+            raise PoseError(
+                path,
+                f"no pose for {len(missing)} frame(s), first {missing[0]} "
+                f"(nearest row more than {POSE_TOLERANCE_MS} ms away)",
+            )
         return dict(sorted(poses.items()))
 
 

@@ -90,7 +90,9 @@ class Frame:
         w, h = self.image_size()
         expected = self.sequence.image_size()
         if (w, h) != expected:
-            raise ImageError(self.paths["image"], f"image is {w}x{h}, the sequence's images are {expected[0]}x{expected[1]}")
+            raise ImageError(
+                self.paths["image"], f"image is {w}x{h}, the sequence's images are {expected[0]}x{expected[1]}"
+            )
         return w, h
 
     def image(self) -> np.ndarray:
@@ -174,8 +176,11 @@ class Frame:
         points = read_bin(path)
         median = self.sequence.median_scan_points(kind)
         if len(points) < MIN_SCAN_FRACTION * median:
-            raise PointCloudError(path, f"truncated: {len(points)} points, under {MIN_SCAN_FRACTION:.0%} of the median "
-                                        f"{median:.0f} of the sequence's scans (a file cut on a 20-byte record boundary?)")
+            raise PointCloudError(
+                path,
+                f"truncated: {len(points)} points, under {MIN_SCAN_FRACTION:.0%} of the median "
+                f"{median:.0f} of the sequence's scans (a file cut on a 20-byte record boundary?)",
+            )
         return points
 
     # --- annotations --------------------------------------------------------------------------

@@ -29,8 +29,11 @@ def validate_points(points: np.ndarray, path: Path | str) -> np.ndarray:
     far = (np.abs(points[:, :3]) > MAX_RANGE_M).any(axis=1)
     if far.any():
         first = int(np.flatnonzero(far)[0])
-        raise PointCloudError(path, f"{int(far.sum())} points have a coordinate beyond {MAX_RANGE_M:g} m (first at index "
-                                    f"{first}: {points[first, :3].tolist()}): not LiDAR returns")
+        raise PointCloudError(
+            path,
+            f"{int(far.sum())} points have a coordinate beyond {MAX_RANGE_M:g} m (first at index "
+            f"{first}: {points[first, :3].tolist()}): not LiDAR returns",
+        )
     return points
 
 
@@ -92,7 +95,9 @@ def read_pcd(path: Path | str) -> np.ndarray:
         except ValueError:
             raise PointCloudError(path, "PCD ascii body holds a value that is not a number") from None
         if table.size != n_points * len(fields):
-            raise PointCloudError(path, f"truncated: PCD body has {table.size} values, header promises {n_points} x {len(fields)}")
+            raise PointCloudError(
+                path, f"truncated: PCD body has {table.size} values, header promises {n_points} x {len(fields)}"
+            )
         table = table.reshape(n_points, len(fields))
     elif mode == "binary":
         sizes = [int(s) for s in header.get("SIZE", ["4"] * len(fields))]
@@ -101,7 +106,9 @@ def read_pcd(path: Path | str) -> np.ndarray:
         offset = len(b"\n".join(lines[:data_line])) + 1
         need = n_points * dtype.itemsize
         if len(blob) - offset < need:
-            raise PointCloudError(path, f"truncated: PCD binary body has {len(blob) - offset} bytes, header promises {need}")
+            raise PointCloudError(
+                path, f"truncated: PCD binary body has {len(blob) - offset} bytes, header promises {need}"
+            )
         rec = np.frombuffer(blob, dtype=dtype, count=n_points, offset=offset)
         table = np.stack([rec[f].astype(np.float64) for f in fields], axis=1)
     else:

@@ -48,7 +48,9 @@ def read_poses(path: Path | str) -> dict[int, np.ndarray]:
         if lineno == 1 and len(fields) == 7 and all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", f) for f in fields):
             continue  # header: seven names
         if len(fields) != 7:
-            raise PoseError(path, f"line {lineno} has {len(fields)} fields, expected 7 (timestamp,x,y,z,roll,pitch,yaw)")
+            raise PoseError(
+                path, f"line {lineno} has {len(fields)} fields, expected 7 (timestamp,x,y,z,roll,pitch,yaw)"
+            )
         try:
             ts = int(float(fields[0]))
             vals = np.array([float(v) for v in fields[1:]])

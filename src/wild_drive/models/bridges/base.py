@@ -10,12 +10,14 @@ from torch import nn
 
 @dataclass
 class BridgeOutput:
-    tokens: torch.Tensor                        # (B, N, d_llm)
-    mask: torch.Tensor                          # (B, N) bool, True for tokens the LLM attends to
-    route_logits: torch.Tensor | None = None    # (B, Q, 3) over [lidar, camera, fusion] (MoRo-Former)
+    tokens: torch.Tensor  # (B, N, d_llm)
+    mask: torch.Tensor  # (B, N) bool, True for tokens the LLM attends to
+    route_logits: torch.Tensor | None = None  # (B, Q, 3) over [lidar, camera, fusion] (MoRo-Former)
     route_assignment: torch.Tensor | None = None  # (B, Q) long expert index per routed query
-    token_task: torch.Tensor | None = None      # (N,) long index into wild_drive.batch.TASKS per token (task-grouped bridges)
-    route_task: torch.Tensor | None = None      # (Q_r,) long index into wild_drive.batch.TASKS per routed query
+    token_task: torch.Tensor | None = (
+        None  # (N,) long index into wild_drive.batch.TASKS per token (task-grouped bridges)
+    )
+    route_task: torch.Tensor | None = None  # (Q_r,) long index into wild_drive.batch.TASKS per routed query
 
 
 class Bridge(nn.Module):

@@ -35,8 +35,18 @@ class BranchPooling:
 class SeedCompression(BranchPooling, CrossAttentionBlock):
     """``attention``: S learned seeds per task and branch, a cross-attention block over the branch's queries."""
 
-    def __init__(self, *, tasks: int, branches: int, queries: int, tokens: int, dim: int, heads: int,
-                 ffn_ratio: float = 4.0, dropout: float = 0.0) -> None:
+    def __init__(
+        self,
+        *,
+        tasks: int,
+        branches: int,
+        queries: int,
+        tokens: int,
+        dim: int,
+        heads: int,
+        ffn_ratio: float = 4.0,
+        dropout: float = 0.0,
+    ) -> None:
         seeds = torch.randn(tasks, branches, tokens, dim) * 0.02  # (T, E, S, C)
         super().__init__(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout)
         self.seeds = nn.Parameter(seeds)
@@ -53,12 +63,24 @@ class NoCompression(nn.Module):
     """``none`` (not in the paper): every decoded query stays a token of its own, so ``tokens`` must equal ``queries``;
     a masked query gives a zero token."""
 
-    def __init__(self, *, tasks: int, branches: int, queries: int, tokens: int, dim: int, heads: int,
-                 ffn_ratio: float = 4.0, dropout: float = 0.0) -> None:
+    def __init__(
+        self,
+        *,
+        tasks: int,
+        branches: int,
+        queries: int,
+        tokens: int,
+        dim: int,
+        heads: int,
+        ffn_ratio: float = 4.0,
+        dropout: float = 0.0,
+    ) -> None:
         super().__init__()
         if tokens != queries:
-            raise ValueError(f"moroformer: compression 'none' keeps every query as a token, so compressed_tokens "
-                             f"({tokens}) must equal queries_per_task ({queries})")
+            raise ValueError(
+                f"moroformer: compression 'none' keeps every query as a token, so compressed_tokens "
+                f"({tokens}) must equal queries_per_task ({queries})"
+            )
 
     def forward(self, values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return values * mask[..., None].to(values.dtype)  # (B, T, E, K, C), K = S

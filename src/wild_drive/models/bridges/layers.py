@@ -55,7 +55,9 @@ class Attention(nn.Module):
 class FeedForward(nn.Sequential):
     def __init__(self, *, dim: int, ratio: float = 4.0, dropout: float = 0.0) -> None:
         hidden = int(dim * ratio)
-        super().__init__(nn.LayerNorm(dim), nn.Linear(dim, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, dim))
+        super().__init__(
+            nn.LayerNorm(dim), nn.Linear(dim, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, dim)
+        )
 
 
 class CrossAttentionBlock(nn.Module):
@@ -150,4 +152,3 @@ class TokenInput(nn.Module):
 def projector(*, in_dim: int, out_dim: int) -> nn.Sequential:
     """LLaVA's ``mlp2x_gelu``: Linear -> GELU -> Linear, hidden width ``out_dim``."""
     return nn.Sequential(nn.Linear(in_dim, out_dim), nn.GELU(), nn.Linear(out_dim, out_dim))
-

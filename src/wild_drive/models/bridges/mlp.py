@@ -35,11 +35,14 @@ class MLPProjector(Bridge):
         self.mlp = projector(in_dim=in_dim, out_dim=d_llm)
 
     def forward(self, scene) -> BridgeOutput:
-        lidar = pool_grid(scene.lidar_tokens, scene.lidar_grid, self.lidar_pool)      # (B, N_l', D)
+        lidar = pool_grid(scene.lidar_tokens, scene.lidar_grid, self.lidar_pool)  # (B, N_l', D)
         camera = pool_grid(scene.camera_tokens, scene.camera_grid, self.camera_pool)  # (B, N_c', D)
-        mask = torch.cat((
-            scene.lidar_present[:, None].expand(-1, lidar.shape[1]),
-            scene.camera_present[:, None].expand(-1, camera.shape[1]),
-        ), dim=1)
+        mask = torch.cat(
+            (
+                scene.lidar_present[:, None].expand(-1, lidar.shape[1]),
+                scene.camera_present[:, None].expand(-1, camera.shape[1]),
+            ),
+            dim=1,
+        )
         tokens = self.mlp(torch.cat((lidar, camera), dim=1))  # (B, N_l' + N_c', d_llm)
         return BridgeOutput(tokens=tokens * mask[..., None].to(tokens.dtype), mask=mask)

@@ -81,12 +81,12 @@ def switch_balance_loss(route_logits: torch.Tensor, route_assignment: torch.Tens
 @dataclass
 class RoutedQueries:
     expert_outputs: torch.Tensor  # (B, 3, Q, C) every expert's decoding of every query
-    route_logits: torch.Tensor    # (B, Q_r, 3) routed queries only
-    assignment: torch.Tensor      # (B, Q) long expert per query (router's argmax or the task's fixed expert; -1: all)
-    aggregated: torch.Tensor      # (B, Q, C) each query's assigned expert output (straight-through in hard training)
-    branch_inputs: torch.Tensor   # (B, 3, Q, C) what each branch compresses
-    branch_mask: torch.Tensor     # (B, 3, Q) bool, which queries each branch compresses
-    available: torch.Tensor       # (B, 3) bool, which experts had their input
+    route_logits: torch.Tensor  # (B, Q_r, 3) routed queries only
+    assignment: torch.Tensor  # (B, Q) long expert per query (router's argmax or the task's fixed expert; -1: all)
+    aggregated: torch.Tensor  # (B, Q, C) each query's assigned expert output (straight-through in hard training)
+    branch_inputs: torch.Tensor  # (B, 3, Q, C) what each branch compresses
+    branch_mask: torch.Tensor  # (B, 3, Q) bool, which queries each branch compresses
+    available: torch.Tensor  # (B, 3) bool, which experts had their input
 
 
 @register("bridge", "moroformer")
@@ -126,8 +126,10 @@ class MoRoFormer(Bridge):
         if unknown:
             raise ValueError(f"moroformer: routed_tasks {unknown} are not among tasks {self.tasks}")
         if fixed_expert not in (*EXPERTS, "all"):
-            raise ValueError(f"moroformer: fixed_expert (of the tasks not routed) must be one of {(*EXPERTS, 'all')}, "
-                             f"got {fixed_expert!r}")
+            raise ValueError(
+                f"moroformer: fixed_expert (of the tasks not routed) must be one of {(*EXPERTS, 'all')}, "
+                f"got {fixed_expert!r}"
+            )
         if self_attention not in SELF_ATTENTION:
             raise ValueError(f"moroformer: self_attention must be one of {SELF_ATTENTION}, got {self_attention!r}")
         self.expert_windows, self.self_attention = bool(expert_windows), self_attention
@@ -148,22 +150,34 @@ class MoRoFormer(Bridge):
         self.num_queries = num_tasks * k
         self.num_tokens = num_tasks * len(EXPERTS) * self.compressed_tokens
 
-        self.queries = nn.Parameter(torch.randn(self.num_queries, dim) * 0.02)   # (T*K, C)
+        self.queries = nn.Parameter(torch.randn(self.num_queries, dim) * 0.02)  # (T*K, C)
         self.group_embed = nn.Parameter(torch.randn(num_tasks, dim) * 0.02)  # E_g (T, C)
         # (Q, C) each query's identity where it attends, in every layer (DETR's query positions); None: off
         self.query_pos = nn.Parameter(torch.randn(self.num_queries, dim)) if query_identity else None
         self.inputs = TokenInput(in_dim=in_dim, dim=dim)
         self.experts = nn.ModuleList(
-            nn.ModuleList(DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(expert_layers))
+            nn.ModuleList(
+                DecoderLayer(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(expert_layers)
+            )
             for _ in EXPERTS
         )
         self.router_blocks = nn.ModuleList(
-            CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout) for _ in range(router_layers)
+            CrossAttentionBlock(dim=dim, heads=heads, ffn_ratio=ffn_ratio, dropout=dropout)
+            for _ in range(router_layers)
         )
-        self.router_head = nn.Sequential(nn.LayerNorm(dim + 4), nn.Linear(dim + 4, dim), nn.GELU(), nn.Linear(dim, len(EXPERTS)))
+        self.router_head = nn.Sequential(
+            nn.LayerNorm(dim + 4), nn.Linear(dim + 4, dim), nn.GELU(), nn.Linear(dim, len(EXPERTS))
+        )
         self.compress = build_compression(
-            compression, tasks=num_tasks, branches=len(EXPERTS), queries=k, tokens=self.compressed_tokens, dim=dim,
-            heads=heads, ffn_ratio=ffn_ratio, dropout=dropout,
+            compression,
+            tasks=num_tasks,
+            branches=len(EXPERTS),
+            queries=k,
+            tokens=self.compressed_tokens,
+            dim=dim,
+            heads=heads,
+            ffn_ratio=ffn_ratio,
+            dropout=dropout,
         )
         self.out_norm = nn.LayerNorm(dim)
         self.to_llm = projector(in_dim=dim, out_dim=d_llm)  # eq. 5's MLPs
@@ -172,17 +186,21 @@ class MoRoFormer(Bridge):
         routed = torch.tensor([self.tasks[t] in self.routed_tasks for t in task_of_query.tolist()])
         located_q = torch.tensor([self.tasks[t] in self.located_tasks for t in task_of_query.tolist()])
         # -1: routed (the router decides) or in every branch (fixed_expert "all")
-        fixed_assignment = torch.tensor([
-            -1 if self.tasks[t] in self.routed_tasks or fixed_expert == "all" else EXPERTS.index(fixed_expert)
-            for t in task_of_query.tolist()
-        ])
+        fixed_assignment = torch.tensor(
+            [
+                -1 if self.tasks[t] in self.routed_tasks or fixed_expert == "all" else EXPERTS.index(fixed_expert)
+                for t in task_of_query.tolist()
+            ]
+        )
         fixed_membership = torch.zeros(len(EXPERTS), self.num_queries, dtype=torch.bool)  # (3, Q)
         not_routed = ~routed
         if fixed_expert == "all":
             fixed_membership[:, not_routed] = True
         else:
             fixed_membership[EXPERTS.index(fixed_expert), not_routed] = True
-        grid = reference_grid(k, x_range=reference_x, y_range=reference_y, z=reference_z, half_angle_deg=reference_half_angle)  # (K, 3)
+        grid = reference_grid(
+            k, x_range=reference_x, y_range=reference_y, z=reference_z, half_angle_deg=reference_half_angle
+        )  # (K, 3)
         self.register_buffer("task_of_query", task_of_query, persistent=False)
         self.register_buffer("routed_query_index", routed.nonzero().squeeze(1), persistent=False)  # (Q_r,)
         self.register_buffer("fixed_assignment", fixed_assignment, persistent=False)
@@ -190,11 +208,15 @@ class MoRoFormer(Bridge):
         self.register_buffer("located_query_index", located_q.nonzero().squeeze(1), persistent=False)  # (Q_loc,)
         # where each routed query sits among the located ones
         self.register_buffer("routed_in_located", routed[located_q].nonzero().squeeze(1), persistent=False)  # (Q_r,)
-        self.register_buffer("reference_points", grid.repeat(len(self.located_tasks), 1), persistent=False)  # (Q_loc, 3)
+        self.register_buffer(
+            "reference_points", grid.repeat(len(self.located_tasks), 1), persistent=False
+        )  # (Q_loc, 3)
         within_task = task_of_query[:, None] == task_of_query[None, :]  # (Q, Q)
         self.register_buffer("self_mask", within_task if self_attention == "task" else None, persistent=False)
         token_task = torch.tensor([TASKS.index(t) if t in TASKS else -1 for t in self.tasks])
-        self.register_buffer("token_task", token_task.repeat_interleave(len(EXPERTS) * self.compressed_tokens), persistent=False)  # (N,)
+        self.register_buffer(
+            "token_task", token_task.repeat_interleave(len(EXPERTS) * self.compressed_tokens), persistent=False
+        )  # (N,)
         self.register_buffer("route_task", token_task[task_of_query[routed]], persistent=False)  # (Q_r,)
 
     @property
@@ -225,8 +247,12 @@ class MoRoFormer(Bridge):
         """Eq. 2 for the located queries of every sample, AND the tokens' validity: ``(B, Q_loc, N_l + N_c)``."""
         bev, camera_centres, visible = self.project_references(scene)
         mask = local_mask(
-            bev_centres=bev, lidar_coords=scene.lidar_coords, window_lidar=self.window_lidar,
-            camera_centres=camera_centres, camera_visible=visible, camera_coords=scene.camera_coords,
+            bev_centres=bev,
+            lidar_coords=scene.lidar_coords,
+            window_lidar=self.window_lidar,
+            camera_centres=camera_centres,
+            camera_visible=visible,
+            camera_coords=scene.camera_coords,
             window_camera=self.window_camera,
         )
         return mask & scene.fused_valid[:, None]
@@ -256,10 +282,15 @@ class MoRoFormer(Bridge):
         for block in self.router_blocks:
             hidden = block(hidden, fused, mask)
         n_l = scene.num_lidar
-        flags = torch.stack((
-            scene.lidar_present[:, None].expand_as(mask[..., 0]), scene.camera_present[:, None].expand_as(mask[..., 0]),
-            mask[..., :n_l].any(-1), mask[..., n_l:].any(-1),
-        ), dim=-1).to(hidden.dtype)  # (B, Q_r, 4)
+        flags = torch.stack(
+            (
+                scene.lidar_present[:, None].expand_as(mask[..., 0]),
+                scene.camera_present[:, None].expand_as(mask[..., 0]),
+                mask[..., :n_l].any(-1),
+                mask[..., n_l:].any(-1),
+            ),
+            dim=-1,
+        ).to(hidden.dtype)  # (B, Q_r, 4)
         return self.router_head(torch.cat((hidden, flags), dim=-1))
 
     def route_and_decode(self, scene) -> RoutedQueries:
@@ -277,9 +308,13 @@ class MoRoFormer(Bridge):
             outputs.append(hidden)
         expert_outputs = torch.stack(outputs, dim=1)  # (B, 3, Q, C)
 
-        logits = self.route(scene, queries[:, self.routed_query_index], fused, local[:, self.routed_in_located])  # (B, Q_r, 3)
+        logits = self.route(
+            scene, queries[:, self.routed_query_index], fused, local[:, self.routed_in_located]
+        )  # (B, Q_r, 3)
         available = expert_availability(scene.lidar_present, scene.camera_present)  # (B, 3)
-        choosable = logits.masked_fill(~available[:, None], float("-inf"))  # an absent modality's expert is never chosen
+        choosable = logits.masked_fill(
+            ~available[:, None], float("-inf")
+        )  # an absent modality's expert is never chosen
         sampling = self.routing == "gumbel" and self.training and torch.is_grad_enabled()
         if sampling:  # Gumbel-max: a sample of p_i (FusionXDrive's end-to-end routing; argmax at inference)
             gumbel = -torch.empty_like(choosable).exponential_().log()
@@ -314,7 +349,9 @@ class MoRoFormer(Bridge):
         chosen = F.one_hot(assignment.clamp(min=0), len(EXPERTS)).permute(0, 2, 1).bool()  # (B, 3, Q)
         return torch.where((assignment >= 0)[:, None], chosen, self.fixed_membership[None])
 
-    def hard_branches(self, expert_outputs: torch.Tensor, aggregated: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    def hard_branches(
+        self, expert_outputs: torch.Tensor, aggregated: torch.Tensor, weights: torch.Tensor
+    ) -> torch.Tensor:
         """``(B, 3, Q, C)`` what each branch compresses under hard routing: a routed query's aggregated output in its
         expert's branch (the straight-through value), a query not routed its branches' own outputs."""
         routed = self.routed_query_index
@@ -329,8 +366,15 @@ class MoRoFormer(Bridge):
         assignment[:, self.routed_query_index] = expert  # (B, Q)
         member = self.membership(assignment)  # (B, 3, Q)
         branch_inputs = routed.expert_outputs * member[..., None].to(routed.expert_outputs.dtype)  # (B, 3, Q, C)
-        forced = RoutedQueries(routed.expert_outputs, routed.route_logits, assignment, branch_inputs.sum(1),
-                               branch_inputs, member & routed.available[:, :, None], routed.available)
+        forced = RoutedQueries(
+            routed.expert_outputs,
+            routed.route_logits,
+            assignment,
+            branch_inputs.sum(1),
+            branch_inputs,
+            member & routed.available[:, :, None],
+            routed.available,
+        )
         return self.output(forced)
 
     def sampled_branches(self, available: torch.Tensor) -> torch.Tensor:
@@ -362,7 +406,10 @@ class MoRoFormer(Bridge):
         compressed, mask = self.compress_branches(routed)  # (B, N, C), (B, N)
         tokens = self.to_llm(self.out_norm(compressed)) * mask[..., None].to(compressed.dtype)  # (B, N, d_llm)
         return BridgeOutput(
-            tokens=tokens, mask=mask, route_logits=routed.route_logits,
+            tokens=tokens,
+            mask=mask,
+            route_logits=routed.route_logits,
             route_assignment=routed.assignment[:, self.routed_query_index],
-            token_task=self.token_task, route_task=self.route_task,
+            token_task=self.token_task,
+            route_task=self.route_task,
         )

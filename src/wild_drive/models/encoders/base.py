@@ -82,8 +82,9 @@ def bev_to_metric(rows_cols: torch.Tensor, point_cloud_range, bev_cell: float) -
     return torch.stack((x, y), dim=-1)
 
 
-def bev_index_to_metric(index: torch.Tensor, grid: tuple[int, int], point_cloud_range, bev_cell: float,
-                        dtype: torch.dtype = torch.float32) -> torch.Tensor:
+def bev_index_to_metric(
+    index: torch.Tensor, grid: tuple[int, int], point_cloud_range, bev_cell: float, dtype: torch.dtype = torch.float32
+) -> torch.Tensor:
     """Flat row-major BEV cell indices ``(...)`` -> their centres ``(..., 2)`` [x, y] metres."""
     cols = grid[1]
     cell = torch.stack((torch.div(index, cols, rounding_mode="floor"), index % cols), dim=-1)  # (..., 2) [row, col]

@@ -46,8 +46,10 @@ def spconv_runs_on_cuda() -> bool:
 
 def _parse_sparse(sparse: Any) -> str:
     if sparse not in BACKENDS or isinstance(sparse, bool):
-        raise ValueError(f"lidar_encoder.sparse must be one of {', '.join(BACKENDS)} (the old false is dense, true "
-                         f"spconv), got {sparse!r}")
+        raise ValueError(
+            f"lidar_encoder.sparse must be one of {', '.join(BACKENDS)} (the old false is dense, true "
+            f"spconv), got {sparse!r}"
+        )
     return sparse
 
 
@@ -69,7 +71,9 @@ class Conv3dMiddle(nn.Module):
         for i, layer in enumerate(layers):
             stride, padding = tuple(int(s) for s in layer["stride"]), tuple(int(p) for p in layer["padding"])
             if len(stride) != 3 or len(padding) != 3:
-                raise ValueError(f"lidar_encoder.middle_layers[{i}]: stride and padding need 3 values (z, y, x), got {layer}")
+                raise ValueError(
+                    f"lidar_encoder.middle_layers[{i}]: stride and padding need 3 values (z, y, x), got {layer}"
+                )
             convs.append(nn.Conv3d(c_in, int(layer["width"]), 3, stride=stride, padding=padding, bias=False))
             norms.append(nn.BatchNorm1d(int(layer["width"])))
             self.strides.append(stride)
@@ -96,22 +100,29 @@ class Conv3dMiddle(nn.Module):
     def uses_spconv(self, device: torch.device) -> bool:
         return self.backend(device) == "spconv"
 
-    def forward(self, features: torch.Tensor, coords: torch.Tensor, batch: int, grid: tuple[int, int, int]) -> torch.Tensor:
+    def forward(
+        self, features: torch.Tensor, coords: torch.Tensor, batch: int, grid: tuple[int, int, int]
+    ) -> torch.Tensor:
         backend = self.backend(features.device)
         if backend == "spconv" and not features.is_cuda:
             raise RuntimeError(
                 "lidar_encoder.sparse=spconv on a CPU input: spconv 2.3's CPU path cannot train (its backward asks "
                 "for a CUDA stream) and gives wrong sites with more than one torch thread; use sparse=auto or "
-                "gather_scatter")
-        return {"gather_scatter": self.forward_gather_scatter, "spconv": self.forward_sparse,
-                "dense": self.forward_dense}[backend](features, coords, batch, grid)
+                "gather_scatter"
+            )
+        return {
+            "gather_scatter": self.forward_gather_scatter,
+            "spconv": self.forward_sparse,
+            "dense": self.forward_dense,
+        }[backend](features, coords, batch, grid)
 
     def forward_gather_scatter(self, features, coords, batch: int, grid: tuple[int, int, int]) -> torch.Tensor:
         nx, ny, nz = grid
         coords, shape = coords.long(), (nz, ny, nx)
         for conv, norm, stride, padding in zip(self.convs, self.norms, self.strides, self.paddings):
-            features, coords, shape = conv3d_sites(features, coords, shape, batch, conv.weight, stride=stride,
-                                                   padding=padding)  # (V', C') at the new active sites
+            features, coords, shape = conv3d_sites(
+                features, coords, shape, batch, conv.weight, stride=stride, padding=padding
+            )  # (V', C') at the new active sites
             features = torch.relu(norm(features))
         b, z, y, x = coords.unbind(1)
         volume = features.new_zeros(batch, *shape, features.shape[1])
@@ -142,12 +153,16 @@ class Conv3dMiddle(nn.Module):
         if spconv is None:
             raise ImportError("lidar_encoder.sparse: the 'spconv' package does not import")
         if features.is_cuda and not spconv_runs_on_cuda():
-            raise RuntimeError("lidar_encoder.sparse=true with a GPU input needs a CUDA build of spconv (spconv-cu12x); "
-                               "the installed one is the CPU-only 'spconv'")
+            raise RuntimeError(
+                "lidar_encoder.sparse=true with a GPU input needs a CUDA build of spconv (spconv-cu12x); "
+                "the installed one is the CPU-only 'spconv'"
+            )
         nx, ny, nz = grid
         tensor = spconv.SparseConvTensor(features, coords.int(), [nz, ny, nx], batch)
         for conv, norm, sparse_conv in zip(self.convs, self.norms, self._spconv_layers(spconv)):
-            weight = conv.weight.permute(0, 2, 3, 4, 1)  # torch (out, in, kz, ky, kx) -> spconv's KRSC (out, kz, ky, kx, in)
+            weight = conv.weight.permute(
+                0, 2, 3, 4, 1
+            )  # torch (out, in, kz, ky, kx) -> spconv's KRSC (out, kz, ky, kx, in)
             tensor = torch.func.functional_call(sparse_conv, {"weight": weight}, (tensor,))
             tensor = tensor.replace_feature(torch.relu(norm(tensor.features)))
         return tensor.dense()  # (B, C, D', ny', nx')

@@ -111,6 +111,6 @@ class DINOv3CameraEncoder(CameraEncoder):
         grid_h, grid_w = x.shape[-2] // self.stride, x.shape[-1] // self.stride
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen):
             tokens = self.vit.forward_features(x)  # (B, prefix + H_c*W_c, 384)
-        tokens = tokens[:, self.vit.num_prefix_tokens:]  # drop class + register tokens
+        tokens = tokens[:, self.vit.num_prefix_tokens :]  # drop class + register tokens
         tokens = self.proj(tokens)  # (B, H_c*W_c, D)
         return tokens.reshape(tokens.shape[0], grid_h, grid_w, self.out_dim)

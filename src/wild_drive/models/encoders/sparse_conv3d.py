@@ -36,7 +36,9 @@ class Rulebook:
 def _out_shape(shape, kernel, stride, padding) -> tuple[int, int, int]:
     out = tuple((n + 2 * p - k) // s + 1 for n, k, s, p in zip(shape, kernel, stride, padding))
     if min(out) <= 0:
-        raise ValueError(f"sparse conv: a {shape} grid with kernel {kernel}, stride {stride}, padding {padding} is empty")
+        raise ValueError(
+            f"sparse conv: a {shape} grid with kernel {kernel}, stride {stride}, padding {padding} is empty"
+        )
     return out  # type: ignore[return-value]
 
 
@@ -56,9 +58,16 @@ def window_counts(coords: torch.Tensor, shape, batch: int, *, kernel, stride, pa
     return nn.functional.conv3d(occupancy[:, None], ones, stride=stride, padding=padding)[:, 0].round()
 
 
-def build_rulebook(coords: torch.Tensor, shape: tuple[int, int, int], batch: int, *, kernel: tuple[int, int, int],
-                   stride: tuple[int, int, int], padding: tuple[int, int, int],
-                   reached: torch.Tensor | None = None) -> Rulebook:
+def build_rulebook(
+    coords: torch.Tensor,
+    shape: tuple[int, int, int],
+    batch: int,
+    *,
+    kernel: tuple[int, int, int],
+    stride: tuple[int, int, int],
+    padding: tuple[int, int, int],
+    reached: torch.Tensor | None = None,
+) -> Rulebook:
     """The rulebook of a convolution over the active sites ``coords (V, 4)`` [batch, z, y, x] of ``batch`` grids of
     ``shape`` (D, H, W): input i meets output o through offset k where ``i = o * stride - padding + k``.
     ``reached``: the output's active sites ``(B, D', H', W')`` where already known (:func:`window_counts` > 0)."""
@@ -92,8 +101,16 @@ def sparse_conv3d(features: torch.Tensor, book: Rulebook, weight: torch.Tensor) 
     return out
 
 
-def conv3d_sites(features: torch.Tensor, coords: torch.Tensor, shape: tuple[int, int, int], batch: int,
-                 weight: torch.Tensor, *, stride, padding) -> tuple[torch.Tensor, torch.Tensor, tuple[int, int, int]]:
+def conv3d_sites(
+    features: torch.Tensor,
+    coords: torch.Tensor,
+    shape: tuple[int, int, int],
+    batch: int,
+    weight: torch.Tensor,
+    *,
+    stride,
+    padding,
+) -> tuple[torch.Tensor, torch.Tensor, tuple[int, int, int]]:
     """One sparse convolution layer: ``features (V, C_in)`` at ``coords (V, 4)`` -> ``(V', C_out)`` at the output's
     active sites ``(V', 4)`` and the output grid's shape; gather-scatter, or dense where the pairs are most of the grid
     (``DENSE_ABOVE``)."""
@@ -104,7 +121,9 @@ def conv3d_sites(features: torch.Tensor, coords: torch.Tensor, shape: tuple[int,
         book = build_rulebook(coords, shape, batch, kernel=kernel, stride=stride, padding=padding, reached=reached)
         return sparse_conv3d(features, book, weight), book.out_coords, book.out_shape
     volume = _scatter(features, coords, batch, shape).permute(0, 4, 1, 2, 3)  # (B, C_in, D, H, W)
-    out = nn.functional.conv3d(volume, weight.to(features.dtype), stride=stride, padding=padding)  # (B, C_out, D', H', W')
+    out = nn.functional.conv3d(
+        volume, weight.to(features.dtype), stride=stride, padding=padding
+    )  # (B, C_out, D', H', W')
     out_coords = reached.nonzero()
     b, z, y, x = out_coords.unbind(1)
     return out.permute(0, 2, 3, 4, 1)[b, z, y, x], out_coords, tuple(out.shape[2:])  # type: ignore[return-value]

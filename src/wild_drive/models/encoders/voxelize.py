@@ -15,9 +15,9 @@ import torch
 @dataclass
 class Voxels:
     point_features: torch.Tensor  # (P, C) the kept points (x, y, z, intensity, ...)
-    point_voxel: torch.Tensor     # (P,) long voxel index of each kept point
-    coords: torch.Tensor          # (V, 4) long [batch, z, y, x] voxel index in the grid
-    num_points: torch.Tensor      # (V,) long kept points per voxel (1..max_points_per_voxel)
+    point_voxel: torch.Tensor  # (P,) long voxel index of each kept point
+    coords: torch.Tensor  # (V, 4) long [batch, z, y, x] voxel index in the grid
+    num_points: torch.Tensor  # (V,) long kept points per voxel (1..max_points_per_voxel)
     grid_size: tuple[int, int, int]  # (nx, ny, nz)
 
     @property
@@ -28,7 +28,9 @@ class Voxels:
 def check_grid(name: str, point_cloud_range, voxel_size) -> None:
     """A voxel grid's options, checked where an encoder is built: 6 range values and 3 voxel sizes."""
     if len(point_cloud_range) != 6 or len(voxel_size) != 3:
-        raise ValueError(f"{name}: point_cloud_range needs 6 values and voxel_size 3, got {point_cloud_range}, {voxel_size}")
+        raise ValueError(
+            f"{name}: point_cloud_range needs 6 values and voxel_size 3, got {point_cloud_range}, {voxel_size}"
+        )
 
 
 def grid_size(point_cloud_range, voxel_size) -> tuple[int, int, int]:
@@ -38,7 +40,9 @@ def grid_size(point_cloud_range, voxel_size) -> tuple[int, int, int]:
         extent = float(point_cloud_range[axis + 3]) - float(point_cloud_range[axis])
         count = round(extent / float(voxel_size[axis]))
         if count <= 0:
-            raise ValueError(f"voxelize: empty grid on axis {'xyz'[axis]}: range {point_cloud_range}, voxel {voxel_size}")
+            raise ValueError(
+                f"voxelize: empty grid on axis {'xyz'[axis]}: range {point_cloud_range}, voxel {voxel_size}"
+            )
         sizes.append(count)
     return sizes[0], sizes[1], sizes[2]
 
@@ -60,7 +64,9 @@ def voxelize(
     if points.dim() != 3 or points.shape[-1] < 3:
         raise ValueError(f"voxelize: points must be (B, N, C>=3), got {tuple(points.shape)}")
     if points_mask.shape != points.shape[:2]:
-        raise ValueError(f"voxelize: points_mask {tuple(points_mask.shape)} does not match points {tuple(points.shape[:2])}")
+        raise ValueError(
+            f"voxelize: points_mask {tuple(points_mask.shape)} does not match points {tuple(points.shape[:2])}"
+        )
     batch, num, _ = points.shape
     device = points.device
     nx, ny, nz = grid_size(point_cloud_range, voxel_size)

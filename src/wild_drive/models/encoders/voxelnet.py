@@ -124,8 +124,12 @@ class VoxelNetEncoder(LidarEncoder):
 
     def voxelize(self, points: torch.Tensor, points_mask: torch.Tensor) -> Voxels:
         return voxelize(
-            points, points_mask, point_cloud_range=self.point_cloud_range, voxel_size=self.voxel_size,
-            max_points_per_voxel=self.max_points_per_voxel, max_voxels=self.max_voxels,
+            points,
+            points_mask,
+            point_cloud_range=self.point_cloud_range,
+            voxel_size=self.voxel_size,
+            max_points_per_voxel=self.max_points_per_voxel,
+            max_voxels=self.max_voxels,
         )
 
     def point_inputs(self, voxels: Voxels) -> torch.Tensor:
@@ -148,7 +152,9 @@ class VoxelNetEncoder(LidarEncoder):
         features = self.point_inputs(voxels)  # (P, 10)
         for layer in self.vfe:
             features = layer(features, voxels.point_voxel, voxels.num_voxels)  # (P, C)
-        voxel_features = scatter_max(torch.relu(self.vfe_out(features)), voxels.point_voxel, voxels.num_voxels)  # (V, C)
+        voxel_features = scatter_max(
+            torch.relu(self.vfe_out(features)), voxels.point_voxel, voxels.num_voxels
+        )  # (V, C)
 
         # middle block: height-aware features, max over the voxels of each pillar -> dense BEV
         height = self.height_embed(voxels.coords[:, 1])

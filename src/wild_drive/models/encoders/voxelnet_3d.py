@@ -34,7 +34,9 @@ POINT_INPUTS = 7  # x, y, z, reflectance, offsets to the voxel's point centroid 
 
 def _conv2d(c_in: int, c_out: int, *, kernel: int, stride: int, padding: int) -> nn.Sequential:
     return nn.Sequential(
-        nn.Conv2d(c_in, c_out, kernel, stride=stride, padding=padding, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)
+        nn.Conv2d(c_in, c_out, kernel, stride=stride, padding=padding, bias=False),
+        nn.BatchNorm2d(c_out),
+        nn.ReLU(inplace=True),
     )
 
 
@@ -126,8 +128,12 @@ class VoxelNet3DEncoder(LidarEncoder):
 
     def voxelize(self, points: torch.Tensor, points_mask: torch.Tensor) -> Voxels:
         return voxelize(
-            points, points_mask, point_cloud_range=self.point_cloud_range, voxel_size=self.voxel_size,
-            max_points_per_voxel=self.max_points_per_voxel, max_voxels=self.max_voxels,
+            points,
+            points_mask,
+            point_cloud_range=self.point_cloud_range,
+            voxel_size=self.voxel_size,
+            max_points_per_voxel=self.max_points_per_voxel,
+            max_voxels=self.max_voxels,
         )
 
     def voxel_features(self, voxels: Voxels) -> torch.Tensor:

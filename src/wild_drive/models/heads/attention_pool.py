@@ -28,8 +28,15 @@ from wild_drive.registry import register
 
 @register("slot_head", "attention_pool")
 class AttentionPoolSlotHead(SlotHead):
-    def __init__(self, *, in_dim: int, vocab: Mapping[str, Sequence[str]] | None = None, task_aligned: bool = False,
-                 positions: bool = False, frequencies: int = 6) -> None:
+    def __init__(
+        self,
+        *,
+        in_dim: int,
+        vocab: Mapping[str, Sequence[str]] | None = None,
+        task_aligned: bool = False,
+        positions: bool = False,
+        frequencies: int = 6,
+    ) -> None:
         super().__init__()
         from wild_drive.build.qa import default_spec
 
@@ -41,7 +48,7 @@ class AttentionPoolSlotHead(SlotHead):
             raise ValueError(f"attention_pool: the vocabulary has no entry for slots {missing}")
         self.vocab = {slot: tuple(vocab[slot]) for slot in SLOTS}
         self.norm = nn.LayerNorm(in_dim)
-        self.queries = nn.Parameter(torch.randn(len(SLOTS), in_dim) * in_dim ** -0.5)  # (S, C)
+        self.queries = nn.Parameter(torch.randn(len(SLOTS), in_dim) * in_dim**-0.5)  # (S, C)
         self.classifiers = nn.ModuleList(nn.Linear(in_dim, len(self.vocab[slot])) for slot in SLOTS)
         self.task_aligned = bool(task_aligned)
         slot_task = [next(TASKS.index(t) for t in TASKS if slot in spec.task_slots(t)) for slot in SLOTS]
@@ -51,8 +58,14 @@ class AttentionPoolSlotHead(SlotHead):
             self.register_buffer("freqs", fourier_frequencies(frequencies), persistent=False)
             self.position = nn.Linear(4 * frequencies + 1, in_dim)  # Fourier features of (row, col) + modality
         self.sizes = [len(self.vocab[slot]) for slot in SLOTS]  # values per slot
-    def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
-                positions: torch.Tensor | None = None) -> list[torch.Tensor]:
+
+    def forward(
+        self,
+        tokens: torch.Tensor,
+        mask: torch.Tensor,
+        token_task: torch.Tensor | None = None,
+        positions: torch.Tensor | None = None,
+    ) -> list[torch.Tensor]:
         x = self.norm(tokens)  # (B, N, C)
         if self.position is not None:
             if positions is None:
@@ -62,7 +75,9 @@ class AttentionPoolSlotHead(SlotHead):
         scores = torch.einsum("bnc,sc->bsn", x, self.queries.to(x.dtype))  # (B, S, N)
         allowed = mask.bool()[:, None]  # (B, 1, N)
         if self.task_aligned and token_task is not None:
-            allowed = allowed & (token_task.to(self.slot_task.device)[None, None] == self.slot_task[None, :, None])  # (B, S, N)
+            allowed = allowed & (
+                token_task.to(self.slot_task.device)[None, None] == self.slot_task[None, :, None]
+            )  # (B, S, N)
         scores = scores.masked_fill(~allowed, float("-inf"))
         weights = scores.softmax(-1).nan_to_num(0.0)  # a sample without valid tokens pools nothing
         return self.classify(weights, x, tokens)

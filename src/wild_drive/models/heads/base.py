@@ -27,7 +27,9 @@ def slot_targets(labels: Sequence[Mapping[str, str]], vocab: Mapping[str, Sequen
         for slot in SLOTS:
             value = sample.get(slot)
             if value not in vocab[slot]:
-                raise ValueError(f"sample {i}: slot {slot!r} has value {value!r}, not in its vocabulary {list(vocab[slot])}")
+                raise ValueError(
+                    f"sample {i}: slot {slot!r} has value {value!r}, not in its vocabulary {list(vocab[slot])}"
+                )
             row.append(list(vocab[slot]).index(value))
         rows.append(row)
     return torch.tensor(rows, dtype=torch.long).reshape(len(labels), len(SLOTS))
@@ -41,12 +43,23 @@ class SlotHead(nn.Module):
 
     vocab: dict[str, tuple[str, ...]]
 
-    def forward(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
-                positions: torch.Tensor | None = None) -> list[torch.Tensor]:  # pragma: no cover - abstract
+    def forward(
+        self,
+        tokens: torch.Tensor,
+        mask: torch.Tensor,
+        token_task: torch.Tensor | None = None,
+        positions: torch.Tensor | None = None,
+    ) -> list[torch.Tensor]:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def loss(self, tokens: torch.Tensor, mask: torch.Tensor, labels: Sequence[Mapping[str, str]],
-             token_task: torch.Tensor | None = None, positions: torch.Tensor | None = None) -> torch.Tensor:
+    def loss(
+        self,
+        tokens: torch.Tensor,
+        mask: torch.Tensor,
+        labels: Sequence[Mapping[str, str]],
+        token_task: torch.Tensor | None = None,
+        positions: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Mean over slots of the cross-entropy against the canonical labels."""
         return self.loss_from_logits(self(tokens, mask, token_task, positions), labels)
 
@@ -56,8 +69,13 @@ class SlotHead(nn.Module):
         return torch.stack([F.cross_entropy(z.float(), targets[:, i]) for i, z in enumerate(logits)]).mean()
 
     @torch.no_grad()
-    def predict(self, tokens: torch.Tensor, mask: torch.Tensor, token_task: torch.Tensor | None = None,
-                positions: torch.Tensor | None = None) -> list[dict[str, str]]:
+    def predict(
+        self,
+        tokens: torch.Tensor,
+        mask: torch.Tensor,
+        token_task: torch.Tensor | None = None,
+        positions: torch.Tensor | None = None,
+    ) -> list[dict[str, str]]:
         """Canonical value per slot for each sample (diagnostics)."""
         return self.predict_from_logits(self(tokens, mask, token_task, positions))
 

@@ -74,9 +74,16 @@ class FreespaceCells(FreespaceHead):
             weight = (present & scene.camera_present)[:, None, None].expand_as(target)
             terms.append(_masked_bce(logits["camera"], target, weight))
         if "lidar" in logits:
-            target, counted = bev_cell_targets(batch.points.to(freespace.device), batch.points_mask.to(freespace.device),
-                                               freespace, scene.cam_K, scene.cam_RT, scene.point_cloud_range,
-                                               scene.bev_cell, scene.lidar_grid)  # (B, H_l, W_l) x 2
+            target, counted = bev_cell_targets(
+                batch.points.to(freespace.device),
+                batch.points_mask.to(freespace.device),
+                freespace,
+                scene.cam_K,
+                scene.cam_RT,
+                scene.point_cloud_range,
+                scene.bev_cell,
+                scene.lidar_grid,
+            )  # (B, H_l, W_l) x 2
             weight = counted & (present & scene.lidar_present)[:, None, None]
             terms.append(_masked_bce(logits["lidar"], target, weight))
         terms = [t for t in terms if t is not None]

@@ -24,18 +24,37 @@ def camera_cell_targets(freespace: torch.Tensor, grid: tuple[int, int], stride: 
     return F.avg_pool2d(padded[..., : rows * s, : cols * s], kernel_size=s)[:, 0]
 
 
-def bev_cell_targets(points: torch.Tensor, points_mask: torch.Tensor, freespace: torch.Tensor, cam_K: torch.Tensor,
-                     cam_RT: torch.Tensor, point_cloud_range, bev_cell: float,
-                     grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+def bev_cell_targets(
+    points: torch.Tensor,
+    points_mask: torch.Tensor,
+    freespace: torch.Tensor,
+    cam_K: torch.Tensor,
+    cam_RT: torch.Tensor,
+    point_cloud_range,
+    bev_cell: float,
+    grid: tuple[int, int],
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Points ``(B, N, >=3)`` (vehicle frame) with mask ``(B, N)`` and the mask ``(B, H, W)`` ->
     ``(B, H_l, W_l)`` road fraction and ``(B, H_l, W_l)`` bool, True where a cell has a target."""
     batch, height, width = freespace.shape
     rows, cols = grid
     uv, in_front = project_to_pixels(points[..., :3].float(), cam_K.float(), cam_RT.float())  # (B, N, 2), (B, N)
     u, v = uv[..., 0].floor().long(), uv[..., 1].floor().long()
-    cell = (metric_to_bev(points[..., :2].float(), point_cloud_range, bev_cell) + 0.5).floor().long()  # (B, N, 2) [row, col]
-    keep = (points_mask.bool() & in_front & (u >= 0) & (u < width) & (v >= 0) & (v < height)
-            & (cell[..., 0] >= 0) & (cell[..., 0] < rows) & (cell[..., 1] >= 0) & (cell[..., 1] < cols))
+    cell = (
+        (metric_to_bev(points[..., :2].float(), point_cloud_range, bev_cell) + 0.5).floor().long()
+    )  # (B, N, 2) [row, col]
+    keep = (
+        points_mask.bool()
+        & in_front
+        & (u >= 0)
+        & (u < width)
+        & (v >= 0)
+        & (v < height)
+        & (cell[..., 0] >= 0)
+        & (cell[..., 0] < rows)
+        & (cell[..., 1] >= 0)
+        & (cell[..., 1] < cols)
+    )
     b = torch.arange(batch, device=points.device)[:, None].expand_as(u)
     road = freespace[b, v.clamp(0, height - 1), u.clamp(0, width - 1)].float() * keep  # (B, N)
     flat = (b * rows + cell[..., 0].clamp(0, rows - 1)) * cols + cell[..., 1].clamp(0, cols - 1)  # (B, N)

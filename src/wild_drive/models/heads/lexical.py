@@ -38,9 +38,20 @@ def value_word_ids(tokenizer: Any, vocab: Mapping[str, Sequence[str]], underscor
 
 @register("slot_head", "lexical_pool")
 class LexicalSlotHead(AttentionPoolSlotHead):
-    def __init__(self, *, in_dim: int, vocab: Mapping[str, Sequence[str]] | None = None, task_aligned: bool = False,
-                 positions: bool = False, frequencies: int = 6, scale: float = 10.0, detach_words: bool = False) -> None:
-        super().__init__(in_dim=in_dim, vocab=vocab, task_aligned=task_aligned, positions=positions, frequencies=frequencies)
+    def __init__(
+        self,
+        *,
+        in_dim: int,
+        vocab: Mapping[str, Sequence[str]] | None = None,
+        task_aligned: bool = False,
+        positions: bool = False,
+        frequencies: int = 6,
+        scale: float = 10.0,
+        detach_words: bool = False,
+    ) -> None:
+        super().__init__(
+            in_dim=in_dim, vocab=vocab, task_aligned=task_aligned, positions=positions, frequencies=frequencies
+        )
         del self.classifiers  # the LLM's word embeddings score the values
         self.log_scale = nn.Parameter(torch.tensor(float(scale)).log())
         self.detach_words = bool(detach_words)
@@ -51,8 +62,10 @@ class LexicalSlotHead(AttentionPoolSlotHead):
         from wild_drive.build.qa import default_spec
 
         if getattr(llm, "hidden_size", None) != self.norm.normalized_shape[0]:
-            raise ValueError(f"lexical_pool: the head reads {self.norm.normalized_shape[0]}-wide tokens, the LLM's "
-                             f"embeddings are {getattr(llm, 'hidden_size', None)} wide")
+            raise ValueError(
+                f"lexical_pool: the head reads {self.norm.normalized_shape[0]}-wide tokens, the LLM's "
+                f"embeddings are {getattr(llm, 'hidden_size', None)} wide"
+            )
         ids = value_word_ids(llm.tokenizer, self.vocab, default_spec().underscore_as)
         width = max(len(i) for i in ids)
         table = torch.tensor([i + [i[0]] * (width - len(i)) for i in ids])  # (V_all, L), padded with a repeat
@@ -64,8 +77,10 @@ class LexicalSlotHead(AttentionPoolSlotHead):
     def word_vectors(self) -> torch.Tensor:
         """(V_all, C) mean input embedding of every value's words."""
         if self._words is None:
-            raise RuntimeError("lexical_pool needs the LLM's embeddings: the model calls bind_llm(llm) when it builds "
-                               "the head (slot_head=lexical_pool needs an experiment with an LLM)")
+            raise RuntimeError(
+                "lexical_pool needs the LLM's embeddings: the model calls bind_llm(llm) when it builds "
+                "the head (slot_head=lexical_pool needs an experiment with an LLM)"
+            )
         embeds = self._words.llm.embed(self.word_ids)  # (V_all, L, C)
         if self.detach_words:
             embeds = embeds.detach()
@@ -73,7 +88,9 @@ class LexicalSlotHead(AttentionPoolSlotHead):
         return (embeds * valid[..., None]).sum(1) / valid.sum(1, keepdim=True)
 
     def classify(self, weights: torch.Tensor, normed: torch.Tensor, tokens: torch.Tensor) -> list[torch.Tensor]:
-        pooled = torch.einsum("bsn,bnc->bsc", weights, tokens.to(weights.dtype))  # (B, S, C), the tokens as the LLM reads them
+        pooled = torch.einsum(
+            "bsn,bnc->bsc", weights, tokens.to(weights.dtype)
+        )  # (B, S, C), the tokens as the LLM reads them
         words = F.normalize(self.word_vectors().to(pooled.dtype), dim=-1).split(self.sizes)  # S x (|vocab_s|, C)
         pooled = F.normalize(pooled, dim=-1)
         scale = self.log_scale.exp()

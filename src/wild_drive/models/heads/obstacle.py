@@ -75,8 +75,13 @@ class ObstacleCells(ObstacleHead):
         use = samples_with(batch, scene, "obstacle_xy", "obstacle_present")  # (B,) or None
         if use is None:
             return None
-        target = location_targets(batch.extras["obstacle_xy"].to(use.device), scene.point_cloud_range, scene.bev_cell,
-                                  scene.lidar_grid, self.sigma)  # (B, N_l + 1)
+        target = location_targets(
+            batch.extras["obstacle_xy"].to(use.device),
+            scene.point_cloud_range,
+            scene.bev_cell,
+            scene.lidar_grid,
+            self.sigma,
+        )  # (B, N_l + 1)
         log_p = self(scene).float().log_softmax(1)
         return -(target * log_p).sum(1)[use].mean()
 
@@ -91,8 +96,10 @@ class ObstacleCellsRoles(ObstacleCells):
     def __init__(self, *, in_dim: int, sigma: float = 1.0, role_weight: float = 1.0, empty_weight: float = 0.1) -> None:
         super().__init__(in_dim=in_dim, sigma=sigma)
         if role_weight < 0 or not 0 < empty_weight <= 1:
-            raise ValueError(f"obstacle_head cells_roles: role_weight must be >= 0 and empty_weight in (0, 1], "
-                             f"got {role_weight} / {empty_weight}")
+            raise ValueError(
+                f"obstacle_head cells_roles: role_weight must be >= 0 and empty_weight in (0, 1], "
+                f"got {role_weight} / {empty_weight}"
+            )
         self.role_weight, self.empty_weight = float(role_weight), float(empty_weight)
         self.roles = nn.Sequential(nn.LayerNorm(in_dim), nn.Linear(in_dim, self.ROLES))
 
@@ -107,10 +114,12 @@ class ObstacleCellsRoles(ObstacleCells):
         use = samples_with(batch, scene, "obstacle_roles", "obstacle_roles_present")  # (B,) or None
         if use is None:
             return None
-        target = role_targets(batch.extras["obstacle_roles"].to(use.device), scene.point_cloud_range, scene.bev_cell,
-                              scene.lidar_grid)[use]  # (B', N_l)
-        ce = nn.functional.cross_entropy(self.role_logits(scene)[use].float().flatten(0, 1), target.flatten(),
-                                         reduction="none")  # (B' * N_l,)
+        target = role_targets(
+            batch.extras["obstacle_roles"].to(use.device), scene.point_cloud_range, scene.bev_cell, scene.lidar_grid
+        )[use]  # (B', N_l)
+        ce = nn.functional.cross_entropy(
+            self.role_logits(scene)[use].float().flatten(0, 1), target.flatten(), reduction="none"
+        )  # (B' * N_l,)
         weight = torch.where(target.flatten() > 0, 1.0, self.empty_weight)
         return (ce * weight).sum() / weight.sum()
 

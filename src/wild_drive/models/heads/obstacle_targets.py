@@ -13,13 +13,19 @@ import torch
 from wild_drive.models.encoders.base import bev_index_to_metric, metric_to_bev
 
 
-def location_targets(xy: torch.Tensor, point_cloud_range, bev_cell: float, grid: tuple[int, int],
-                     sigma: float) -> torch.Tensor:
+def location_targets(
+    xy: torch.Tensor, point_cloud_range, bev_cell: float, grid: tuple[int, int], sigma: float
+) -> torch.Tensor:
     """``(B, 2)`` vehicle-frame x, y (NaN: no obstacle) -> ``(B, H * W + 1)`` soft targets (rows sum to 1)."""
     rows, cols = grid
     centre = metric_to_bev(xy.float(), point_cloud_range, bev_cell)  # (B, 2) [row, col]
-    inside = (torch.isfinite(centre).all(-1) & (centre[:, 0] >= -0.5) & (centre[:, 0] < rows - 0.5)
-              & (centre[:, 1] >= -0.5) & (centre[:, 1] < cols - 0.5))  # (B,)
+    inside = (
+        torch.isfinite(centre).all(-1)
+        & (centre[:, 0] >= -0.5)
+        & (centre[:, 0] < rows - 0.5)
+        & (centre[:, 1] >= -0.5)
+        & (centre[:, 1] < cols - 0.5)
+    )  # (B,)
     r = torch.arange(rows, dtype=centre.dtype, device=xy.device)[:, None]
     c = torch.arange(cols, dtype=centre.dtype, device=xy.device)[None, :]
     safe = centre.nan_to_num(0.0)
@@ -37,14 +43,20 @@ def decode_locations(logits: torch.Tensor, point_cloud_range, bev_cell: float, g
     return torch.where((index == rows * cols)[:, None], torch.full_like(out, float("nan")), out)
 
 
-def object_cells(roles: torch.Tensor, point_cloud_range, bev_cell: float,
-                 grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+def object_cells(
+    roles: torch.Tensor, point_cloud_range, bev_cell: float, grid: tuple[int, int]
+) -> tuple[torch.Tensor, torch.Tensor]:
     """``(B, K, 3)`` rows x, y, role code (0 pads) -> the flat BEV cell of each row's centre ``(B, K)`` long (clamped
     onto the grid) and whether the row is an obstacle whose centre lies on the grid ``(B, K)`` bool."""
     rows, cols = grid
     cell = metric_to_bev(roles[..., :2].float(), point_cloud_range, bev_cell).round().long()  # (B, K, 2) [row, col]
-    on_grid = ((roles[..., 2].round() > 0) & (cell[..., 0] >= 0) & (cell[..., 0] < rows)
-               & (cell[..., 1] >= 0) & (cell[..., 1] < cols))
+    on_grid = (
+        (roles[..., 2].round() > 0)
+        & (cell[..., 0] >= 0)
+        & (cell[..., 0] < rows)
+        & (cell[..., 1] >= 0)
+        & (cell[..., 1] < cols)
+    )
     return (cell[..., 0] * cols + cell[..., 1]).clamp(0, rows * cols - 1), on_grid
 
 

@@ -46,8 +46,8 @@ class MissingWeightsError(weights.MissingWeightsError):
 
 @dataclass
 class LLMOutput:
-    loss: torch.Tensor          # () mean cross-entropy per answer token
-    plan_state: torch.Tensor    # (B, hidden) hidden state at the planning token
+    loss: torch.Tensor  # () mean cross-entropy per answer token
+    plan_state: torch.Tensor  # (B, hidden) hidden state at the planning token
 
 
 class LLMBackbone(nn.Module):

@@ -24,7 +24,7 @@ DONE = -1  # ``State.slot`` once the closing literal (and the end-of-turn token)
 
 @dataclass(frozen=True)
 class State:
-    slot: int                  # index into ``CaptionGrammar.slots``; DONE at the end
+    slot: int  # index into ``CaptionGrammar.slots``; DONE at the end
     prefix: tuple[int, ...] = ()  # the value tokens of that slot decoded so far (a trie node)
 
 
@@ -68,22 +68,29 @@ class CaptionGrammar:
         if len(literals) == len(slots):
             literals.append("")
         # the space before a value belongs to the value's first word (byte-level BPE pre-tokenisation)
-        self.value_lead = [literals[i][len(literals[i].rstrip()):] for i in range(len(slots))]
-        self.literal_text = [literals[0].rstrip()] + [literals[i].rstrip() if i < len(slots) else literals[i]
-                                                       for i in range(1, len(literals))]
+        self.value_lead = [literals[i][len(literals[i].rstrip()) :] for i in range(len(slots))]
+        self.literal_text = [literals[0].rstrip()] + [
+            literals[i].rstrip() if i < len(slots) else literals[i] for i in range(1, len(literals))
+        ]
         self.slots: tuple[str, ...] = tuple(slots)
         encode = lambda text: tokenizer.encode(text, add_special_tokens=False) if text else []  # noqa: E731
         self.literals: list[list[int]] = [encode(text) for text in self.literal_text]
         self.literals[-1] = self.literals[-1] + [int(end_token_id)]
         if any(not lit for lit in self.literals):
-            raise ValueError("caption grammar: every slot must be preceded and followed by literal text (a value's end is read "
-                             f"from the literal's first token); template {template!r}")
-        self.tries = [SlotTrie.build(slot, {v: encode(self.spell(i, v)) for v in self.spec.vocab[slot]})
-                      for i, slot in enumerate(self.slots)]
+            raise ValueError(
+                "caption grammar: every slot must be preceded and followed by literal text (a value's end is read "
+                f"from the literal's first token); template {template!r}"
+            )
+        self.tries = [
+            SlotTrie.build(slot, {v: encode(self.spell(i, v)) for v in self.spec.vocab[slot]})
+            for i, slot in enumerate(self.slots)
+        ]
         for i, trie in enumerate(self.tries):
             closing = self.literals[i + 1][0]
             if any(closing in kids for kids in trie.children.values()):
-                raise ValueError(f"caption grammar: the token after slot {trie.slot!r} also continues one of its values")
+                raise ValueError(
+                    f"caption grammar: the token after slot {trie.slot!r} also continues one of its values"
+                )
         self._check_tokenisation()
 
     def spell(self, slot_index: int, value: str) -> str:
@@ -100,8 +107,10 @@ class CaptionGrammar:
                 whole = self.tokenizer.encode(render_caption(labels, self.spec), add_special_tokens=False)
                 pieces = self.tokens(labels)[:-1]  # without the end-of-turn token
                 if whole != pieces:
-                    raise ValueError(f"caption grammar: {slot}={value!r} does not tokenise apart from the template "
-                                     "text around it; structured decoding would not follow the training targets")
+                    raise ValueError(
+                        f"caption grammar: {slot}={value!r} does not tokenise apart from the template "
+                        "text around it; structured decoding would not follow the training targets"
+                    )
 
     # ------------------------------------------------------------------ the automaton
     def start(self) -> tuple[list[int], State]:

@@ -37,7 +37,9 @@ def _tiles(vocab: int, chunk: int) -> range:
     return range(0, vocab, chunk)
 
 
-def _log_normaliser(hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor, chunk: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _log_normaliser(
+    hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor, chunk: int
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Pass 1: ``(K,)`` log-sum-exp and ``(K,)`` target logit, both fp32, from tiles of ``weight`` (compute dtype).
 
     Per tile, in place on its logits in the compute dtype: the row max, ``exp(logits - max)`` and its sum (fp32
@@ -47,7 +49,7 @@ def _log_normaliser(hidden: torch.Tensor, weight: torch.Tensor, targets: torch.T
     target_logit = torch.zeros(rows, dtype=hidden.dtype, device=hidden.device)
     maxima, sums = [], []
     for start in _tiles(weight.shape[0], chunk):
-        logits = hidden @ weight[start:start + chunk].t()  # (K, chunk), compute dtype
+        logits = hidden @ weight[start : start + chunk].t()  # (K, chunk), compute dtype
         local = targets - start
         inside = (local >= 0) & (local < logits.shape[1])  # rows whose target lies in this tile (no host sync)
         picked = logits.gather(1, local.clamp(0, logits.shape[1] - 1)[:, None]).squeeze(1)
@@ -59,8 +61,17 @@ def _log_normaliser(hidden: torch.Tensor, weight: torch.Tensor, targets: torch.T
     return torch.logsumexp(partial, dim=-1), target_logit.float()
 
 
-def _gradient_pass(h: torch.Tensor, w: torch.Tensor, hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor,
-                   lse: torch.Tensor, rows: int, chunk: int, grad_weight: torch.Tensor | None) -> torch.Tensor:
+def _gradient_pass(
+    h: torch.Tensor,
+    w: torch.Tensor,
+    hidden: torch.Tensor,
+    weight: torch.Tensor,
+    targets: torch.Tensor,
+    lse: torch.Tensor,
+    rows: int,
+    chunk: int,
+    grad_weight: torch.Tensor | None,
+) -> torch.Tensor:
     """Pass 2 over the vocabulary tiles for k of the ``rows`` rows (``h``, ``hidden`` (k, H) in the compute dtype and
     as given, their ``targets`` and ``lse`` (k,)): returns their ``(softmax - onehot) / rows @ weight`` (k, H) fp32 and
     writes ``(softmax - onehot).T / rows @ hidden`` into ``grad_weight`` (V, H) fp32, when given.
@@ -73,11 +84,11 @@ def _gradient_pass(h: torch.Tensor, w: torch.Tensor, hidden: torch.Tensor, weigh
     h_fixed = (h.float() * fix[:, None]).to(h.dtype)  # (k, H)
     grad_hidden = torch.zeros(h.shape, dtype=torch.float32, device=h.device)
     for start in _tiles(w.shape[0], chunk):
-        tile = w[start:start + chunk]
+        tile = w[start : start + chunk]
         probs = (h @ tile.t()).sub_(shift[:, None]).exp_()  # (k, chunk), softmax / fix
         grad_hidden += probs @ tile
         if grad_weight is not None:
-            grad_weight[start:start + chunk] = probs.t() @ h_fixed  # every row of grad_weight is written
+            grad_weight[start : start + chunk] = probs.t() @ h_fixed  # every row of grad_weight is written
     grad_hidden *= fix[:, None]
     grad_hidden -= weight[targets].float() / rows  # the one-hot part of softmax - onehot, exactly
     if grad_weight is not None:
@@ -92,12 +103,15 @@ class _LinearCrossEntropy(torch.autograd.Function):
         lse, target_logit = _log_normaliser(h, w, targets, chunk)
         rows = hidden.shape[0]
         row_loss = lse - target_logit  # (K,) fp32
-        grad_weight = torch.empty(weight.shape, dtype=torch.float32, device=weight.device) if ctx.needs_input_grad[1] else None
+        grad_weight = (
+            torch.empty(weight.shape, dtype=torch.float32, device=weight.device) if ctx.needs_input_grad[1] else None
+        )
         if skip_below > 0:  # pass 2 only for the rows at or above skip_below; the others get no gradient
             kept = (row_loss >= skip_below).nonzero().squeeze(1)  # (k,); a host sync on an accelerator
             grad_hidden = torch.zeros(hidden.shape, dtype=torch.float32, device=hidden.device)
-            grad_hidden[kept] = _gradient_pass(h[kept], w, hidden.detach()[kept], weight.detach(), targets[kept],
-                                               lse[kept], rows, chunk, grad_weight)  # k = 0: grad_weight all zero
+            grad_hidden[kept] = _gradient_pass(
+                h[kept], w, hidden.detach()[kept], weight.detach(), targets[kept], lse[kept], rows, chunk, grad_weight
+            )  # k = 0: grad_weight all zero
         else:
             grad_hidden = _gradient_pass(h, w, hidden.detach(), weight.detach(), targets, lse, rows, chunk, grad_weight)
         ctx.save_for_backward(grad_hidden, grad_weight if grad_weight is not None else torch.empty(0))
@@ -120,8 +134,13 @@ class _LinearCrossEntropy(torch.autograd.Function):
 
 
 def linear_cross_entropy(
-    hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor, *,
-    compute_dtype: torch.dtype = torch.float32, vocab_chunk: int = 1024, skip_below: float = 0.0,
+    hidden: torch.Tensor,
+    weight: torch.Tensor,
+    targets: torch.Tensor,
+    *,
+    compute_dtype: torch.dtype = torch.float32,
+    vocab_chunk: int = 1024,
+    skip_below: float = 0.0,
 ) -> torch.Tensor:
     """Mean cross-entropy of ``hidden (K, H) @ weight (V, H).T`` against ``targets (K,)`` (no bias, no ignore index).
 
@@ -129,7 +148,9 @@ def linear_cross_entropy(
     ``2 (1 - exp(-loss))`` < ``2 skip_below``), so the second pass over the vocabulary runs only for the others; the
     value, and the gradient of every other row, stay exact. 0: every row's exact gradient."""
     if hidden.dim() != 2 or weight.dim() != 2 or hidden.shape[1] != weight.shape[1]:
-        raise ValueError(f"linear_cross_entropy: hidden (K, H) and weight (V, H), got {tuple(hidden.shape)} and {tuple(weight.shape)}")
+        raise ValueError(
+            f"linear_cross_entropy: hidden (K, H) and weight (V, H), got {tuple(hidden.shape)} and {tuple(weight.shape)}"
+        )
     if targets.shape != hidden.shape[:1]:
         raise ValueError(f"linear_cross_entropy: targets {tuple(targets.shape)} for {hidden.shape[0]} rows")
     if hidden.shape[0] == 0:
@@ -145,8 +166,12 @@ def linear_cross_entropy(
 
 @torch.no_grad()
 def token_log_probs(
-    hidden: torch.Tensor, weight: torch.Tensor, targets: torch.Tensor, *,
-    compute_dtype: torch.dtype = torch.float32, vocab_chunk: int = 1024,
+    hidden: torch.Tensor,
+    weight: torch.Tensor,
+    targets: torch.Tensor,
+    *,
+    compute_dtype: torch.dtype = torch.float32,
+    vocab_chunk: int = 1024,
 ) -> torch.Tensor:
     """``(K,)`` fp32 log-probability of each target under ``log_softmax(hidden (K, H) @ weight (V, H).T)``, in tiles
     (no (K, V) logits held; no gradient)."""

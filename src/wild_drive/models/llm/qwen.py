@@ -96,8 +96,12 @@ class QwenBackbone(LLMBackbone):
         self.vocab = vocab
         self.token_rows: TokenRows | None = None
         if vocab == "trimmed":
-            self.token_rows = TokenRows(trimmed_token_ids(tokenizer, end_token_id=self.end_token_id,
-                                                          prompt_ids=self.prompt_before + self.prompt_after), tokenizer)
+            self.token_rows = TokenRows(
+                trimmed_token_ids(
+                    tokenizer, end_token_id=self.end_token_id, prompt_ids=self.prompt_before + self.prompt_after
+                ),
+                tokenizer,
+            )
             trim_embeddings(model, self.token_rows)
         if gradient_checkpointing:
             model.gradient_checkpointing_enable()
@@ -139,7 +143,10 @@ class QwenBackbone(LLMBackbone):
 
     def _decode(self, embeds: torch.Tensor, mask: torch.Tensor, positions: torch.Tensor, cache: Any = None) -> Any:
         return self.causal_lm.model(
-            inputs_embeds=embeds, attention_mask=mask, position_ids=positions, cache=cache,
+            inputs_embeds=embeds,
+            attention_mask=mask,
+            position_ids=positions,
+            cache=cache,
             use_cache=cache is not None,
         )
 
@@ -151,27 +158,40 @@ class QwenBackbone(LLMBackbone):
         if prefix_embeds.dim() != 3 or prefix_embeds.shape[-1] != self.hidden_size:
             raise ValueError(f"prefix_embeds must be (B, N, {self.hidden_size}), got {tuple(prefix_embeds.shape)}")
         if prefix_mask.shape != prefix_embeds.shape[:2]:
-            raise ValueError(f"prefix_mask {tuple(prefix_mask.shape)} does not match prefix_embeds {tuple(prefix_embeds.shape[:2])}")
+            raise ValueError(
+                f"prefix_mask {tuple(prefix_mask.shape)} does not match prefix_embeds {tuple(prefix_embeds.shape[:2])}"
+            )
         batch = prefix_embeds.shape[0]
         return [self.prompt_before] * batch, [self.prompt_after] * batch
 
     # -- the contract -----------------------------------------------------------------------------
     def forward(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, answers: Sequence[str]) -> LLMOutput:
-        hidden, layout, (rows, cols, targets) = self._teacher_forced(prefix_embeds, prefix_mask, self._answer_ids(answers),
-                                                                     plan=True)
+        hidden, layout, (rows, cols, targets) = self._teacher_forced(
+            prefix_embeds, prefix_mask, self._answer_ids(answers), plan=True
+        )
         # The head only where a target exists, in vocabulary tiles (head_loss.py): the (vocabulary x hidden)
         # head is most of the cost.
         loss = linear_cross_entropy(
-            hidden[rows, cols], self.causal_lm.lm_head.weight, self.vocab_rows(targets),  # (K, hidden), (V, hidden)
-            compute_dtype=resolve_head_dtype(self.head_dtype, hidden.device), skip_below=self.head_skip_below,
+            hidden[rows, cols],
+            self.causal_lm.lm_head.weight,
+            self.vocab_rows(targets),  # (K, hidden), (V, hidden)
+            compute_dtype=resolve_head_dtype(self.head_dtype, hidden.device),
+            skip_below=self.head_skip_below,
         )
         batch_index = torch.arange(hidden.shape[0], device=hidden.device)
         plan_state = hidden[batch_index, layout.plan_index.to(hidden.device)]  # (B, hidden)
         return LLMOutput(loss=loss, plan_state=plan_state)
 
     @torch.no_grad()
-    def text_log_likelihood(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, texts: Sequence[str], *,
-                            end: bool = False, given: str | Sequence[str] = "") -> torch.Tensor:
+    def text_log_likelihood(
+        self,
+        prefix_embeds: torch.Tensor,
+        prefix_mask: torch.Tensor,
+        texts: Sequence[str],
+        *,
+        end: bool = False,
+        given: str | Sequence[str] = "",
+    ) -> torch.Tensor:
         """(B,) fp32 summed log-probability of each answer text (teacher-forced, exact fp32 head), after the prompt
         and the bridge tokens; ``end``: with the end-of-turn token that closes an answer. Scoring candidate
         answers with it reads what the LLM believes without decoding (``benchmarks/diagnostics/caption_reading.py``).
@@ -189,8 +209,9 @@ class QwenBackbone(LLMBackbone):
             context = (self.encode([given]) if given else [[]]) * len(ids)
         else:
             context = [self.encode([text])[0] if text else [] for text in given]
-        hidden, _, (rows, cols, targets) = self._teacher_forced(prefix_embeds, prefix_mask,
-                                                                [c + row for c, row in zip(context, ids)], plan=False)
+        hidden, _, (rows, cols, targets) = self._teacher_forced(
+            prefix_embeds, prefix_mask, [c + row for c, row in zip(context, ids)], plan=False
+        )
         # label_positions lists each row's targets in order: the first len(context[row]) of them are the given text
         counts = torch.bincount(rows, minlength=len(ids))  # (B,)
         ordinal = torch.arange(rows.numel(), device=rows.device) - (counts.cumsum(0) - counts)[rows]  # (K,)
@@ -199,8 +220,9 @@ class QwenBackbone(LLMBackbone):
         log_probs = token_log_probs(hidden[rows, cols], self.causal_lm.lm_head.weight, self.vocab_rows(targets))  # (K,)
         return torch.zeros(hidden.shape[0], device=hidden.device).index_add_(0, rows, log_probs)
 
-    def _teacher_forced(self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, answer_ids: list[list[int]], *,
-                        plan: bool):
+    def _teacher_forced(
+        self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, answer_ids: list[list[int]], *, plan: bool
+    ):
         """Prompt + bridge tokens + answer ids (+ ``<|plan|>``) through the decoder: the (B, L, hidden) last hidden
         states, the layout and, on the device, the (rows, source columns, target ids) of the answer tokens."""
         before, after = self._prefix_parts(prefix_embeds, prefix_mask)
@@ -208,26 +230,40 @@ class QwenBackbone(LLMBackbone):
             raise ValueError(f"{len(answer_ids)} answers for a batch of {prefix_embeds.shape[0]}")
         device = prefix_embeds.device
         layout = build_layout(
-            before=before, after=after, prefix_mask=prefix_mask, answers=answer_ids,
-            plan_id=self.plan_token_id if plan else None, pad_id=self.pad_token_id, padding_side=self.padding_side,
+            before=before,
+            after=after,
+            prefix_mask=prefix_mask,
+            answers=answer_ids,
+            plan_id=self.plan_token_id if plan else None,
+            pad_id=self.pad_token_id,
+            padding_side=self.padding_side,
             bridge_positions=self.bridge_positions,
         )
         input_ids = layout.input_ids.to(device)
         embeds = splice(self.embed(input_ids), prefix_embeds, layout.prefix_positions)  # (B, L, hidden)
-        hidden = self._decode(embeds, layout.attention_mask.to(device), layout.position_ids.to(device)).last_hidden_state
+        hidden = self._decode(
+            embeds, layout.attention_mask.to(device), layout.position_ids.to(device)
+        ).last_hidden_state
         targets = tuple(t.to(device) for t in label_positions(layout.labels))
         return hidden, layout, targets
 
     @torch.no_grad()
     def generate(
-        self, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor, max_new_tokens: int = 64,
+        self,
+        prefix_embeds: torch.Tensor,
+        prefix_mask: torch.Tensor,
+        max_new_tokens: int = 64,
         padding_side: str = "left",
     ) -> tuple[list[str], torch.Tensor]:
         """Greedy answers (KV cache) and ``s`` read after feeding ``<|plan|>``: (texts, (B, hidden))."""
         before, after = self._prefix_parts(prefix_embeds, prefix_mask)
         device = prefix_embeds.device
         layout = build_layout(
-            before=before, after=after, prefix_mask=prefix_mask, pad_id=self.pad_token_id, padding_side=padding_side,
+            before=before,
+            after=after,
+            prefix_mask=prefix_mask,
+            pad_id=self.pad_token_id,
+            padding_side=padding_side,
             bridge_positions=self.bridge_positions,
         )
         from transformers import DynamicCache
@@ -262,7 +298,9 @@ class QwenBackbone(LLMBackbone):
             closing = torch.full_like(finished, self.end_token_id, dtype=torch.long)
             step(torch.where(finished, self.pad_token_id, closing), ~finished)
         plan_state = step(torch.full_like(finished, self.plan_token_id, dtype=torch.long), torch.ones_like(finished))
-        texts = self._texts(torch.stack(generated, dim=1) if generated else torch.empty(mask.shape[0], 0, dtype=torch.long))
+        texts = self._texts(
+            torch.stack(generated, dim=1) if generated else torch.empty(mask.shape[0], 0, dtype=torch.long)
+        )
         return texts, plan_state
 
     def _texts(self, tokens: torch.Tensor) -> list[str]:
@@ -277,8 +315,10 @@ class QwenBackbone(LLMBackbone):
     def save_pretrained(self, directory: str) -> None:
         """The Hugging Face model (LoRA merged into a copy if on) and the tokenizer, for ``from_pretrained``."""
         if self.token_rows is not None:
-            raise ValueError("save_pretrained: with llm.vocab=trimmed the model's rows are not the tokenizer's ids, so "
-                             "a Hugging Face snapshot of it would decode to other text; export a llm.vocab=full model")
+            raise ValueError(
+                "save_pretrained: with llm.vocab=trimmed the model's rows are not the tokenizer's ids, so "
+                "a Hugging Face snapshot of it would decode to other text; export a llm.vocab=full model"
+            )
         model = self.model
         if hasattr(model, "merge_and_unload"):
             import copy

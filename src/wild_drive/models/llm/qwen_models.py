@@ -25,12 +25,20 @@ DEFAULT_LORA = {"r": 16, "alpha": 16, "dropout": 0.05, "target_modules": list(DE
 # Architecture of the released checkpoints (their config.json), for ``init: random``.
 QWEN2_5_SHAPES: dict[str, dict[str, Any]] = {
     "Qwen/Qwen2.5-0.5B-Instruct": dict(
-        hidden_size=896, intermediate_size=4864, num_hidden_layers=24, num_attention_heads=14,
-        num_key_value_heads=2, tie_word_embeddings=True,
+        hidden_size=896,
+        intermediate_size=4864,
+        num_hidden_layers=24,
+        num_attention_heads=14,
+        num_key_value_heads=2,
+        tie_word_embeddings=True,
     ),
     "Qwen/Qwen2.5-3B-Instruct": dict(
-        hidden_size=2048, intermediate_size=11008, num_hidden_layers=36, num_attention_heads=16,
-        num_key_value_heads=2, tie_word_embeddings=True,
+        hidden_size=2048,
+        intermediate_size=11008,
+        num_hidden_layers=36,
+        num_attention_heads=16,
+        num_key_value_heads=2,
+        tie_word_embeddings=True,
     ),
 }
 
@@ -40,8 +48,15 @@ def qwen2_config(**shape: Any) -> Any:
     from transformers import Qwen2Config
 
     defaults = dict(
-        vocab_size=QWEN_VOCAB_SIZE, max_position_embeddings=32768, rope_theta=1_000_000.0, rms_norm_eps=1e-6,
-        hidden_act="silu", bos_token_id=151643, eos_token_id=151645, pad_token_id=151643, use_sliding_window=False,
+        vocab_size=QWEN_VOCAB_SIZE,
+        max_position_embeddings=32768,
+        rope_theta=1_000_000.0,
+        rms_norm_eps=1e-6,
+        hidden_act="silu",
+        bos_token_id=151643,
+        eos_token_id=151645,
+        pad_token_id=151643,
+        use_sliding_window=False,
     )
     config = Qwen2Config(**{**defaults, **shape})
     config._attn_implementation = "sdpa"
@@ -95,7 +110,10 @@ def _quantization(load_in_4bit: bool) -> dict[str, Any]:
     from transformers import BitsAndBytesConfig
 
     quant = BitsAndBytesConfig(
-        load_in_4bit=True, bnb_4bit_quant_type="nf4", bnb_4bit_compute_dtype=torch.bfloat16, bnb_4bit_use_double_quant=True
+        load_in_4bit=True,
+        bnb_4bit_quant_type="nf4",
+        bnb_4bit_compute_dtype=torch.bfloat16,
+        bnb_4bit_use_double_quant=True,
     )
     return {"quantization_config": quant, "device_map": {"": torch.cuda.current_device()}}
 
@@ -147,10 +165,18 @@ class PretrainedQwen(QwenBackbone):
 
             model = prepare_model_for_kbit_training(model, use_gradient_checkpointing=gradient_checkpointing)
         super().__init__(
-            model=model, tokenizer=tokenizer, pretrained=init == "pretrained", lora=lora, questions=questions,
-            system_prompt=system_prompt, instruction=instruction, padding_side=padding_side,
-            gradient_checkpointing=gradient_checkpointing, head_dtype=head_dtype,
-            head_skip_below=head_skip_below, bridge_positions=bridge_positions,
+            model=model,
+            tokenizer=tokenizer,
+            pretrained=init == "pretrained",
+            lora=lora,
+            questions=questions,
+            system_prompt=system_prompt,
+            instruction=instruction,
+            padding_side=padding_side,
+            gradient_checkpointing=gradient_checkpointing,
+            head_dtype=head_dtype,
+            head_skip_below=head_skip_below,
+            bridge_positions=bridge_positions,
         )
 
     def _load(
@@ -162,8 +188,11 @@ class PretrainedQwen(QwenBackbone):
         kwargs = _quantization(load_in_4bit)
         torch_dtype = _torch_dtype(dtype)
         model = Qwen2ForCausalLM.from_pretrained(
-            snapshot, local_files_only=True, dtype=torch_dtype if torch_dtype is not None else "auto",
-            attn_implementation="sdpa", **kwargs,
+            snapshot,
+            local_files_only=True,
+            dtype=torch_dtype if torch_dtype is not None else "auto",
+            attn_implementation="sdpa",
+            **kwargs,
         )
         tokenizer = AutoTokenizer.from_pretrained(snapshot, local_files_only=True)
         log.info("loaded %s from %s", self.model_id, snapshot)
@@ -217,12 +246,24 @@ class Qwen2Tiny(QwenBackbone):
                 f"and num_heads by num_kv_heads {num_kv_heads}"
             )
         config = qwen2_config(
-            hidden_size=hidden_size, intermediate_size=intermediate_size, num_hidden_layers=num_layers,
-            num_attention_heads=num_heads, num_key_value_heads=num_kv_heads, tie_word_embeddings=True,
+            hidden_size=hidden_size,
+            intermediate_size=intermediate_size,
+            num_hidden_layers=num_layers,
+            num_attention_heads=num_heads,
+            num_key_value_heads=num_kv_heads,
+            tie_word_embeddings=True,
         )
         super().__init__(
-            model=_random_model(config, dtype, seed), tokenizer=build_qwen2_5_tokenizer(cache_dir), pretrained=False,
-            lora=lora, questions=questions, system_prompt=system_prompt, instruction=instruction,
-            padding_side=padding_side, head_dtype=head_dtype, head_skip_below=head_skip_below,
-            bridge_positions=bridge_positions, vocab=vocab,
+            model=_random_model(config, dtype, seed),
+            tokenizer=build_qwen2_5_tokenizer(cache_dir),
+            pretrained=False,
+            lora=lora,
+            questions=questions,
+            system_prompt=system_prompt,
+            instruction=instruction,
+            padding_side=padding_side,
+            head_dtype=head_dtype,
+            head_skip_below=head_skip_below,
+            bridge_positions=bridge_positions,
+            vocab=vocab,
         )

@@ -73,6 +73,9 @@ class TemporalSpeculativeDecoder(StructuredDecoder):
     def acceptance(self) -> dict[str, float]:
         """Slots taken whole from the drafts over slots drafted; frames; decoder forward passes per decoding call
         (structured decoding without drafts: one per decision, and one for the planning token)."""
-        return {"acceptance_rate": self.accepted / self.drafted if self.drafted else float("nan"),
-                "drafted_slots": self.drafted, "frames": self.frames,
-                "passes_per_call": self.passes / self.calls if self.calls else float("nan")}
+        return {
+            "acceptance_rate": self.accepted / self.drafted if self.drafted else float("nan"),
+            "drafted_slots": self.drafted,
+            "frames": self.frames,
+            "passes_per_call": self.passes / self.calls if self.calls else float("nan"),
+        }

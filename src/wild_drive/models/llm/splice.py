@@ -22,13 +22,13 @@ BRIDGE_POSITIONS = ("attended", "slots")  # what a masked bridge token counts in
 
 @dataclass
 class SpliceLayout:
-    input_ids: torch.Tensor         # (B, L) long; pad id at padding and prefix slots
-    attention_mask: torch.Tensor    # (B, L) bool; prefix slots follow prefix_mask
-    position_ids: torch.Tensor      # (B, L) long; index among attended tokens
-    labels: torch.Tensor            # (B, L) long; answer ids at answer positions, IGNORE_INDEX elsewhere
+    input_ids: torch.Tensor  # (B, L) long; pad id at padding and prefix slots
+    attention_mask: torch.Tensor  # (B, L) bool; prefix slots follow prefix_mask
+    position_ids: torch.Tensor  # (B, L) long; index among attended tokens
+    labels: torch.Tensor  # (B, L) long; answer ids at answer positions, IGNORE_INDEX elsewhere
     prefix_positions: torch.Tensor  # (B, N) long; column of bridge token n in row b
     plan_index: torch.Tensor | None  # (B,) long; column of the planning token, None without one
-    last_index: torch.Tensor        # (B,) long; column of each row's last real token
+    last_index: torch.Tensor  # (B,) long; column of each row's last real token
 
 
 def position_ids_from_mask(mask: torch.Tensor) -> torch.Tensor:
@@ -111,7 +111,9 @@ def splice(token_embeds: torch.Tensor, prefix_embeds: torch.Tensor, prefix_posit
         )
     batch, num_prefix = prefix_positions.shape
     rows = torch.arange(batch, device=token_embeds.device)[:, None].expand(batch, num_prefix)
-    return token_embeds.index_put((rows, prefix_positions.to(token_embeds.device)), prefix_embeds.to(token_embeds.dtype))
+    return token_embeds.index_put(
+        (rows, prefix_positions.to(token_embeds.device)), prefix_embeds.to(token_embeds.dtype)
+    )
 
 
 def label_positions(labels: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

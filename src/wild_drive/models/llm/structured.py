@@ -29,9 +29,9 @@ from wild_drive.models.llm.caption_grammar import DONE, CaptionGrammar, State
 @dataclass
 class Decoded:
     texts: list[str]
-    plan_state: torch.Tensor          # (B, hidden) at <|plan|>
-    labels: list[dict[str, str]]       # slot values per row
-    forward_passes: int                # decoder calls for the batch (prefix cache excluded)
+    plan_state: torch.Tensor  # (B, hidden) at <|plan|>
+    labels: list[dict[str, str]]  # slot values per row
+    forward_passes: int  # decoder calls for the batch (prefix cache excluded)
     accepted_slots: list[int] = field(default_factory=list)  # per row: draft slots accepted (drafts only)
 
 
@@ -40,17 +40,17 @@ class _Rows:
     """What the batch has fed so far: the cache, the attention mask over it, each row's automaton state."""
 
     cache: Any
-    mask: torch.Tensor             # (B, L) bool over every cached column
-    slots: torch.Tensor            # (B, L) bool, masked bridge tokens that keep a position (bridge_positions="slots")
+    mask: torch.Tensor  # (B, L) bool over every cached column
+    slots: torch.Tensor  # (B, L) bool, masked bridge tokens that keep a position (bridge_positions="slots")
     states: list[State]
-    pending: list[list[int]]       # tokens each row feeds next (the last chosen token and the forced run after it)
+    pending: list[list[int]]  # tokens each row feeds next (the last chosen token and the forced run after it)
     values: list[dict[str, str]]
-    plan_state: torch.Tensor       # (B, hidden), filled as rows finish
+    plan_state: torch.Tensor  # (B, hidden), filled as rows finish
     done: list[bool]
     drafts: list[dict[str, str] | None]
     # per row, the drafted decisions inside its pending tokens: (index in pending, state decided at, drafted token)
     checks: list[list[tuple[int, State, int]]]
-    accepted: list[int]            # per row, slots taken whole from its draft
+    accepted: list[int]  # per row, slots taken whole from its draft
 
 
 def head_rows(llm: Any, token_ids: torch.Tensor) -> torch.Tensor:
@@ -84,27 +84,45 @@ class StructuredDecoder:
             self._grammar = (id(llm.tokenizer), CaptionGrammar(llm.tokenizer, llm.end_token_id, self.spec))
         return self._grammar[1]
 
-    def prefix_cache(self, llm: Any, device: torch.device, dtype: torch.dtype) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    def prefix_cache(
+        self, llm: Any, device: torch.device, dtype: torch.dtype
+    ) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """Per layer (keys, values) ``(1, kv_heads, P, head_dim)`` of the prompt before the bridge tokens; computed
         again when the model's modules change (a quantised copy) or the device, dtype or autocast does."""
         layers = llm.causal_lm.model.layers
         autocast = torch.get_autocast_dtype(device.type) if torch.is_autocast_enabled(device.type) else None
-        key = (id(llm), id(layers[0].self_attn.q_proj), id(layers[-1].mlp.down_proj), device, dtype, autocast,
-               tuple(llm.prompt_before))
+        key = (
+            id(llm),
+            id(layers[0].self_attn.q_proj),
+            id(layers[-1].mlp.down_proj),
+            device,
+            dtype,
+            autocast,
+            tuple(llm.prompt_before),
+        )
         if self._prefix is None or self._prefix[0] != key:
             from transformers import DynamicCache
 
             cache = DynamicCache()
             ids = torch.tensor([llm.prompt_before], device=device)  # (1, P)
-            llm._decode(llm.embed(ids).to(dtype), torch.ones_like(ids, dtype=torch.bool),
-                        torch.arange(ids.shape[1], device=device)[None], cache)
+            llm._decode(
+                llm.embed(ids).to(dtype),
+                torch.ones_like(ids, dtype=torch.bool),
+                torch.arange(ids.shape[1], device=device)[None],
+                cache,
+            )
             self._prefix = (key, [(layer.keys, layer.values) for layer in cache.layers])
         return self._prefix[1]
 
     # ------------------------------------------------------------------ decoding
     @torch.no_grad()
-    def decode(self, llm: Any, prefix_embeds: torch.Tensor, prefix_mask: torch.Tensor,
-               drafts: list[dict[str, str] | None] | None = None) -> Decoded:
+    def decode(
+        self,
+        llm: Any,
+        prefix_embeds: torch.Tensor,
+        prefix_mask: torch.Tensor,
+        drafts: list[dict[str, str] | None] | None = None,
+    ) -> Decoded:
         from transformers import DynamicCache
 
         from wild_drive.build.qa import render_caption
@@ -118,14 +136,22 @@ class StructuredDecoder:
         embed_dtype = llm.embed(torch.full((1, 1), llm.pad_token_id, device=device)).dtype
         cache = DynamicCache()
         for index, (keys, values) in enumerate(self.prefix_cache(llm, device, embed_dtype)):
-            cache.update(keys.expand(batch, -1, -1, -1).contiguous(), values.expand(batch, -1, -1, -1).contiguous(), index)
+            cache.update(
+                keys.expand(batch, -1, -1, -1).contiguous(), values.expand(batch, -1, -1, -1).contiguous(), index
+            )
         start_tokens, start_state = grammar.start()
         rows = _Rows(
-            cache=cache, mask=torch.ones(batch, len(llm.prompt_before), dtype=torch.bool, device=device),
+            cache=cache,
+            mask=torch.ones(batch, len(llm.prompt_before), dtype=torch.bool, device=device),
             slots=torch.zeros(batch, len(llm.prompt_before), dtype=torch.bool, device=device),
-            states=[start_state] * batch, pending=[list(start_tokens) for _ in range(batch)],
-            values=[{} for _ in range(batch)], plan_state=prefix_embeds.new_zeros(batch, llm.hidden_size).float(),
-            done=[False] * batch, drafts=drafts, checks=[[] for _ in range(batch)], accepted=[0] * batch,
+            states=[start_state] * batch,
+            pending=[list(start_tokens) for _ in range(batch)],
+            values=[{} for _ in range(batch)],
+            plan_state=prefix_embeds.new_zeros(batch, llm.hidden_size).float(),
+            done=[False] * batch,
+            drafts=drafts,
+            checks=[[] for _ in range(batch)],
+            accepted=[0] * batch,
         )
         for b in range(batch):
             self._extend_draft(llm, grammar, rows, b)
@@ -136,7 +162,9 @@ class StructuredDecoder:
         lead_slots = torch.zeros_like(lead_mask)
         if getattr(llm, "bridge_positions", "attended") == "slots":
             lead_slots[:, : prefix_mask.shape[1]] = ~prefix_mask.bool()
-        hidden, columns = self._feed(llm, rows, lead, lead_mask, lead_slots)  # (B, W, hidden), (B,) first pending column
+        hidden, columns = self._feed(
+            llm, rows, lead, lead_mask, lead_slots
+        )  # (B, W, hidden), (B,) first pending column
         self._decide(llm, grammar, rows, hidden, columns)
         passes = 1
         while not all(rows.done):
@@ -144,11 +172,22 @@ class StructuredDecoder:
             self._decide(llm, grammar, rows, hidden, columns)
             passes += 1
         texts = [render_caption(values, grammar.spec) for values in rows.values]
-        return Decoded(texts, rows.plan_state.to(prefix_embeds.dtype), rows.values, passes,
-                       rows.accepted if any(d is not None for d in drafts) else [])
+        return Decoded(
+            texts,
+            rows.plan_state.to(prefix_embeds.dtype),
+            rows.values,
+            passes,
+            rows.accepted if any(d is not None for d in drafts) else [],
+        )
 
-    def _feed(self, llm: Any, rows: _Rows, lead: torch.Tensor | None = None, lead_mask: torch.Tensor | None = None,
-              lead_slots: torch.Tensor | None = None):
+    def _feed(
+        self,
+        llm: Any,
+        rows: _Rows,
+        lead: torch.Tensor | None = None,
+        lead_mask: torch.Tensor | None = None,
+        lead_slots: torch.Tensor | None = None,
+    ):
         """One decoder call on every row's pending tokens (after ``lead`` embeddings, first pass only); returns the
         ``(B, W, hidden)`` hidden states of the pending tokens and ``(B,)`` their first column in the cache mask."""
         batch, device = rows.mask.shape[0], rows.mask.device
@@ -162,7 +201,11 @@ class StructuredDecoder:
         embeds = llm.embed(ids)  # (B, W, hidden)
         lead_width, slots = 0, torch.zeros_like(real)
         if lead is not None:
-            embeds, real, lead_width = torch.cat((lead, embeds), dim=1), torch.cat((lead_mask, real), dim=1), lead.shape[1]
+            embeds, real, lead_width = (
+                torch.cat((lead, embeds), dim=1),
+                torch.cat((lead_mask, real), dim=1),
+                lead.shape[1],
+            )
             slots = torch.cat((lead_slots, slots), dim=1)
         start = rows.mask.shape[1]
         rows.mask = torch.cat((rows.mask, real), dim=1)
@@ -181,8 +224,10 @@ class StructuredDecoder:
         head = llm.causal_lm.get_output_embeddings()
         key = (id(llm), id(head), device)
         if self._head is None or self._head[0] != key:
-            tokens = sorted({t for trie in grammar.tries for kids in trie.children.values() for t in kids}
-                            | {lit[0] for lit in grammar.literals[1:]})
+            tokens = sorted(
+                {t for trie in grammar.tries for kids in trie.children.values() for t in kids}
+                | {lit[0] for lit in grammar.literals[1:]}
+            )
             rows = head_rows(llm, torch.tensor(tokens)).to(device)
             self._head = (key, ({t: i for i, t in enumerate(tokens)}, rows))
         return self._head[1]
@@ -194,20 +239,30 @@ class StructuredDecoder:
         ids = torch.tensor([list(o) + [o[0]] * (width - len(o)) for o in options])  # (K, C)
         rows = torch.tensor([[index[t] for t in row] for row in ids.tolist()], device=hidden.device)  # (K, C)
         logits = torch.einsum("kh,kch->kc", hidden.float(), table[rows])
-        allowed = torch.arange(width, device=hidden.device)[None] < torch.tensor([len(o) for o in options],
-                                                                               device=hidden.device)[:, None]
+        allowed = (
+            torch.arange(width, device=hidden.device)[None]
+            < torch.tensor([len(o) for o in options], device=hidden.device)[:, None]
+        )
         picks = logits.masked_fill(~allowed, float("-inf")).argmax(-1).tolist()
         return [options[k][p] for k, p in enumerate(picks)]
 
-    def _decide(self, llm: Any, grammar: CaptionGrammar, rows: _Rows, hidden: torch.Tensor,
-                columns: torch.Tensor) -> None:
+    def _decide(
+        self, llm: Any, grammar: CaptionGrammar, rows: _Rows, hidden: torch.Tensor, columns: torch.Tensor
+    ) -> None:
         """After a pass: check each row's drafted decisions (all rows' in one head product), then rows that fed
         ``<|plan|>`` keep its state and the others choose at their decision."""
         start = int(columns[0])  # every row's pending began at the same column
         fed = rows.mask[:, start:].sum(-1).tolist()  # real tokens each row fed
         checks = [(b, index, state, token) for b in range(len(rows.states)) for index, state, token in rows.checks[b]]
-        picks = self._choose(llm, torch.stack([hidden[b, i - 1] for b, i, _, _ in checks]),
-                             [grammar.options(state) for _, _, state, _ in checks]) if checks else []
+        picks = (
+            self._choose(
+                llm,
+                torch.stack([hidden[b, i - 1] for b, i, _, _ in checks]),
+                [grammar.options(state) for _, _, state, _ in checks],
+            )
+            if checks
+            else []
+        )
         verified: dict[int, list[tuple[int, State, int, int]]] = {}
         for (b, index, state, token), pick in zip(checks, picks):
             verified.setdefault(b, []).append((index, state, token, pick))
@@ -224,8 +279,11 @@ class StructuredDecoder:
             else:
                 deciding.append((b, last))
         if deciding:
-            picks = self._choose(llm, torch.stack([hidden[b, last] for b, last in deciding]),
-                                 [grammar.options(rows.states[b]) for b, _ in deciding])
+            picks = self._choose(
+                llm,
+                torch.stack([hidden[b, last] for b, last in deciding]),
+                [grammar.options(rows.states[b]) for b, _ in deciding],
+            )
             for (b, _), token in zip(deciding, picks):
                 self._take(llm, grammar, rows, b, token)
 
@@ -236,7 +294,7 @@ class StructuredDecoder:
         rows.checks[b] = []
         for index, state, token, pick in checked:
             if pick != token:
-                rows.mask[b, start + index:] = False
+                rows.mask[b, start + index :] = False
                 rows.states[b] = state
                 self._take(llm, grammar, rows, b, pick)
                 return False

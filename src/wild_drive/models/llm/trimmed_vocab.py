@@ -87,7 +87,8 @@ class TokenRows(nn.Module):
             raise OutsideVocabularyError(
                 f"llm.vocab=trimmed: the text {text!r} has tokens outside the trimmed vocabulary ({tokens}; ids "
                 f"{missing[:8]}); it keeps only what the OR-C2P prompt and answers can produce (llm.vocab=full keeps "
-                "every id)")
+                "every id)"
+            )
 
     def rows(self, ids: torch.Tensor) -> torch.Tensor:
         """Qwen2.5 ids (any shape) -> rows (same shape); an id without a row is an :class:`OutsideVocabularyError`."""
@@ -108,7 +109,8 @@ class TokenRows(nn.Module):
             raise ValueError(
                 f"llm.vocab=trimmed: the weights' trimmed vocabulary ({stored.numel()} ids) is not the one this "
                 f"code derives from the OR-C2P spec and the prompt ({len(self)} ids): the spec, the prompt or the "
-                "tokenizer changed since they were trained, so their rows would stand for other tokens")
+                "tokenizer changed since they were trained, so their rows would stand for other tokens"
+            )
 
 
 def trim_embeddings(model: Any, rows: TokenRows) -> None:

@@ -1,10 +1,10 @@
 """The planner contract: a context vector -> multimodal trajectories, and the planner's own loss.
 
-    pred = planner(context)               # context (B, C): the LLM planning token's state ``s``
-                                          # or pooled encoder features (classical baselines)
-    pred["trajs"]   # (B, M, T, 2) ego-frame [x, y] metres at the horizons
-    pred["logits"]  # (B, M) mode scores (unnormalised)
-    loss = planner.loss(pred, target, mask)  # target (B, T, 2), mask (B, T) bool -> scalar
+pred = planner(context)               # context (B, C): the LLM planning token's state ``s``
+                                      # or pooled encoder features (classical baselines)
+pred["trajs"]   # (B, M, T, 2) ego-frame [x, y] metres at the horizons
+pred["logits"]  # (B, M) mode scores (unnormalised)
+loss = planner.loss(pred, target, mask)  # target (B, T, 2), mask (B, T) bool -> scalar
 """
 
 from __future__ import annotations
@@ -42,7 +42,11 @@ class Planner(nn.Module):
 def context_mlp(in_dim: int, hidden_dim: int, out_dim: int, *, dropout: float = 0.0) -> nn.Sequential:
     """Two linear layers with a GELU: the context -> latent map every planner starts with."""
     return nn.Sequential(
-        nn.LayerNorm(in_dim), nn.Linear(in_dim, hidden_dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden_dim, out_dim)
+        nn.LayerNorm(in_dim),
+        nn.Linear(in_dim, hidden_dim),
+        nn.GELU(),
+        nn.Dropout(dropout),
+        nn.Linear(hidden_dim, out_dim),
     )
 
 

@@ -39,7 +39,9 @@ class CoverNetPlanner(Planner):
         hidden_dim: int = 256,
         dropout: float = 0.0,
     ) -> None:
-        lattice = load_trajectory_set(trajectory_set, num_steps=len(tuple(horizons)), argument="covernet.trajectory_set")
+        lattice = load_trajectory_set(
+            trajectory_set, num_steps=len(tuple(horizons)), argument="covernet.trajectory_set"
+        )
         super().__init__(context_dim=context_dim, horizons=horizons, num_modes=lattice.shape[0])
         self.register_buffer("lattice", lattice)  # (K, T, 2)
         self.head = context_mlp(context_dim, hidden_dim, self.num_modes, dropout=dropout)

@@ -18,7 +18,13 @@ from torch import nn
 
 from wild_drive.batch import HORIZONS_S
 from wild_drive.models.planners.base import Planner, check_context, context_mlp
-from wild_drive.models.planners.losses import average_displacement, last_valid_index, masked_mean, mean_over_valid, select_mode
+from wild_drive.models.planners.losses import (
+    average_displacement,
+    last_valid_index,
+    masked_mean,
+    mean_over_valid,
+    select_mode,
+)
 from wild_drive.registry import register
 
 
@@ -54,8 +60,13 @@ def mtp_best_mode(
 
 
 def mtp_loss(
-    pred: dict[str, torch.Tensor], target: torch.Tensor, mask: torch.Tensor, *,
-    angle_threshold_degrees: float = 5.0, regression_weight: float = 1.0, no_candidate: str = "random",
+    pred: dict[str, torch.Tensor],
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    *,
+    angle_threshold_degrees: float = 5.0,
+    regression_weight: float = 1.0,
+    no_candidate: str = "random",
 ) -> torch.Tensor:
     trajs, logits = pred["trajs"], pred["logits"]
     with torch.no_grad():
@@ -91,8 +102,11 @@ class MTPPlanner(Planner):
         self.regression_weight = float(regression_weight)
         self.no_candidate = no_candidate
         steps = len(self.horizons)
-        self.head = nn.Sequential(context_mlp(context_dim, hidden_dim, hidden_dim, dropout=dropout), nn.GELU(),
-                                  nn.Linear(hidden_dim, num_modes * (steps * 2 + 1)))
+        self.head = nn.Sequential(
+            context_mlp(context_dim, hidden_dim, hidden_dim, dropout=dropout),
+            nn.GELU(),
+            nn.Linear(hidden_dim, num_modes * (steps * 2 + 1)),
+        )
 
     def forward(self, context: torch.Tensor) -> dict[str, torch.Tensor]:
         check_context(self, context)
@@ -103,6 +117,10 @@ class MTPPlanner(Planner):
 
     def loss(self, pred: dict[str, torch.Tensor], target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return mtp_loss(
-            pred, target, mask, angle_threshold_degrees=self.angle_threshold_degrees,
-            regression_weight=self.regression_weight, no_candidate=self.no_candidate,
+            pred,
+            target,
+            mask,
+            angle_threshold_degrees=self.angle_threshold_degrees,
+            regression_weight=self.regression_weight,
+            no_candidate=self.no_candidate,
         )

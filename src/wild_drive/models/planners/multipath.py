@@ -22,7 +22,11 @@ from wild_drive.registry import register
 
 
 def anchor_loss(
-    pred: dict[str, torch.Tensor], anchors: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, *,
+    pred: dict[str, torch.Tensor],
+    anchors: torch.Tensor,
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    *,
     regression_weight: float = 1.0,
 ) -> torch.Tensor:
     batch = target.shape[0]
