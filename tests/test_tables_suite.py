@@ -82,7 +82,7 @@ def test_each_tables_runs_give_its_files_and_a_rerun_resumes_only_what_is_missin
             else:
                 assert row["status"] == "ok", row
     conditions = [r for r in _rows(out / "robustness.csv") if r["group"].startswith("weather: ")]
-    assert sum(r["status"] == "ok" for r in conditions) == 3  # the test sequence's weather, for each of the 3 models
+    assert sum(r["status"] == "ok" for r in conditions) == 4  # the test sequence's weather, for each of the 4 models
     header = (out / "captioning.md").read_text()
     assert "python -m wild_drive.tables.suite" in header and "git " in header
     captioning = {r["experiment"]: r for r in _rows(out / "captioning.csv")}

@@ -383,7 +383,11 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                         seconds = {k: statistics.median(stages[k]) for k in (*STAGES, "total")}
                         key = (size, "pipeline", name, 1)
                         if key not in flops_of:
-                            with flop_counter() as counter, stage_meter(model, counter.get_total_flops) as flops:
+                            with (
+                                torch.no_grad(),
+                                flop_counter() as counter,
+                                stage_meter(model, counter.get_total_flops) as flops,
+                            ):
                                 model.predict(one, decoder=decoder)
                             flops_of[key] = dict(flops)
                         row = {

@@ -54,7 +54,9 @@ class SeedCompression(BranchPooling, CrossAttentionBlock):
 
     def forward(self, values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         batch, tasks, branches, k, dim = values.shape
-        seeds = self.seeds[None].expand(batch, -1, -1, -1, -1).reshape(batch * tasks * branches, -1, dim)
+        # a copy, not a view of the parameter: a view made under no_grad requires grad without a grad_fn, which
+        # module hooks (FlopCounterMode's tracker) refuse
+        seeds = self.seeds.repeat(batch, 1, 1, 1).reshape(batch * tasks * branches, -1, dim)
         out = super().forward(seeds, values.reshape(-1, k, dim), mask.reshape(-1, k))  # (B*T*E, S, C)
         return out.view(batch, tasks, branches, -1, dim)
 
