@@ -314,4 +314,6 @@ def test_a_submitit_local_multirun_completes_a_table_and_resumes_a_killed_job(ti
     assert jobs.count("seed 0 encoder stage") == 1 and jobs.count("seed 0 qformer_tiny training") == 1
     assert all(ok for _, ok in _timings(sweep)) and len(jobs) == 1 + 2 * 4
     rows = _collect(sweep, tmp_path / "tables")
-    assert [row["status"] for (_, key), row in rows.items() if key.startswith("clean/")] == ["ok"] * 5  # the four models and the majority class
+    assert [row["status"] for (_, key), row in rows.items() if key.startswith("clean/")] == [
+        "ok"
+    ] * 5  # the four models and the majority class
