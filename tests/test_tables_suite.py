@@ -91,7 +91,8 @@ def test_each_tables_runs_give_its_files_and_a_rerun_resumes_only_what_is_missin
     assert planning["constant velocity"]["FDE@10s (m) mean"] and planning["CoverNet (no LLM)"]["minADE@5 mean"]
     assert (out / "orc2p_statistics.md").is_file() and (out / "tables.md").is_file()
     first = _jobs(runs)
-    assert first.count("seed 0 encoder stage") == 1 and len(first) == 1 + 2 * 9  # a stage, 9 rows trained and evaluated
+    experiments = {row.experiment for table in TABLES.values() for row in table.rows}  # 18 since the variants table
+    assert first.count("seed 0 encoder stage") == 1 and len(first) == 1 + 2 * len(experiments)  # trained, evaluated
 
     # interrupted: covernet's training had not finished (no done.json / metrics.json); wild_drive_tiny's clean
     # evaluation fails this time (a scorer that does not exist)
