@@ -238,11 +238,6 @@ def _train_losses(run_dir: Path) -> list[float]:
     return [float(row["train/loss"]) for row in csv.DictReader(metrics_file.open()) if row.get("train/loss")]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a second run rebuilds the encoder token cache instead of reading it (its "
-    "fingerprint differs between two runs of the same row): a defect left open in issue 48",
-)
 def test_a_row_from_an_encoder_stage_trains_the_same_on_its_cached_encoder_tokens(tiny_orc2p: Path, tmp_path: Path):
     """``data.encoder_cache=auto``: the tokens of the stage's frozen encoders are written beside its checkpoint, one file
     per encoder and split, read by every later row; the row's losses and weights are those of the row that runs its
