@@ -7,6 +7,7 @@ defaults:
 
 task_name: bench
 sizes: [tiny, 0_5b]          # tiny | 0_5b | 3b (the experiments' components)
+prompt_layouts: null         # null: the experiment's llm.prompt_layout; [paper, text_first]: each, same weights
 variants: [hf_generate, greedy, structured, speculative_hit, speculative_miss]
 pipeline_variants: [hf_generate, structured]
 quantize: [none, int8]       # int8 on the CPU; nf4 on CUDA

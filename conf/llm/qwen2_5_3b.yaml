@@ -31,3 +31,6 @@ head_dtype: auto
 head_skip_below: 0.0
 # a masked bridge token (a hard-routed MoRo-Former branch left empty) keeps its slot's position: slots | attended
 bridge_positions: slots
+# where the bridge tokens sit in the user turn: paper = between the instruction and the questions (the paper's order);
+# text_first = after all the prompt's text, which is then one fixed prefix whose KV cache decoding computes once
+prompt_layout: paper

@@ -26,3 +26,6 @@ bridge_positions: slots
 # embedding / LM head rows: full = all 151,936 of Qwen2.5's; trimmed = only the ids the prompt, the OR-C2P answers and
 # the special tokens can produce (models/llm/trimmed_vocab.py; same tokenizer, same text in and out).
 vocab: full
+# where the bridge tokens sit in the user turn: paper = between the instruction and the questions (the paper's order);
+# text_first = after all the prompt's text, which is then one fixed prefix whose KV cache decoding computes once
+prompt_layout: paper

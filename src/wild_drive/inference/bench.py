@@ -45,8 +45,9 @@ SIZES: dict[str, tuple[str, tuple[int, int], int, str]] = {
 LLM_VARIANTS = ("hf_generate", "greedy", "structured", "speculative_hit", "speculative_miss")
 
 
-def build_model(size: str, *, cache_dir: str) -> Any:
-    """The ``size``'s experiment components with random weights (the LLM in its ``SIZES`` dtype), in eval mode."""
+def build_model(size: str, *, cache_dir: str, prompt_layout: str | None = None) -> Any:
+    """The ``size``'s experiment components with random weights (the LLM in its ``SIZES`` dtype), in eval mode;
+    ``prompt_layout`` replaces the experiment's ``llm.prompt_layout`` (same seed, so the same weights)."""
     from hydra import compose, initialize_config_dir
 
     from wild_drive.config import config_dir
@@ -55,6 +56,8 @@ def build_model(size: str, *, cache_dir: str) -> Any:
 
     experiment = SIZES[size][0]
     overrides = [f"+experiment={experiment}", f"paths.cache_dir={cache_dir}", "paths.data_dir=/nonexistent"]
+    if prompt_layout is not None:
+        overrides.append(f"llm.prompt_layout={prompt_layout}")
     if size != "tiny":
         overrides += ["camera_encoder.init=random", "llm.init=random", "llm.lora=null", f"llm.dtype={SIZES[size][3]}"]
     from hydra.core.global_hydra import GlobalHydra
@@ -276,7 +279,7 @@ def run_bench(cfg) -> list[dict[str, Any]]:
     )
     rows: list[dict[str, Any]] = []
     skipped: list[str] = []
-    flops_of: dict[tuple[Any, ...], Any] = {}  # (size, table, variant, batch) -> FLOPs: counted on the first row
+    flops_of: dict[tuple[Any, ...], Any] = {}  # (size, layout, table, variant, batch) -> FLOPs: on the first row
 
     def emit(row: dict[str, Any]) -> None:
         rows.append(row)
@@ -294,12 +297,15 @@ def run_bench(cfg) -> list[dict[str, Any]]:
             flops_of[key] = count_flops(fn)[0]
         return flops_of[key]
 
-    for size in cfg.sizes:
+    layouts = list(cfg.get("prompt_layouts") or [None])  # None: the experiment's own
+    for size, layout in [(size, layout) for size in cfg.sizes for layout in layouts]:
         started = time.perf_counter()
-        model = build_model(size, cache_dir=str(cfg.cache_dir)).to(device)
+        model = build_model(size, cache_dir=str(cfg.cache_dir), prompt_layout=layout).to(device)
         llm = model.llm
+        layout = llm.prompt_layout
         print(
-            f"\n== {size} ({SIZES[size][0]}, random weights): {sum(p.numel() for p in model.parameters()):,} params, "
+            f"\n== {size} ({SIZES[size][0]}, prompt layout {layout}, random weights): "
+            f"{sum(p.numel() for p in model.parameters()):,} params, "
             f"image {SIZES[size][1]}, {SIZES[size][2]} points; built in {time.perf_counter() - started:.1f} s"
         )
         one = synthetic_batch(size, 1).to(device)
@@ -326,12 +332,13 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                             continue
                         call = lambda: decoder(llm, bridged.tokens, bridged.mask, one)  # noqa: E731
                         seconds, _ = timed(call, int(cfg.repeats))
-                        flops = counted((size, "llm", name, 1), call)
+                        flops = counted((size, layout, "llm", name, 1), call)
                         baseline = seconds if name == "hf_generate" else baseline
                         emit(
                             {
                                 "table": "llm",
                                 "size": size,
+                                "prompt_layout": layout,
                                 "quantize": quant,
                                 "dtype": dtype,
                                 "variant": name,
@@ -354,11 +361,12 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                         mask = bridged.mask.expand(batch_size, -1).contiguous()
                         call = lambda: StructuredDecoder()(llm, tokens, mask)  # noqa: E731
                         seconds, _ = timed(call, int(cfg.repeats))
-                        flops = counted((size, "llm", "structured", batch_size), call)
+                        flops = counted((size, layout, "llm", "structured", batch_size), call)
                         emit(
                             {
                                 "table": "llm",
                                 "size": size,
+                                "prompt_layout": layout,
                                 "quantize": quant,
                                 "dtype": dtype,
                                 "variant": "structured",
@@ -381,7 +389,7 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                             for key, value in secs.items():
                                 stages.setdefault(key, []).append(value)
                         seconds = {k: statistics.median(stages[k]) for k in (*STAGES, "total")}
-                        key = (size, "pipeline", name, 1)
+                        key = (size, layout, "pipeline", name, 1)
                         if key not in flops_of:
                             with (
                                 torch.no_grad(),
@@ -393,6 +401,7 @@ def run_bench(cfg) -> list[dict[str, Any]]:
                         row = {
                             "table": "pipeline",
                             "size": size,
+                            "prompt_layout": layout,
                             "quantize": quant,
                             "dtype": dtype,
                             "variant": name,

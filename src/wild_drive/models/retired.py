@@ -23,10 +23,12 @@ RETIRED: dict[tuple[str, str], dict[str, Any]] = {
 }
 
 
-# options added with a default other than the behaviour before them (the paper-literal MoRo-Former, issue 47): a
-# checkpoint without the key was trained with this value
+# options added since (the paper-literal MoRo-Former, issue 47; the prompt layout, issue 50): a checkpoint without the
+# key was trained with this value, whatever the option's default is now
 ADDED: dict[tuple[str, str], dict[str, Any]] = {
     ("bridge", "moroformer"): {"expert_windows": True, "self_attention": "task"},
+    # issue 50: the bridge tokens between the instruction and the questions, as before the option
+    **{("llm", name): {"prompt_layout": "paper"} for name in ("qwen2_tiny", "qwen2_5_0_5b", "qwen2_5_3b")},
 }
 
 
@@ -39,12 +41,12 @@ def without_retired(components: Mapping[str, Any], source: str = "checkpoint") -
     :data:`ADDED` option it lacks at its earlier behaviour; a retired option at another value is a ``ValueError``
     naming ``source``, the component and the option."""
     out = dict(components)
-    for (kind, name), retired in RETIRED.items():
+    for kind, name in {**RETIRED, **ADDED}:
         options = out.get(kind)
         if not isinstance(options, Mapping) or options.get("name") != name:
             continue
         kept = dict(options)
-        for key, value in retired.items():
+        for key, value in RETIRED.get((kind, name), {}).items():
             if key in kept and _plain(kept.pop(key)) != value:
                 raise ValueError(
                     f"{source}: {kind} {name!r} has {key}={options[key]!r}, an option that was removed "

@@ -1,4 +1,10 @@
-"""The OR-C2P chat prompt: system text, instruction, a span for the bridge tokens, the five questions."""
+"""The OR-C2P chat prompt: system text, instruction, a span for the bridge tokens, the five questions.
+
+``layout`` orders the user turn: ``paper`` puts the bridge-token span between the instruction and the questions (the
+paper's order); ``text_first`` puts the questions first and the span last, so the whole text prompt is one fixed prefix
+of every sample (its KV cache is computed once) and only the span's closing and the assistant turn's header follow the
+bridge tokens.
+"""
 
 from __future__ import annotations
 
@@ -24,6 +30,12 @@ DEFAULT_QUESTIONS: tuple[str, ...] = (
 SCENE_OPEN, SCENE_SLOT, SCENE_CLOSE = "<|vision_start|>", "<|image_pad|>", "<|vision_end|>"
 PLAN_TOKEN = "<|plan|>"
 END_OF_TURN = "<|im_end|>"
+# llm.prompt_layout -> the user turn's order of instruction, scene span and numbered questions
+USER_TURNS = {
+    "paper": "{instruction}\n{scene}\n{questions}",
+    "text_first": "{questions}\n{instruction}\n{scene}",
+}
+PROMPT_LAYOUTS = tuple(USER_TURNS)
 
 
 def question_list(questions: Sequence[str] | Mapping[str, str] | None) -> tuple[str, ...]:
@@ -40,23 +52,28 @@ def question_list(questions: Sequence[str] | Mapping[str, str] | None) -> tuple[
     return tuple(str(q) for q in questions)
 
 
-def user_message(instruction: str, questions: Sequence[str]) -> str:
+def user_message(instruction: str, questions: Sequence[str], layout: str = "paper") -> str:
+    """The user turn: ``paper`` instruction, scene span, questions; ``text_first`` questions, instruction, span."""
+    if layout not in USER_TURNS:
+        raise ValueError(f"llm.prompt_layout must be one of {PROMPT_LAYOUTS}, got {layout!r}")
     numbered = "\n".join(f"{i + 1}. {q}" for i, q in enumerate(questions))
-    return f"{instruction}\n{SCENE_OPEN}{SCENE_SLOT}{SCENE_CLOSE}\n{numbered}"
+    scene = f"{SCENE_OPEN}{SCENE_SLOT}{SCENE_CLOSE}"
+    return USER_TURNS[layout].format(instruction=instruction, scene=scene, questions=numbered)
 
 
 def prompt_token_ids(
-    tokenizer: Any, *, system_prompt: str, instruction: str, questions: Sequence[str]
+    tokenizer: Any, *, system_prompt: str, instruction: str, questions: Sequence[str], layout: str = "paper"
 ) -> tuple[list[int], list[int]]:
     """Token ids of the chat prompt before and after the bridge-token span (the span's slot excluded).
 
-    ``after`` ends with the assistant turn's header, so the answer follows it directly.
+    ``after`` ends with the assistant turn's header, so the answer follows it directly; with ``layout="text_first"``
+    it is only that header and the span's closing marker.
     """
     if not questions:
         raise ValueError("the LLM prompt needs at least one question")
     messages = [
         {"role": "system", "content": system_prompt},
-        {"role": "user", "content": user_message(instruction, questions)},
+        {"role": "user", "content": user_message(instruction, questions, layout)},
     ]
     text = tokenizer.apply_chat_template(messages, tokenize=False, add_generation_prompt=True)
     head, slot, tail = text.partition(SCENE_SLOT)

@@ -21,6 +21,7 @@ from wild_drive.models.llm.prompt import (
     DEFAULT_SYSTEM_PROMPT,
     END_OF_TURN,
     PLAN_TOKEN,
+    PROMPT_LAYOUTS,
     prompt_token_ids,
     question_list,
 )
@@ -44,6 +45,10 @@ class QwenBackbone(LLMBackbone):
     ``vocab``: ``full`` keeps every row of the embedding / LM head; ``trimmed`` keeps only the rows of the ids the
     prompt, the OR-C2P answers and the special tokens can produce (``trimmed_vocab.py``), for a model trained from
     scratch. The ids in and out stay Qwen2.5's either way; :meth:`vocab_rows` / :meth:`vocab_ids` map them to rows.
+
+    ``prompt_layout`` (``prompt.py``): ``paper`` puts the bridge tokens between the instruction and the questions;
+    ``text_first`` puts every text token of the prompt before them, so :meth:`text_prefix_cache` holds the whole text
+    prompt and a frame's prefill is its bridge tokens and the assistant turn's header.
     """
 
     def __init__(
@@ -62,11 +67,16 @@ class QwenBackbone(LLMBackbone):
         head_skip_below: float = 0.0,
         bridge_positions: str = "attended",
         vocab: str = "full",
+        prompt_layout: str = "paper",
     ) -> None:
         super().__init__()
         if bridge_positions not in BRIDGE_POSITIONS:
             raise ValueError(f"llm.bridge_positions must be one of {BRIDGE_POSITIONS}, got {bridge_positions!r}")
         self.bridge_positions = bridge_positions
+        if prompt_layout not in PROMPT_LAYOUTS:
+            raise ValueError(f"llm.prompt_layout must be one of {PROMPT_LAYOUTS}, got {prompt_layout!r}")
+        self.prompt_layout = prompt_layout
+        self._text_prefix: tuple[tuple, list[tuple[torch.Tensor, torch.Tensor]]] | None = None
         if vocab not in VOCABS:
             raise ValueError(f"llm.vocab must be one of {VOCABS}, got {vocab!r}")
         resolve_head_dtype(head_dtype, torch.device("cpu"))  # an unknown name fails here, not at the first step
@@ -91,7 +101,11 @@ class QwenBackbone(LLMBackbone):
         self.system_prompt = system_prompt if system_prompt is not None else DEFAULT_SYSTEM_PROMPT
         self.instruction = instruction if instruction is not None else DEFAULT_INSTRUCTION
         self.prompt_before, self.prompt_after = prompt_token_ids(
-            tokenizer, system_prompt=self.system_prompt, instruction=self.instruction, questions=self.questions
+            tokenizer,
+            system_prompt=self.system_prompt,
+            instruction=self.instruction,
+            questions=self.questions,
+            layout=prompt_layout,
         )
         self.vocab = vocab
         self.token_rows: TokenRows | None = None
@@ -149,6 +163,38 @@ class QwenBackbone(LLMBackbone):
             cache=cache,
             use_cache=cache is not None,
         )
+
+    @torch.no_grad()
+    def text_prefix_cache(self, device: torch.device, dtype: torch.dtype) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Per layer (keys, values) ``(1, kv_heads, P, head_dim)`` of ``prompt_before``, the text every sample starts
+        with (with ``prompt_layout=text_first`` the whole text prompt). Kept on the model and shared by every decoder
+        and batch; computed again when the weights change (an optimiser step, a quantised copy of a module) or the
+        device, dtype or autocast does."""
+        from transformers import DynamicCache
+
+        base = self.causal_lm.model
+        layers = base.layers
+        autocast = torch.get_autocast_dtype(device.type) if torch.is_autocast_enabled(device.type) else None
+        key = (
+            id(layers[0].self_attn.q_proj),
+            id(layers[-1].mlp.down_proj),
+            sum(p._version for p in base.parameters()),  # in-place updates (optimiser steps) bump the versions
+            device,
+            dtype,
+            autocast,
+            tuple(self.prompt_before),
+        )
+        if self._text_prefix is None or self._text_prefix[0] != key:
+            cache = DynamicCache()
+            ids = torch.tensor([self.prompt_before], device=device)  # (1, P)
+            self._decode(
+                self.embed(ids).to(dtype),
+                torch.ones_like(ids, dtype=torch.bool),
+                torch.arange(ids.shape[1], device=device)[None],
+                cache,
+            )
+            self._text_prefix = (key, [(layer.keys, layer.values) for layer in cache.layers])
+        return self._text_prefix[1]
 
     def _answer_ids(self, answers: Sequence[str]) -> list[list[int]]:
         encoded = self.encode(answers)

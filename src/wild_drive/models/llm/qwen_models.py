@@ -142,6 +142,7 @@ class PretrainedQwen(QwenBackbone):
         head_dtype: str = "auto",
         head_skip_below: float = 0.0,
         bridge_positions: str = "attended",
+        prompt_layout: str = "paper",
     ) -> None:
         if init == "pretrained":
             model, tokenizer = self._load(weights_dir, hf_cache_dir, dtype, load_in_4bit)
@@ -177,6 +178,7 @@ class PretrainedQwen(QwenBackbone):
             head_dtype=head_dtype,
             head_skip_below=head_skip_below,
             bridge_positions=bridge_positions,
+            prompt_layout=prompt_layout,
         )
 
     def _load(
@@ -237,6 +239,7 @@ class Qwen2Tiny(QwenBackbone):
         head_skip_below: float = 0.0,
         bridge_positions: str = "attended",
         vocab: str = "full",
+        prompt_layout: str = "paper",
     ) -> None:
         from wild_drive.models.llm.qwen_tokenizer import build_qwen2_5_tokenizer
 
@@ -266,4 +269,5 @@ class Qwen2Tiny(QwenBackbone):
             head_skip_below=head_skip_below,
             bridge_positions=bridge_positions,
             vocab=vocab,
+            prompt_layout=prompt_layout,
         )

@@ -4,8 +4,9 @@ The answer is fixed text around ten closed-vocabulary slots (:mod:`~wild_drive.m
 forward pass is needed only at a *decision* (a token with two or more allowed options): the forced tokens before it go
 in together. The decision takes the argmax over the allowed tokens only (their rows of the LM head), which is
 greedy decoding whenever greedy's own choice is allowed; the planning token follows the closing ``<|im_end|>``, as in
-training. The system prompt and the instruction before the bridge tokens are the same for every sample: their KV
-cache is computed once and copied into each batch. Rows of a batch advance together; a row with fewer tokens to feed
+training. The prompt text before the bridge tokens is the same for every sample (the system prompt and the
+instruction; with ``llm.prompt_layout=text_first`` the questions too): its KV cache is computed once per model and
+copied into each batch, so a batch's first pass feeds only the bridge tokens and the prompt after them. Rows of a batch advance together; a row with fewer tokens to feed
 pads with tokens masked out of attention (positions count attended tokens only, as in ``splice.py``), so padding
 changes nothing. The result always parses.
 
@@ -70,7 +71,6 @@ class StructuredDecoder:
     def __init__(self, spec: Any = None) -> None:
         self.spec = spec
         self._grammar: tuple[int, CaptionGrammar] | None = None
-        self._prefix: tuple[tuple, list[tuple[torch.Tensor, torch.Tensor]]] | None = None
         self._head: tuple[tuple, tuple[dict[int, int], torch.Tensor]] | None = None
         self.last: Decoded | None = None
 
@@ -87,32 +87,9 @@ class StructuredDecoder:
     def prefix_cache(
         self, llm: Any, device: torch.device, dtype: torch.dtype
     ) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """Per layer (keys, values) ``(1, kv_heads, P, head_dim)`` of the prompt before the bridge tokens; computed
-        again when the model's modules change (a quantised copy) or the device, dtype or autocast does."""
-        layers = llm.causal_lm.model.layers
-        autocast = torch.get_autocast_dtype(device.type) if torch.is_autocast_enabled(device.type) else None
-        key = (
-            id(llm),
-            id(layers[0].self_attn.q_proj),
-            id(layers[-1].mlp.down_proj),
-            device,
-            dtype,
-            autocast,
-            tuple(llm.prompt_before),
-        )
-        if self._prefix is None or self._prefix[0] != key:
-            from transformers import DynamicCache
-
-            cache = DynamicCache()
-            ids = torch.tensor([llm.prompt_before], device=device)  # (1, P)
-            llm._decode(
-                llm.embed(ids).to(dtype),
-                torch.ones_like(ids, dtype=torch.bool),
-                torch.arange(ids.shape[1], device=device)[None],
-                cache,
-            )
-            self._prefix = (key, [(layer.keys, layer.values) for layer in cache.layers])
-        return self._prefix[1]
+        """Per layer (keys, values) ``(1, kv_heads, P, head_dim)`` of the prompt before the bridge tokens: the
+        model's own (:meth:`~wild_drive.models.llm.qwen.QwenBackbone.text_prefix_cache`), computed once per model."""
+        return llm.text_prefix_cache(device, dtype)
 
     # ------------------------------------------------------------------ decoding
     @torch.no_grad()
