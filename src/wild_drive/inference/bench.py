@@ -16,7 +16,8 @@ hardware has it, int8 on the CPU), and every row's FLOPs counted from the shapes
 first row), so each stage prints its GFLOP, its seconds and the fraction of its dtype's GEMM rate it reached.
 
 Every variant of a size runs in the same process on the same model, so their ratios are fair; what did not fit the
-time budget is listed as skipped.
+time budget is listed as skipped. ``prompt_layouts=[paper,text_first]`` builds each size once per ``llm.prompt_layout``
+(the same seed) and runs every row for each.
 """
 
 from __future__ import annotations
