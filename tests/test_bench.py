@@ -19,6 +19,7 @@ def test_bench_prints_llm_and_pipeline_rows_at_the_tiny_size(pytestconfig, one_t
             "bench",
             overrides=[
                 "sizes=[tiny]",
+                "prompt_layouts=[text_first]",  # the option reaches the model (the default is the experiment's, paper)
                 "variants=[structured,speculative_hit]",
                 "pipeline_variants=[structured]",
                 "quantize=[none]",
@@ -34,6 +35,7 @@ def test_bench_prints_llm_and_pipeline_rows_at_the_tiny_size(pytestconfig, one_t
         )
     rows = run_bench(cfg)
     llm = {(r["variant"], r["batch"]): r for r in rows if r["table"] == "llm"}
+    assert {r["prompt_layout"] for r in rows} == {"text_first"}
     assert set(llm) == {("structured", 1), ("speculative_hit", 1), ("structured", 2)}
     assert llm[("structured", 2)]["samples_per_s"] > 0
     (pipeline,) = [r for r in rows if r["table"] == "pipeline"]
@@ -45,3 +47,4 @@ def test_bench_prints_llm_and_pipeline_rows_at_the_tiny_size(pytestconfig, one_t
     assert all(r["gflop"] > 0 and r["bound"] > 0 for r in llm.values())
     out = capsys.readouterr().out
     assert "machine:" in out and "GEMM bound" in out and "reached" in out
+    assert "prompt layout text_first" in out

@@ -15,6 +15,9 @@ Sequence of one sample (chat template of Qwen2.5-Instruct)::
     <|im_start|>system ... <|im_end|> <|im_start|>user instruction <|vision_start|> [N bridge tokens]
     <|vision_end|> the five questions <|im_end|> <|im_start|>assistant\n  answer <|im_end|> <|plan|>
 
+(``llm.prompt_layout=paper``; ``text_first`` moves the five questions before the instruction and the bridge tokens,
+so only ``<|vision_end|> <|im_end|> <|im_start|>assistant\n`` follows them.)
+
 Training feeds it whole (teacher forcing); ``s`` is read at ``<|plan|>``. Inference generates the
 answer greedily, then feeds ``<|im_end|>`` (if the model did not stop by itself) and ``<|plan|>``.
 """

@@ -6,9 +6,9 @@ in together. The decision takes the argmax over the allowed tokens only (their r
 greedy decoding whenever greedy's own choice is allowed; the planning token follows the closing ``<|im_end|>``, as in
 training. The prompt text before the bridge tokens is the same for every sample (the system prompt and the
 instruction; with ``llm.prompt_layout=text_first`` the questions too): its KV cache is computed once per model and
-copied into each batch, so a batch's first pass feeds only the bridge tokens and the prompt after them. Rows of a batch advance together; a row with fewer tokens to feed
-pads with tokens masked out of attention (positions count attended tokens only, as in ``splice.py``), so padding
-changes nothing. The result always parses.
+copied into each batch, so a batch's first pass feeds only the bridge tokens and the prompt after them. Rows of a
+batch advance together; a row with fewer tokens to feed pads with tokens masked out of attention (positions count
+attended tokens only, as in ``splice.py``), so padding changes nothing. The result always parses.
 
 ``drafts`` (one slot-value dict or None per row) turns on speculative verification
 (:mod:`~wild_drive.models.llm.speculative`): the whole drafted answer goes into the first forward pass, each of its
