@@ -1,14 +1,17 @@
 """Structured decoding of the caption: our trie (``models/llm/structured.py``) against the libraries' logits masks.
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_constrained_decoding.py [--frames 8] [--repeats 3]
-        [--ckpt CKPT --data-dir DIR]
+        [--ckpt CKPT --data-dir DIR | --shape tiny|0_5b] [--decoders NAME ...]
+
+Needs the optional extra ``grammars`` (xgrammar, llguidance).
 
 On the same frames, greedy, the same model and prompt:
 - ``trie``: :class:`~wild_drive.models.llm.structured.StructuredDecoder` (forced runs fed together, a forward pass
   per decision, logits of the allowed tokens only);
-- each library grammar (below, generated from the trie's :class:`CaptionGrammar`: xgrammar on the text, llguidance
-  on the text, llguidance on the trie's tokens) as a logits mask: a forward pass per token, the full LM head, the library's bitmask applied,
-  argmax; ``+ff``: the library's own forced tokens (jump-forward) fed together with the chosen one.
+- each library grammar (below, generated from the trie's :class:`CaptionGrammar`: xgrammar on the text,
+  llguidance on the text, llguidance on the trie's tokens) as a logits mask: a forward pass per token, the full LM
+  head, the library's bitmask applied, argmax; ``+ff``: the library's own forced tokens (jump-forward) fed together
+  with the chosen one; ``+ff+rows``: also only the head rows of the ids the bitmask allows (the trie's way).
 
 Per decoder it prints seconds per sample (best of ``--repeats``), forward passes, how many answers are the trie's
 token for token (and as text, and how many parse as a caption), and the per-token cost of the constraint: the
@@ -22,8 +25,8 @@ the caption's characters, so the mask allows every tokenisation of that text (``
 (xgrammar's grammar has no token literals). The end-of-turn token closes both (a token literal for llguidance,
 xgrammar's stop token).
 
-Without ``--ckpt``: a random ``qwen2_tiny`` (the conf's shape) with large layer
-weights, so answers depend on the prefix, and random prefixes.
+Without ``--ckpt``: a random LLM (``--shape``; ``tiny`` is the conf's ``qwen2_tiny`` with large layer weights, so
+answers depend on the prefix) and random prefixes.
 """
 
 from __future__ import annotations
@@ -264,7 +267,7 @@ def masked_decode(
     head = llm.causal_lm.get_output_embeddings().weight  # (V, hidden)
     vocab = head.shape[0]
     bitmask = torch.full((1, (vocab + 31) // 32), -1, dtype=torch.int32)
-    import xgrammar
+    import xgrammar  # lazy: an optional extra, and --help stays fast
 
     matcher = library.matcher()
     embed_dtype = head.dtype
