@@ -19,12 +19,15 @@ setup: $(STAMP)
 demo: $(STAMP)
 	WANDB_MODE=offline $(PY) -m wild_drive.demo
 
+# One worker per core (pytest-xdist), each on one thread (tests/conftest.py); a worker takes the next test when it
+# is free, so the long end-to-end runs spread over both.
+TEST_WORKERS ?= auto
 test: $(STAMP)
-	WANDB_MODE=offline $(PY) -m pytest
+	WANDB_MODE=offline $(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal
 
 # Everything but the slow end-to-end runs (CI runs them all).
 test-fast: $(STAMP)
-	WANDB_MODE=offline $(PY) -m pytest -m "not slow"
+	WANDB_MODE=offline $(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal -m "not slow"
 
 # The folders ruff covers (pyproject.toml's [tool.ruff] holds the rules; the notebooks stay out, see there).
 LINT_PATHS := src tests benchmarks scripts plugins

@@ -11,6 +11,9 @@ import pytest
 os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+if os.environ.get("PYTEST_XDIST_WORKER"):  # one of `make test`'s workers (one per core): one thread each, for it
+    for _name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # and for the processes it starts
+        os.environ.setdefault(_name, "1")
 
 REPO = Path(__file__).resolve().parents[1]
 ORFD_SAMPLE = REPO / "tests" / "data" / "orfd-sample" / "y0613_1242"  # real frames, committed (README.md there)

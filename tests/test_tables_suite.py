@@ -1,5 +1,7 @@
-"""Every table's runs on the tiny world (one seed, two steps a phase, clean evaluations): the table files exist with
-every row, a rerun runs nothing again, an interrupted training resumes alone, and a failed evaluation is a marked row."""
+"""The paper's tables' runs on the tiny world (one seed, two steps a phase, clean evaluations): the table files exist
+with every row, a rerun runs nothing again, an interrupted training resumes alone, and a failed evaluation is a marked
+row. The ``variants`` table (MoRo-Former's options, each a unit-tested bridge option on the same row machinery) is
+left out: its nine trainings would double the test's time."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import pytest
 from wild_drive.tables.spec import TABLES
 
 pytestmark = pytest.mark.slow
+PAPER_TABLES = [name for name in TABLES if name != "variants"]
 
 TRAIN = [
     "trainer.max_epochs=2",
@@ -43,6 +46,8 @@ def _suite(data: Path, runs: Path, out: Path, *eval_overrides: str) -> subproces
         "0",
         "--out",
         str(out),
+        "--tables",
+        *PAPER_TABLES,
         "--evaluations",
         "clean",
         "--train",
@@ -69,7 +74,7 @@ def _jobs(runs: Path) -> list[str]:
 def test_each_tables_runs_give_its_files_and_a_rerun_resumes_only_what_is_missing(tiny_orc2p: Path, tmp_path: Path):
     runs, out = tmp_path / "runs", tmp_path / "tables"
     _suite(tiny_orc2p, runs, out)
-    for name, table in TABLES.items():
+    for name, table in ((name, TABLES[name]) for name in PAPER_TABLES):
         for suffix in (".csv", ".md", ".tex", ".png"):
             assert (out / f"{name}{suffix}").is_file(), f"{name}{suffix} missing"
         rows = _rows(out / f"{name}.csv")
@@ -91,7 +96,7 @@ def test_each_tables_runs_give_its_files_and_a_rerun_resumes_only_what_is_missin
     assert planning["constant velocity"]["FDE@10s (m) mean"] and planning["CoverNet (no LLM)"]["minADE@5 mean"]
     assert (out / "orc2p_statistics.md").is_file() and (out / "tables.md").is_file()
     first = _jobs(runs)
-    experiments = {row.experiment for table in TABLES.values() for row in table.rows}  # 18 since the variants table
+    experiments = {row.experiment for name in PAPER_TABLES for row in TABLES[name].rows}
     assert first.count("seed 0 encoder stage") == 1 and len(first) == 1 + 2 * len(experiments)  # trained, evaluated
 
     # interrupted: covernet's training had not finished (no done.json / metrics.json); wild_drive_tiny's clean
