@@ -121,3 +121,25 @@ def _write_json(path: Path, value) -> None:
 def write_json():
     """``write_json(path, value)``: ``value`` as JSON at ``path``, its folders made (a hand-made runs folder)."""
     return _write_json
+
+
+# the multi-minute end-to-end modules, longest first: with one worker per core (`make test`) they start at once and the
+# short tests fill in around them, so the run ends close to its total work / the cores
+LONGEST_FIRST = (
+    "test_tables_multirun.py",
+    "test_tables_suite.py",
+    "test_train_e2e.py",
+    "test_fault_injection.py",
+    "test_ddp.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    def order(item):
+        name = item.path.name
+        return (
+            LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST),
+            item.get_closest_marker("slow") is None,
+        )
+
+    items.sort(key=order)  # stable: the collection order within each rank

@@ -167,3 +167,19 @@ def test_a_condition_without_test_frames_is_no_failure(runs, write_json):
     lines = {(line.row.experiment, line.row.group): line for line in collect(runs, ROBUSTNESS, [0])}
     assert lines[("qformer_tiny", "weather: rainy")].cells["slot acc. %"].mean == 25.0
     assert lines[("qformer_tiny", "weather: sunny")].status == "no test frames with weather sunny"
+
+
+def test_the_suite_runs_only_the_rows_asked_for_and_names_one_it_does_not_have(tmp_path, monkeypatch):
+    from wild_drive.tables import suite
+
+    ran = []
+    monkeypatch.setattr(
+        suite, "run_experiment", lambda root, seed, experiment, evaluations, settings: ran.append(experiment)
+    )
+    suite.run_suite(
+        ["bridges"], runs=tmp_path / "runs", data=tmp_path, seeds=[0], experiments=["wild_drive_tiny_route_loss"]
+    )
+    assert ran == ["wild_drive_tiny_route_loss"]  # its base (wild_drive_tiny) trains on demand, inside the piece
+    with pytest.raises(ValueError, match=r"--experiments \['lidar_only_tiny'\]: not an experiment of \['bridges'\]"):
+        suite.run_suite(["bridges"], runs=tmp_path / "other", data=tmp_path, seeds=[0], experiments=["lidar_only_tiny"])
+    assert not (tmp_path / "other").exists()

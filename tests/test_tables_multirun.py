@@ -240,6 +240,9 @@ def test_a_joblib_multirun_and_the_suite_give_the_same_cells(tiny_orc2p: Path, t
             "bridges",
             "--evaluations",
             "clean",
+            "--experiments",
+            "wild_drive_tiny",
+            "wild_drive_tiny_route_loss",
             "--train",
             *TRAIN,
             "--eval",
@@ -250,14 +253,16 @@ def test_a_joblib_multirun_and_the_suite_give_the_same_cells(tiny_orc2p: Path, t
         env=ENV,
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert sorted(_timings(suite)) == sorted(_timings(sweep))  # the same pieces, each once
 
     from_multirun, from_suite = _collect(sweep, tmp_path / "a"), _collect(suite, tmp_path / "b")
     ran = [key for key, row in from_multirun.items() if row["status"] == "ok"]
     assert len(ran) == 3  # MoRo-Former's two clean rows and the majority class of wild_drive_tiny's report
     for key in ran:
         assert from_multirun[key] == from_suite[key], key
-    assert from_multirun[("qformer_tiny", "clean/Q-Former")]["status"] == "not run"  # not swept here
-    assert from_suite[("qformer_tiny", "clean/Q-Former")]["status"] == "ok"
+    assert from_multirun.keys() == from_suite.keys()
+    assert from_multirun[("qformer_tiny", "clean/Q-Former")]["status"] == "not run"  # not swept or asked for here
+    assert from_suite[("qformer_tiny", "clean/Q-Former")]["status"] == "not run"
 
 
 KILL_DRILL = '''

@@ -60,11 +60,17 @@ def run_suite(
     train_overrides=(),
     eval_overrides=(),
     evaluations: list[str] | None = None,
+    experiments: list[str] | None = None,
     command: str | None = None,
 ) -> None:
-    """Record the invocation in ``RUNS/suite.jsonl``, then run every seed's jobs."""
-    runs.mkdir(parents=True, exist_ok=True)
+    """Record the invocation in ``RUNS/suite.jsonl``, then run every seed's jobs (``experiments``: only those rows')."""
     needed = jobs([table(name) for name in tables], evaluations)
+    if experiments is not None:
+        unknown = sorted(set(experiments) - set(needed))
+        if unknown:
+            raise ValueError(f"--experiments {unknown}: not an experiment of {tables}; those are {sorted(needed)}")
+        needed = {e: wanted for e, wanted in needed.items() if e in experiments}  # a variant's base trains on demand
+    runs.mkdir(parents=True, exist_ok=True)
     invocation = {
         "command": command or shlex.join(["python", "-m", "wild_drive.tables.suite", *sys.argv[1:]]),
         "git": git_revision(),
@@ -76,6 +82,7 @@ def run_suite(
         "train_overrides": list(train_overrides),
         "eval_overrides": list(eval_overrides),
         "evaluations": evaluations,
+        "experiments": experiments,
     }
     with open(runs / "suite.jsonl", "a") as lines:
         lines.write(json.dumps(invocation) + "\n")
@@ -106,6 +113,9 @@ def main(argv: list[str] | None = None) -> int:
         choices=list(EVALUATIONS),
         help="only these evaluations (default: every one the tables name)",
     )
+    parser.add_argument(
+        "--experiments", nargs="+", metavar="EXPERIMENT", help="only these rows' experiments (default: every one)"
+    )
     parser.add_argument("--train", nargs="*", default=[], metavar="OVERRIDE", help="Hydra overrides of every training")
     parser.add_argument("--eval", nargs="*", default=[], metavar="OVERRIDE", help="Hydra overrides of every evaluation")
     args = parser.parse_args(argv)
@@ -120,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             train_overrides=args.train,
             eval_overrides=args.eval,
             evaluations=args.evaluations,
+            experiments=args.experiments,
             command=command,
         )
     except Interrupted as stop:
