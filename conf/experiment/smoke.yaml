@@ -15,10 +15,6 @@ defaults:
 task_name: smoke
 model_dim: 64
 scene_slot_head: {name: attention_pool}
-# the LLM's embedding / head over the ids OR-C2P can produce (models/llm/trimmed_vocab.py): the same text in and out,
-# a 1 M- instead of a 20 M-parameter LLM, so each checkpoint is megabytes and a smoke run's steps are the pipeline's
-llm:
-  vocab: trimmed
 max_new_tokens: 24
 data:
   batch_size: 4

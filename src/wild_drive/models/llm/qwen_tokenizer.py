@@ -9,9 +9,6 @@ result under ``cache_dir``; later builds load that folder with ``from_pretrained
 from __future__ import annotations
 
 import logging
-import shutil
-import tempfile
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -97,8 +94,7 @@ def build_qwen2_5_tokenizer(cache_dir: str | Path | None = None) -> Any:
 
     target = Path(cache_dir) / CACHE_SUBDIR if cache_dir is not None else None
     if target is not None and (target / "tokenizer.json").is_file():
-        saved = (target / "tokenizer.json").stat()
-        return _load_saved(str(target.resolve()), saved.st_mtime_ns, saved.st_size)
+        return PreTrainedTokenizerFast.from_pretrained(str(target), local_files_only=True)
     log.info("building Qwen2.5's tokenizer from %s (first build; cached in %s)", tiktoken_file(), target)
     tokenizer = PreTrainedTokenizerFast(
         tokenizer_object=build_backend(),
@@ -112,6 +108,9 @@ def build_qwen2_5_tokenizer(cache_dir: str | Path | None = None) -> Any:
     )
     tokenizer.chat_template = QWEN2_5_CHAT_TEMPLATE
     if target is not None:  # write beside, then rename: parallel first builds never see half a folder
+        import shutil
+        import tempfile
+
         target.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{CACHE_SUBDIR}-", dir=target.parent))
         tokenizer.save_pretrained(str(staging))
@@ -120,13 +119,3 @@ def build_qwen2_5_tokenizer(cache_dir: str | Path | None = None) -> Any:
         except OSError:  # another process got there first
             shutil.rmtree(staging, ignore_errors=True)
     return tokenizer
-
-
-@lru_cache(maxsize=4)
-def _load_saved(folder: str, mtime_ns: int, size: int) -> Any:
-    """The saved tokenizer in ``folder``, loaded once a process (1-2 s each time otherwise: a process builds a model per
-    phase); the file's time and size are in the key, so a rewritten file is loaded again. Every caller adds only
-    ``<|plan|>`` to it (``QwenBackbone``), which a second time is a no-op."""
-    from transformers import PreTrainedTokenizerFast
-
-    return PreTrainedTokenizerFast.from_pretrained(folder, local_files_only=True)
