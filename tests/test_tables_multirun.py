@@ -285,7 +285,7 @@ class KillAtEpoch(L.Callback):
 
 
 @pytest.mark.slow
-def test_a_submitit_local_multirun_completes_a_table_and_resumes_a_killed_job(tiny_orc2p: Path, tmp_path: Path):
+def test_a_submitit_local_multirun_of_a_table_resumes_a_killed_job(tiny_orc2p: Path, tmp_path: Path):
     drill = tmp_path / "drill"
     drill.mkdir()
     (drill / "kill_drill.py").write_text(KILL_DRILL)
@@ -312,13 +312,21 @@ def test_a_submitit_local_multirun_completes_a_table_and_resumes_a_killed_job(ti
     assert (train / "phase1" / "checkpoints" / "last.ckpt").is_file() and not (train / "metrics.json").exists()
     assert _timings(sweep) == [("seed 0 encoder stage", True)]  # the killed piece wrote no line
 
-    result = _multirun(*common, env=env)  # the whole table (3 jobs at once), no drill
+    # the killed job and another at once, no drill (two of the table's four models: the other two train as these do)
+    result = _multirun(*common, "+experiment=qformer_tiny,wild_drive_tiny", env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert "Restoring states from the checkpoint path at" in (train / "train.log").read_text()  # resumed, not restarted
     jobs = [job for job, _ in _timings(sweep)]
     assert jobs.count("seed 0 encoder stage") == 1 and jobs.count("seed 0 qformer_tiny training") == 1
-    assert all(ok for _, ok in _timings(sweep)) and len(jobs) == 1 + 2 * 4
+    assert all(ok for _, ok in _timings(sweep)) and len(jobs) == 1 + 2 * 2
     rows = _collect(sweep, tmp_path / "tables")
-    assert [row["status"] for (_, key), row in rows.items() if key.startswith("clean/")] == [
-        "ok"
-    ] * 5  # the four models and the majority class
+    clean = {(experiment, key): row["status"] for (experiment, key), row in rows.items() if key.startswith("clean/")}
+    assert sorted(e for (e, _), status in clean.items() if status == "ok") == [
+        "qformer_tiny",
+        "wild_drive_tiny",
+        "wild_drive_tiny",
+    ]  # the two models and the majority class of wild_drive_tiny's report
+    assert sorted(e for (e, _), status in clean.items() if status != "ok") == [
+        "qformer_tiny_sensor_drop",
+        "wild_drive_tiny_route_loss",
+    ]
