@@ -52,6 +52,32 @@ def orfd_sample() -> Path:
     return ORFD_SAMPLE
 
 
+TINY_QWEN = {"hidden_size": 64, "num_layers": 2, "num_heads": 4, "num_kv_heads": 2, "intermediate_size": 128, "seed": 0}
+
+
+@pytest.fixture(scope="session")
+def tiny_qwen(pytestconfig):
+    """``tiny_qwen(sharp=False, **options)``: a random two-layer ``Qwen2Tiny`` (:data:`TINY_QWEN`, ``options`` over it)
+    on the session's cached tokenizer. ``sharp`` redraws its layers' matrices at std 0.3 from the global generator, so
+    its answers depend on the bridge tokens (at the default initialisation every prefix gives the same answer)."""
+    import torch
+
+    from wild_drive.models.llm.qwen_models import Qwen2Tiny
+
+    cache_dir = str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer"))
+
+    def build(*, sharp: bool = False, **options):
+        llm = Qwen2Tiny(cache_dir=cache_dir, **{**TINY_QWEN, **options})
+        if sharp:
+            with torch.no_grad():
+                for weight in llm.causal_lm.model.layers.parameters():
+                    if weight.dim() == 2:
+                        weight.normal_(0.0, 0.3)
+        return llm
+
+    return build
+
+
 @pytest.fixture
 def one_thread():
     """Tiny models: intra-op threads only add overhead (5x slower on a busy 2-core machine)."""

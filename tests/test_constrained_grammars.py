@@ -110,27 +110,14 @@ def test_only_the_token_level_grammar_holds_the_training_tokenisation(libraries)
     assert not accepts(masks["llguidance-tokens"], pieces) and accepts(masks["llguidance-tokens"], canonical)
 
 
-def test_token_level_library_mask_decodes_the_tries_answers(libraries, pytestconfig, one_thread, monkeypatch):
+def test_token_level_library_mask_decodes_the_tries_answers(libraries, tiny_qwen, one_thread, monkeypatch):
     """The benchmark's two decoders on a random tiny LLM whose answers depend on the prefix: the same tokens."""
-    from wild_drive.models.llm.qwen_models import Qwen2Tiny
 
     monkeypatch.syspath_prepend(str(BENCHMARKS))
     from bench_constrained_decoding import TimedTrieDecoder, masked_decode, trie_decode
 
     torch.manual_seed(0)
-    llm = Qwen2Tiny(
-        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
-        hidden_size=64,
-        num_layers=2,
-        num_heads=4,
-        num_kv_heads=2,
-        intermediate_size=128,
-        seed=0,
-    ).eval()
-    with torch.no_grad():
-        for weight in llm.causal_lm.model.layers.parameters():
-            if weight.dim() == 2:
-                weight.normal_(0.0, 0.3)
+    llm = tiny_qwen(sharp=True).eval()
     _, _, _, masks = libraries
     trie, answers = TimedTrieDecoder(), set()
     with torch.no_grad():

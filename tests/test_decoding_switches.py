@@ -42,21 +42,11 @@ def test_the_benchmark_s_hf_generate_writes_what_our_greedy_loop_writes(llm, one
     assert theirs == ours and plan_state.shape == (2, llm.hidden_size)
 
 
-def test_hf_generate_of_a_trimmed_vocabulary_writes_qwen_ids_as_our_greedy_loop_does(pytestconfig, one_thread):
+def test_hf_generate_of_a_trimmed_vocabulary_writes_qwen_ids_as_our_greedy_loop_does(tiny_qwen, one_thread):
     """HF's generate works in the trimmed model's rows; the benchmark maps them back to Qwen2.5 ids."""
     from wild_drive.inference.bench import HFGenerate
-    from wild_drive.models.llm.qwen_models import Qwen2Tiny
 
-    llm = Qwen2Tiny(
-        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
-        hidden_size=64,
-        num_layers=2,
-        num_heads=4,
-        num_kv_heads=2,
-        intermediate_size=128,
-        seed=0,
-        vocab="trimmed",
-    ).eval()
+    llm = tiny_qwen(vocab="trimmed").eval()
     torch.manual_seed(3)
     prefix, mask = torch.randn(2, 3, llm.hidden_size), torch.tensor([[1, 1, 1], [0, 1, 1]], dtype=torch.bool)
     ours, _ = llm.generate(prefix, mask, max_new_tokens=6)

@@ -5,24 +5,14 @@ from __future__ import annotations
 import pytest
 import torch
 
-from wild_drive.models.llm.qwen_models import Qwen2Tiny
-
 STEPS = 80
 ANSWERS = ["Weather: foggy, illumination: darkness. Obstacle: tree, direction: front right. Suggestion: stop."]
 
 
 @pytest.mark.slow  # tens of seconds on 2 busy cores: every step updates a 151,936-row tied embedding
-def test_tiny_llm_memorises_an_answer_and_generates_it(pytestconfig):
+def test_tiny_llm_memorises_an_answer_and_generates_it(tiny_qwen):
     torch.manual_seed(0)
-    llm = Qwen2Tiny(
-        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
-        hidden_size=64,
-        num_layers=2,
-        num_heads=4,
-        num_kv_heads=2,
-        intermediate_size=128,
-        seed=0,
-    )
+    llm = tiny_qwen()
     prefix = torch.randn(1, 3, llm.hidden_size)
     mask = torch.ones(1, 3, dtype=torch.bool)
     optimiser = torch.optim.AdamW(llm.trainable_parameters(), lr=5e-3, fused=True)

@@ -34,7 +34,7 @@ FULL_PROMPT = {
 
 
 @pytest.fixture(scope="module")
-def tiny(pytestconfig):
+def tiny(tiny_qwen):
     """``tiny(layout)``: a random two-layer LLM with large weights (its answers depend on the bridge tokens), the
     same weights for every layout."""
     built: dict[tuple, Qwen2Tiny] = {}
@@ -44,26 +44,14 @@ def tiny(pytestconfig):
         if key not in built:
             torch.manual_seed(0)
             options = {} if layout is None else {"prompt_layout": layout}
-            llm = Qwen2Tiny(
-                cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
-                hidden_size=64,
-                num_layers=2,
-                num_heads=4,
-                num_kv_heads=2,
-                intermediate_size=128,
-                seed=0,
+            built[key] = tiny_qwen(
+                sharp=True,
                 system_prompt=SYSTEM,
                 instruction=INSTRUCTION,
                 questions=QUESTIONS,
                 bridge_positions=bridge_positions,
                 **options,
             ).eval()
-            generator = torch.Generator().manual_seed(0)
-            with torch.no_grad():
-                for weight in llm.causal_lm.model.layers.parameters():
-                    if weight.dim() == 2:
-                        weight.copy_(torch.randn(weight.shape, generator=generator) * 0.3)
-            built[key] = llm
         return built[key]
 
     return build

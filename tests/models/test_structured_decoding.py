@@ -10,7 +10,6 @@ import torch
 from wild_drive.batch import SLOTS
 from wild_drive.build.qa import QAError, parse_caption, render_caption
 from wild_drive.models.llm.caption_grammar import DONE, CaptionGrammar
-from wild_drive.models.llm.qwen_models import Qwen2Tiny
 from wild_drive.models.llm.structured import StructuredDecoder
 from wild_drive.vocab import vocabularies
 
@@ -20,24 +19,11 @@ def random_labels(rng: random.Random) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def tiny_llm(pytestconfig):
+def tiny_llm(tiny_qwen):
     """A random tiny LLM whose layers have large weights, so its answers depend on the bridge tokens (at the
     default initialisation every prefix gives the same answer)."""
     torch.manual_seed(0)
-    llm = Qwen2Tiny(
-        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
-        hidden_size=64,
-        num_layers=2,
-        num_heads=4,
-        num_kv_heads=2,
-        intermediate_size=128,
-        seed=0,
-    ).eval()
-    with torch.no_grad():
-        for weight in llm.causal_lm.model.layers.parameters():
-            if weight.dim() == 2:
-                weight.normal_(0.0, 0.3)
-    return llm
+    return tiny_qwen(sharp=True).eval()
 
 
 def test_grammar_tokens_are_the_tokenised_caption_and_every_path_parses(tiny_llm):
@@ -171,17 +157,9 @@ ANSWERS = [
 
 
 @pytest.mark.slow  # ~30 s: the tiny LLM's layers learn three answers, one per bridge prefix
-def test_structured_decoding_equals_greedy_generate_where_greedy_is_valid(pytestconfig, one_thread):
+def test_structured_decoding_equals_greedy_generate_where_greedy_is_valid(tiny_qwen, one_thread):
     torch.manual_seed(0)
-    llm = Qwen2Tiny(
-        cache_dir=str(pytestconfig.cache.mkdir("wild_drive_qwen_tokenizer")),
-        hidden_size=64,
-        num_layers=2,
-        num_heads=4,
-        num_kv_heads=2,
-        intermediate_size=128,
-        seed=0,
-    )
+    llm = tiny_qwen()
     prefix = torch.randn(3, 3, llm.hidden_size)
     mask = torch.ones(3, 3, dtype=torch.bool)
     llm.causal_lm.get_input_embeddings().weight.requires_grad_(False)  # the 151,936-row table: most of a step's cost
